@@ -1,0 +1,2 @@
+# Null baseline: zero joint velocity.
+name: hold

@@ -1,0 +1,7 @@
+"""control_plugins: controllers as plugins (see :class:`control_plugins.controller.Controller`)."""
+
+from control_plugins import hold  # noqa: F401  (registers the built-in plugin)
+from control_plugins.controller import NUM_JOINTS, Controller, ControlObservation
+from control_plugins.registry import CONTROLLERS, available, make, register
+
+__all__ = ["CONTROLLERS", "NUM_JOINTS", "ControlObservation", "Controller", "available", "make", "register"]

@@ -1,0 +1,59 @@
+"""The keypoint-extractor interface every perception plugin implements.
+
+An extractor maps a point set in metres to ``K`` keypoints in metres:
+
+* unbatched: ``(N, 3) -> (K, 3)``;
+* batched: ``(B, N, 3) -> (B, K, 3)``.
+
+Inputs may be ``numpy.ndarray`` or ``torch.Tensor``; the output has the input's type (numpy float32, or a
+tensor on the input's device). Which observation entry an extractor reads is its ``input_key``: the camera
+cloud (``"point_cloud"``) for learned extractors, the ground-truth material points for the oracle.
+"""
+
+from __future__ import annotations
+
+import abc
+from pathlib import Path
+
+import numpy as np
+import torch
+
+Points = np.ndarray | torch.Tensor
+
+
+class KeypointExtractor(abc.ABC):
+    """Base class: validates shapes and values, batches, and dispatches to :meth:`extract_batch`."""
+
+    num_keypoints: int
+    input_key: str = "point_cloud"
+
+    def __call__(self, points: Points) -> Points:
+        """Keypoints ``(K, 3)`` of a point set ``(N, 3)``, or ``(B, K, 3)`` of ``(B, N, 3)``; metres."""
+        as_numpy = isinstance(points, np.ndarray)
+        cloud = torch.from_numpy(np.asarray(points, dtype=np.float32)) if as_numpy else points.float()
+        if cloud.ndim not in (2, 3) or cloud.shape[-1] != 3:
+            raise ValueError(f"{type(self).__name__}: expected points (N, 3) or (B, N, 3), got {tuple(cloud.shape)}")
+        if cloud.shape[-2] == 0:
+            raise ValueError(f"{type(self).__name__}: empty point set {tuple(cloud.shape)}")
+        if not torch.isfinite(cloud).all():
+            raise ValueError(f"{type(self).__name__}: points contain NaN or inf")
+        batched = cloud.ndim == 3
+        keypoints = self.extract_batch(cloud if batched else cloud.unsqueeze(0))
+        expected = (cloud.shape[0] if batched else 1, self.num_keypoints, 3)
+        if tuple(keypoints.shape) != expected:
+            raise RuntimeError(f"{type(self).__name__} returned {tuple(keypoints.shape)}, expected {expected}")
+        keypoints = keypoints if batched else keypoints[0]
+        return keypoints.detach().cpu().numpy() if as_numpy else keypoints
+
+    @abc.abstractmethod
+    def extract_batch(self, cloud: torch.Tensor) -> torch.Tensor:
+        """Keypoints ``(B, K, 3)`` from a validated float32 cloud ``(B, N, 3)``, metres."""
+
+    def save(self, path: str | Path) -> None:
+        """Write trained state to ``path``. Extractors without trained state have nothing to save."""
+        raise TypeError(f"{type(self).__name__} has no trained state to save")
+
+    @classmethod
+    def load(cls, path: str | Path) -> KeypointExtractor:
+        """Rebuild an extractor written by :meth:`save`."""
+        raise TypeError(f"{cls.__name__} has no trained state to load")

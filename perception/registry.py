@@ -1,0 +1,9 @@
+"""The perception plugin family: keypoint extractors, third-party ones via entry-point group ``dom.perception``."""
+
+from dom_tasks.registry import Registry
+from perception.extractor import KeypointExtractor
+
+EXTRACTORS: Registry[KeypointExtractor] = Registry("perception", entry_point_group="dom.perception")
+register = EXTRACTORS.register
+make = EXTRACTORS.make
+available = EXTRACTORS.available

@@ -1,0 +1,73 @@
+"""Every combination of config groups composes, builds its plugins, and bad overrides name the valid choices."""
+
+import itertools
+import subprocess
+import sys
+
+import gymnasium as gym
+import mani_skill.envs  # noqa: F401  (registers the stock envs the smoke task uses)
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import ConfigCompositionException, MissingConfigException
+from omegaconf import OmegaConf
+
+import control_plugins
+import perception
+from dom_tasks.config import CONFIG_DIR, EXPERIMENT, GROUPS, group_options, register_resolvers
+
+register_resolvers()
+COMBINATIONS = list(itertools.product(*(group_options(g) for g in GROUPS)))
+
+
+@pytest.fixture
+def compose_experiment():
+    with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
+        yield lambda overrides=(), **kw: compose(EXPERIMENT, overrides=list(overrides), **kw)
+
+
+def test_every_group_has_options():
+    for group in GROUPS:
+        assert group_options(group), f"configs/{group}/ is empty"
+
+
+@pytest.mark.parametrize(("task", "extractor", "controller"), COMBINATIONS)
+def test_combination_composes_and_builds(compose_experiment, task, extractor, controller):
+    cfg = compose_experiment([f"task={task}", f"perception={extractor}", f"controller={controller}"])
+    assert gym.spec(cfg.task.env_id) is not None
+    assert isinstance(perception.make(OmegaConf.to_container(cfg.perception)), perception.KeypointExtractor)
+    assert isinstance(control_plugins.make(OmegaConf.to_container(cfg.controller)), control_plugins.Controller)
+
+
+def test_option_names_match_plugin_names(compose_experiment):
+    for group, registry in (("perception", perception), ("controller", control_plugins)):
+        for option in group_options(group):
+            name = compose_experiment([f"{group}={option}"])[group].name
+            assert name in registry.available(), f"configs/{group}/{option}.yaml names unknown plugin {name!r}"
+
+
+def test_unknown_option_lists_the_valid_ones(compose_experiment):
+    with pytest.raises(MissingConfigException) as err:
+        compose_experiment(["controller=nope"])
+    assert "Available options in 'controller'" in str(err.value)
+    for option in group_options("controller"):
+        assert option in str(err.value)
+
+
+def test_unknown_key_is_rejected(compose_experiment):
+    with pytest.raises(ConfigCompositionException, match="Could not override 'task.nope'"):
+        compose_experiment(["task.nope=1"])
+
+
+def test_run_directories_differ_between_runs_started_together():
+    """Two processes composing at the same moment get different run directories (nothing is overwritten)."""
+    code = (
+        "from hydra import compose, initialize_config_dir\n"
+        "from dom_tasks.config import CONFIG_DIR, EXPERIMENT, register_resolvers\n"
+        "register_resolvers()\n"
+        "with initialize_config_dir(str(CONFIG_DIR), version_base='1.3'):\n"
+        "    print(compose(EXPERIMENT, return_hydra_config=True).hydra.run.dir)\n"
+    )
+    runs = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True) for _ in range(2)]
+    dirs = [run.communicate()[0].strip() for run in runs]
+    assert all(d.startswith("runs/") for d in dirs)
+    assert dirs[0] != dirs[1]

@@ -1,0 +1,121 @@
+"""The Controller and KeypointExtractor interfaces reject wrong shapes and values with clear errors."""
+
+import numpy as np
+import pytest
+import torch
+
+import control_plugins
+import perception
+from control_plugins import Controller, ControlObservation
+from perception import KeypointExtractor
+
+
+def observation(**changes):
+    fields = dict(t=0.5, dt=0.1, q=np.zeros(12), p=np.zeros(18), p_star=np.full(18, 0.01), stage=0)
+    fields.update(changes)
+    return ControlObservation(**fields)
+
+
+def test_observation_error_is_p_minus_p_star():
+    obs = observation(p=np.arange(18.0), p_star=np.ones(18))
+    np.testing.assert_allclose(obs.error, np.arange(18.0) - 1.0)
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"q": np.zeros(11)}, r"q must have shape \(12,\), got \(11,\)"),
+        ({"q": np.zeros((2, 6))}, r"q must have shape \(12,\)"),
+        ({"p": np.zeros(17), "p_star": np.zeros(17)}, r"p must have shape \(3n,\)"),
+        ({"p": np.zeros(0), "p_star": np.zeros(0)}, r"p must have shape \(3n,\) with n >= 1"),
+        ({"p_star": np.zeros(15)}, r"p_star must have shape \(18,\)"),
+        ({"p": np.full(18, np.nan)}, "p contains NaN"),
+        ({"q": np.r_[np.zeros(11), np.inf]}, "q contains NaN or inf"),
+        ({"dt": 0.0}, "dt must be finite and > 0"),
+        ({"t": -1.0}, "t must be finite and >= 0"),
+    ],
+)
+def test_observation_rejects_bad_fields(changes, message):
+    with pytest.raises(ValueError, match=message):
+        observation(**changes)
+
+
+class Returns(Controller):
+    def __init__(self, command):
+        self.command = command
+
+    def compute(self, obs):
+        return self.command
+
+
+def test_act_checks_the_command_shape_and_values():
+    assert Returns(np.ones(12)).act(observation()).shape == (12,)
+    with pytest.raises(RuntimeError, match=r"returned q_dot \(6,\), expected \(12,\)"):
+        Returns(np.ones(6)).act(observation())
+    with pytest.raises(RuntimeError, match="non-finite"):
+        Returns(np.full(12, np.nan)).act(observation())
+    with pytest.raises(TypeError, match="takes a ControlObservation"):
+        Returns(np.ones(12)).act({"q": np.zeros(12)})
+
+
+def test_hold_commands_zero():
+    ctrl = control_plugins.make("hold")
+    ctrl.reset({"stage": 0})
+    np.testing.assert_array_equal(ctrl.act(observation()), np.zeros(12))
+
+
+class Centroid(KeypointExtractor):
+    """One keypoint: the centroid (a reference answer is trivial to compute)."""
+
+    num_keypoints = 1
+
+    def extract_batch(self, cloud):
+        return cloud.mean(dim=1, keepdim=True)
+
+
+class WrongCount(Centroid):
+    num_keypoints = 2
+
+
+def test_extractor_unbatched_and_batched_numpy_and_torch():
+    rng = np.random.default_rng(0)
+    cloud = rng.normal(size=(4, 50, 3)).astype(np.float32)
+    single = Centroid()(cloud[0])
+    assert isinstance(single, np.ndarray) and single.shape == (1, 3)
+    np.testing.assert_allclose(single[0], cloud[0].mean(axis=0), rtol=1e-5, atol=1e-6)
+    batched = Centroid()(torch.from_numpy(cloud))
+    assert isinstance(batched, torch.Tensor) and batched.shape == (4, 1, 3)
+    torch.testing.assert_close(batched[:, 0], torch.from_numpy(cloud.mean(axis=1)))
+
+
+@pytest.mark.parametrize(
+    ("cloud", "message"),
+    [
+        (np.zeros((10, 2)), r"expected points \(N, 3\) or \(B, N, 3\), got \(10, 2\)"),
+        (np.zeros(3), r"got \(3,\)"),
+        (np.zeros((0, 3)), "empty point set"),
+        (np.full((5, 3), np.nan), "NaN or inf"),
+    ],
+)
+def test_extractor_rejects_bad_clouds(cloud, message):
+    with pytest.raises(ValueError, match=message):
+        Centroid()(cloud)
+
+
+def test_extractor_output_shape_is_checked():
+    with pytest.raises(RuntimeError, match=r"returned \(1, 1, 3\), expected \(1, 2, 3\)"):
+        WrongCount()(np.zeros((5, 3)))
+
+
+def test_oracle_returns_the_material_points_it_is_given():
+    oracle = perception.make({"name": "oracle", "num_keypoints": 32})
+    assert oracle.input_key == "material_points"
+    points = np.random.default_rng(1).uniform(-0.1, 0.1, size=(32, 3)).astype(np.float32)
+    np.testing.assert_array_equal(oracle(points), points)
+    with pytest.raises(ValueError, match="oracle expects 32 material points, got 31"):
+        oracle(points[:31])
+
+
+def test_untrained_extractor_has_nothing_to_save(tmp_path):
+    with pytest.raises(TypeError, match="no trained state"):
+        perception.make("oracle").save(tmp_path / "x.pt")

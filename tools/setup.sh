@@ -1,0 +1,65 @@
+#!/usr/bin/env bash
+# Idempotent setup for dom, called by `make run` and `make test`:
+#   1. .venv with the project installed editable (+ dev extras); torch==2.13.0 first if no torch is there;
+#   2. a Vulkan renderer SAPIEN can use: on a machine with no usable GPU renderer, Mesa lavapipe >= 24.3
+#      (mesa-vulkan-drivers, libvulkan1) from Debian bookworm-backports, added as its own sources file.
+# A second run finds everything in place and says so. DOM_VENV overrides the venv path.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+venv=${DOM_VENV:-.venv}
+py="$venv/bin/python"
+stamp="$venv/.dom-setup"
+want=$(cat pyproject.toml tools/setup.sh | sha256sum | cut -c1-16)
+say() { echo "dom setup: $*"; }
+
+# pip, minus the noise of this machine's local index ("WARNING: Location ... is ignored"); keeps pip's status.
+pip_install() { "$py" -m pip install -q "$@" 2> >(grep -v "^WARNING: Location" >&2); }
+render_ok() { "$py" -c "import sys, dom_tasks.vulkan as v; sys.exit(v.main())"; }
+
+if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] && render_ok >/dev/null 2>&1; then
+  say "already set up ($venv, renderer usable): nothing to do"
+  exit 0
+fi
+
+start=$SECONDS
+if [ ! -x "$py" ]; then
+  say "creating $venv"
+  python3 -m venv "$venv"
+fi
+if ! "$py" -c "import torch" >/dev/null 2>&1; then
+  say "no torch in $venv: installing torch==2.13.0"
+  pip_install torch==2.13.0
+fi
+say "installing dom (editable, dev extras)"
+pip_install -e ".[dev]"
+
+mesa_ok() {
+  local v
+  v=$(dpkg-query -W -f='${Version}' mesa-vulkan-drivers 2>/dev/null) || return 1
+  dpkg --compare-versions "$v" ge 24.3 && [ -f /usr/share/vulkan/icd.d/lvp_icd.json ]
+}
+
+if render_ok; then
+  :
+elif mesa_ok; then
+  say "lavapipe is installed but SAPIEN still cannot render: see the message above" >&2
+  exit 1
+elif [ "$(id -u)" -ne 0 ] || ! command -v apt-get >/dev/null 2>&1; then
+  say "no usable Vulkan renderer. Install Mesa's lavapipe >= 24.3 as root, e.g. on Debian 12:" >&2
+  say "  add bookworm-backports, then: apt-get install -t bookworm-backports mesa-vulkan-drivers libvulkan1" >&2
+  say "(or run on a host with an NVIDIA GPU and its Vulkan driver), then run this again." >&2
+  exit 1
+else
+  list=/etc/apt/sources.list.d/dom-bookworm-backports.sources
+  if ! grep -rqs "bookworm-backports" /etc/apt/sources.list /etc/apt/sources.list.d/; then
+    say "adding Debian bookworm-backports in $list"
+    printf '%s\n' "Types: deb" "URIs: http://deb.debian.org/debian" "Suites: bookworm-backports" \
+      "Components: main" "Signed-By: /usr/share/keyrings/debian-archive-keyring.gpg" > "$list"
+  fi
+  say "installing Mesa lavapipe (mesa-vulkan-drivers, libvulkan1) from bookworm-backports"
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq -t bookworm-backports mesa-vulkan-drivers libvulkan1 >/dev/null
+  render_ok
+fi
+echo "$want" > "$stamp"
+say "done in $((SECONDS - start)) s"
