@@ -1,0 +1,40 @@
+"""The UR3 agent (registered with ManiSkill as ``"ur3"``) and the two-arm helpers the sponge tasks use.
+
+Importing this package registers the agent; import :mod:`dom_tasks` first (it configures the renderer).
+
+- :mod:`dom_tasks.agents.ur3_model`: DH table, limits, masses, clamp, generated URDF.
+- :mod:`dom_tasks.agents.ur3`: the ManiSkill agent (``pd_joint_vel`` clipped at 0.03 rad/s, ``pd_joint_pos``).
+- :mod:`dom_tasks.agents.dual_arm`: two facing arms, ``reset_arms`` and the flat 12-D action/state view.
+"""
+
+from dom_tasks.agents.dual_arm import (
+    ARM_NAMES,
+    DUAL_ARM_DOF,
+    DualArmLayout,
+    FlatDualArmAction,
+    action_dict,
+    flat_qpos,
+    flat_qvel,
+    reset_arms,
+    tcp_poses,
+)
+from dom_tasks.agents.ur3 import PAPER_JOINT_SPEED_CLIP, READY_QPOS, UR3
+from dom_tasks.agents.ur3_model import CLAMP, JOINT_NAMES, UR3_DH
+
+__all__ = [
+    "ARM_NAMES",
+    "CLAMP",
+    "DUAL_ARM_DOF",
+    "JOINT_NAMES",
+    "PAPER_JOINT_SPEED_CLIP",
+    "READY_QPOS",
+    "UR3",
+    "UR3_DH",
+    "DualArmLayout",
+    "FlatDualArmAction",
+    "action_dict",
+    "flat_qpos",
+    "flat_qvel",
+    "reset_arms",
+    "tcp_poses",
+]
