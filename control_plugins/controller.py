@@ -10,9 +10,12 @@ from __future__ import annotations
 import abc
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from control_plugins.calibration import CalibrationData
 
 NUM_JOINTS = 12
 
@@ -66,7 +69,17 @@ class ControlObservation:
 
 
 class Controller(abc.ABC):
-    """Base class: :meth:`act` checks the command that :meth:`compute` returns."""
+    """Base class: :meth:`act` checks the command that :meth:`compute` returns.
+
+    A controller that estimates a Jacobian sets ``needs_calibration = True``; the runner then records
+    random motions near the start (:func:`control_plugins.calibration.collect_calibration`) and calls
+    :meth:`calibrate` once per trial, before the first :meth:`reset`.
+    """
+
+    needs_calibration: bool = False
+
+    def calibrate(self, data: CalibrationData) -> None:  # noqa: B027  (optional hook, no-op by default)
+        """Learn from calibration motions near the start; controllers without ``needs_calibration`` ignore it."""
 
     def reset(self, info: Mapping[str, Any]) -> None:  # noqa: B027  (optional hook, no-op by default)
         """Called at each episode start and each stage switch with the env's info mapping."""

@@ -1,0 +1,133 @@
+"""PPC on a plant whose answer is known: p = f(q) of two UR3s holding a strip (control_plugins.analytic_plant).
+
+Targets are reachable (``p* = f(q*)``) and ``q*`` is at most 0.1 rad per joint from the start, so the
+0.03 rad/s speed limit can close the gap in about 3.3 s, while Task A's bounds take ~11 s to shrink to
+2 mu_inf: the bounds are physically trackable. Bounds are re-derived here from eq. 11 directly.
+"""
+
+import copy
+
+import numpy as np
+import pytest
+
+from control_plugins.analytic_plant import DualArmStripPlant, rollout
+from control_plugins.calibration import collect_calibration
+from control_plugins.performance import performance
+from control_plugins.pinv_p import PseudoInversePController
+from control_plugins.ppc import CompositePPCController, PPCController
+from control_plugins.rbf_jacobian import RBFJacobian
+
+DT = 0.1
+STEPS = 600  # 60 s
+MU0, MU_INF, ALPHA = 0.1, 0.01, 0.2  # Task A, every axis
+
+
+@pytest.fixture(scope="module")
+def plant():
+    return DualArmStripPlant()
+
+
+@pytest.fixture(scope="module")
+def calibration(plant):
+    state = {"q": plant.start}
+
+    def step(q_dot):
+        state["q"] = state["q"] + DT * q_dot
+        return state["q"], plant.features(state["q"])
+
+    return collect_calibration(step, plant.start, plant.features(plant.start), dt=DT)
+
+
+def target(plant, seed, amplitude=0.1):
+    return plant.features(plant.start + np.random.default_rng(seed).uniform(-amplitude, amplitude, 12))
+
+
+def bound_ratio(run):
+    """``|e_i(t)| / mu_i(t)`` ``(K + 1, 18)`` from eq. 11 (Task A, delta = 1)."""
+    return np.abs(run.error) / performance(run.t, MU0, MU_INF, ALPHA)[:, None]
+
+
+def calibrated(controller, calibration):
+    controller.calibrate(calibration)
+    return controller
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_ppc_keeps_every_error_inside_its_bounds_and_ends_below_mu_inf(plant, calibration, seed):
+    p_star = target(plant, seed)
+    assert np.abs(plant.features(plant.start) - p_star).max() < MU0  # the premise: e(0) inside mu0
+    run = rollout(calibrated(PPCController(), calibration), plant, plant.start, p_star, STEPS, DT)
+    assert bound_ratio(run).max() < 1.0
+    assert np.abs(run.error[-1]).max() < MU_INF
+
+
+def thirty_percent_wrong(estimator, x0, seed):
+    """``W[k] -> W[k] M`` with ``M = I + s G`` scaled so that ``||J_hat' - J_hat||_F = 0.3 ||J_hat||_F`` at x0."""
+    wrong = copy.deepcopy(estimator)
+    jac = estimator.jacobian(estimator.features(x0))
+    g = np.random.default_rng(seed).standard_normal((12, 12))
+    scale = 0.3 * np.linalg.norm(jac) / np.linalg.norm(jac @ g)
+    wrong.weights = estimator.weights @ (np.eye(12) + scale * g)
+    return wrong
+
+
+@pytest.mark.parametrize("variant", [PPCController, CompositePPCController])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_ppc_converges_from_a_jacobian_thirty_percent_wrong(plant, calibration, variant, seed):
+    x0 = np.concatenate([plant.start, plant.features(plant.start)])
+    good = RBFJacobian.fit(calibration, width=1.0)
+    wrong = thirty_percent_wrong(good, x0, seed)
+    true_jac = plant.jacobian(plant.start)
+    wrong_jac = wrong.jacobian(wrong.features(x0))
+    assert np.linalg.norm(wrong_jac - true_jac) / np.linalg.norm(true_jac) > 0.28
+    controller = variant()
+    controller.set_estimator(wrong)
+    run = rollout(controller, plant, plant.start, target(plant, seed), STEPS, DT)
+    assert bound_ratio(run).max() < 1.0
+    assert np.abs(run.error[-1]).max() < MU_INF
+
+
+def test_pinv_p_breaks_fast_shrinking_bounds_that_ppc_keeps(plant, calibration):
+    """What PPC buys: the same slow linear gain (0.2 1/s) in both, bounds shrinking at alpha = 1 1/s.
+
+    The proportional law decays like exp(-0.2 t) whatever the bound does; PPC's transient variable z and
+    gain eta grow as an error nears its bound and pull it back inside. (With the paper's K1 = 2 1/s and
+    Task A's alpha = 0.2 1/s both stay inside on this plant: the speed limit is not the bottleneck there.)
+    """
+    fast = (MU0, MU_INF, 1.0)
+    ppc_ratios, pinv_ratios = [], []
+    for seed in range(3):
+        p_star = target(plant, seed)
+        for controller, ratios in ((PPCController(bounds=dict.fromkeys("xyz", fast), k1=0.2), ppc_ratios),
+                                   (PseudoInversePController(gain=0.2), pinv_ratios)):
+            run = rollout(calibrated(controller, calibration), plant, plant.start, p_star, 400, DT)
+            ratios.append((np.abs(run.error) / performance(run.t, *fast)[:, None]).max())
+    assert max(ppc_ratios) < 1.0, ppc_ratios
+    assert max(pinv_ratios) > 1.0, pinv_ratios
+
+
+def test_sigma_modification_bounds_the_weights_in_open_loop():
+    """Constant excitation: eq. 21 settles at ``W* = Gamma theta z q_dot^T / gamma``; without the leak it grows."""
+    rng = np.random.default_rng(0)
+    theta, z, q_dot = rng.uniform(0, 1, 4), rng.standard_normal(18), rng.uniform(-0.03, 0.03, 12)
+    leaky, plain = (RBFJacobian(np.zeros((4, 30)), 1.0, np.zeros((4, 18, 12))) for _ in range(2))
+    for _ in range(2000):
+        leaky.adapt(theta, q_dot, z, dt=0.1, gain=1.0, leak=0.5)
+        plain.adapt(theta, q_dot, z, dt=0.1, gain=1.0, leak=0.0)
+    steady = 1.0 * theta[:, None, None] * np.multiply.outer(z, q_dot)[None] / 0.5
+    np.testing.assert_allclose(leaky.weights, steady, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(plain.weights, 2000 * 0.1 * steady * 0.5, rtol=1e-9)
+
+
+def test_weights_stay_below_the_sigma_modification_bound_over_a_long_run(plant, calibration):
+    """300 s with the paper's learning gain (Gamma = 1) and gamma = 0.05 1/s.
+
+    From eq. 21, d||W||/dt <= Gamma |theta| |z| |q_dot| - gamma ||W||, and clipping and saturation cap |z|
+    and |q_dot|, so ||W|| <= max(||W(0)||, Gamma sqrt(m) z_max q_dot_max / gamma) for all time.
+    """
+    controller = calibrated(PPCController(adapt_gain=1.0, leak=0.05), calibration)
+    run = rollout(controller, plant, plant.start, target(plant, 0), 3000, DT)
+    limit = 1 - controller.clip_eps
+    z_max = np.sqrt(18) * limit * MU_INF / (MU_INF**2 * (1 - limit**2))
+    bound = max(run.weight_norm[0], 1.0 * np.sqrt(10) * z_max * 0.03 * np.sqrt(12) / 0.05)
+    assert np.isfinite(run.weight_norm).all() and run.weight_norm.max() < bound
