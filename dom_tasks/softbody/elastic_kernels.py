@@ -1,0 +1,196 @@
+"""Warp kernels of the Stable Neo-Hookean elastic energy (see :mod:`dom_tasks.softbody.material`).
+
+Every kernel runs over ``num_envs * num_tets`` threads: thread ``tid`` handles tet ``tid % num_tets`` of
+env ``tid // num_tets``, whose nodes live at ``env * num_nodes + tet[k]`` of the flat position arrays.
+Arrays: ``x`` (num_envs * N,) vec3d positions (m), ``tets`` (M,) vec4i, ``dm_inv`` (M,) mat33d inverse rest
+edge matrices (1/m), ``rest_volume`` (M,) float64 (m^3). Energies are J, forces N, stiffnesses N/m.
+
+The per-tet Hessian is projected to positive semi-definite through the analytic eigensystem of Smith et
+al. (2018): with F = U diag(s) V^T (U, V rotations), the 9x9 Hessian d2psi/dF2 has six twist/flip
+eigenmatrices U (e_i e_j^T -+ e_j e_i^T) V^T / sqrt 2 with eigenvalues mu (1 - 1/(I_C+1)) +- lam (J - alpha) s_k
+and three scaling modes U diag(v) V^T from a 3x3 symmetric eigenproblem; negative eigenvalues are clamped.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+mat_9x12d = wp.types.matrix(shape=(9, 12), dtype=wp.float64)
+mat_12x12d = wp.types.matrix(shape=(12, 12), dtype=wp.float64)
+vec12d = wp.types.vector(length=12, dtype=wp.float64)
+vec9d = wp.types.vector(length=9, dtype=wp.float64)
+
+_HALF = wp.constant(wp.float64(0.5))
+_ONE = wp.constant(wp.float64(1.0))
+_TWO = wp.constant(wp.float64(2.0))
+_THREE = wp.constant(wp.float64(3.0))
+_FOUR = wp.constant(wp.float64(4.0))
+_ZERO = wp.constant(wp.float64(0.0))
+_INV_SQRT2 = wp.constant(wp.float64(0.7071067811865476))
+
+
+@wp.func
+def deformation_gradient(x: wp.array(dtype=wp.vec3d), base: int, tet: wp.vec4i, dm_inv: wp.mat33d):
+    """F = Ds Dm^-1 of one tet, Ds = [x1 - x0, x2 - x0, x3 - x0]."""
+    x0 = x[base + tet[0]]
+    ds = wp.matrix_from_cols(x[base + tet[1]] - x0, x[base + tet[2]] - x0, x[base + tet[3]] - x0)
+    return ds * dm_inv
+
+
+@wp.func
+def snh_energy_density(f: wp.mat33d, mu: wp.float64, lam: wp.float64, alpha: wp.float64):
+    """psi(F), J/m^3, shifted by a constant so that psi(I) = 0."""
+    ic = wp.ddot(f, f)
+    dj = wp.determinant(f) - alpha
+    rest = _ONE - alpha
+    volumetric = _HALF * lam * (dj * dj - rest * rest)
+    return _HALF * mu * (ic - _THREE) + volumetric - _HALF * mu * wp.log((ic + _ONE) / _FOUR)
+
+
+@wp.func
+def cofactor(f: wp.mat33d):
+    """dJ/dF = cof(F), columns f1 x f2, f2 x f0, f0 x f1."""
+    ft = wp.transpose(f)
+    return wp.matrix_from_cols(wp.cross(ft[1], ft[2]), wp.cross(ft[2], ft[0]), wp.cross(ft[0], ft[1]))
+
+
+@wp.func
+def snh_stress(f: wp.mat33d, mu: wp.float64, lam: wp.float64, alpha: wp.float64):
+    """First Piola-Kirchhoff stress P = dpsi/dF, Pa."""
+    ic = wp.ddot(f, f)
+    return mu * (_ONE - _ONE / (ic + _ONE)) * f + lam * (wp.determinant(f) - alpha) * cofactor(f)
+
+
+@wp.func
+def node_gradient_rows(dm_inv: wp.mat33d):
+    """Rows r_a (a = 0..3) with dF/dx_a = I (x) r_a: r_1..r_3 are the rows of Dm^-1, r_0 = -(r_1+r_2+r_3)."""
+    r1 = dm_inv[0]
+    r2 = dm_inv[1]
+    r3 = dm_inv[2]
+    return -(r1 + r2 + r3), r1, r2, r3
+
+
+@wp.func
+def set_mode(w: mat_9x12d, m: int, q: wp.mat33d, r0: wp.vec3d, r1: wp.vec3d, r2: wp.vec3d, r3: wp.vec3d):
+    """Row m of W: the nodal directions Q r_a of the eigenmatrix Q."""
+    a0 = q * r0
+    a1 = q * r1
+    a2 = q * r2
+    a3 = q * r3
+    for i in range(3):
+        w[m, i] = a0[i]
+        w[m, 3 + i] = a1[i]
+        w[m, 6 + i] = a2[i]
+        w[m, 9 + i] = a3[i]
+    return w
+
+
+@wp.func
+def snh_projected_hessian(f: wp.mat33d, dm_inv: wp.mat33d, volume: wp.float64, mu: wp.float64,
+                          lam: wp.float64, alpha: wp.float64):
+    """12x12 PSD-projected Hessian of volume * psi with respect to the tet's 4 node positions, N/m."""
+    u = wp.mat33d()
+    s = wp.vec3d()
+    v = wp.mat33d()
+    wp.svd3(f, u, s, v)
+    ic = wp.ddot(f, f)
+    j = wp.determinant(f)
+    shear = mu * (_ONE - _ONE / (ic + _ONE))
+    pressure = lam * (j - alpha)
+    c = wp.vec3d(s[1] * s[2], s[0] * s[2], s[0] * s[1])
+    a = wp.outer(s, s) * (_TWO * mu / ((ic + _ONE) * (ic + _ONE))) + wp.outer(c, c) * lam
+    a = a + wp.diag(wp.vec3d(shear, shear, shear))
+    a[0, 1] = a[0, 1] + pressure * s[2]
+    a[1, 0] = a[1, 0] + pressure * s[2]
+    a[0, 2] = a[0, 2] + pressure * s[1]
+    a[2, 0] = a[2, 0] + pressure * s[1]
+    a[1, 2] = a[1, 2] + pressure * s[0]
+    a[2, 1] = a[2, 1] + pressure * s[0]
+    evec, evals = wp.eig3(a)
+    r0, r1, r2, r3 = node_gradient_rows(dm_inv)
+    ut = wp.transpose(u)
+    vt = wp.transpose(v)
+    w = mat_9x12d()
+    lam_modes = vec9d()
+    for m in range(3):
+        vm = wp.vec3d(evec[0, m], evec[1, m], evec[2, m])
+        q = u * wp.diag(vm) * vt
+        w = set_mode(w, m, q, r0, r1, r2, r3)
+        lam_modes[m] = wp.max(evals[m], _ZERO)
+    for k in range(3):
+        i = (k + 1) % 3
+        jj = (k + 2) % 3
+        uv = wp.outer(ut[i], vt[jj])
+        vu = wp.outer(ut[jj], vt[i])
+        w = set_mode(w, 3 + k, (uv - vu) * _INV_SQRT2, r0, r1, r2, r3)
+        lam_modes[3 + k] = wp.max(shear + pressure * s[k], _ZERO)
+        w = set_mode(w, 6 + k, (uv + vu) * _INV_SQRT2, r0, r1, r2, r3)
+        lam_modes[6 + k] = wp.max(shear - pressure * s[k], _ZERO)
+    scaled = mat_9x12d()
+    for m in range(9):
+        for col in range(12):
+            scaled[m, col] = w[m, col] * lam_modes[m] * volume
+    return wp.transpose(w) * scaled
+
+
+@wp.kernel
+def elastic_energy_kernel(x: wp.array(dtype=wp.vec3d), tets: wp.array(dtype=wp.vec4i),
+                          dm_inv: wp.array(dtype=wp.mat33d), rest_volume: wp.array(dtype=wp.float64),
+                          mu: wp.float64, lam: wp.float64, alpha: wp.float64, num_tets: int, num_nodes: int,
+                          energy: wp.array(dtype=wp.float64), min_volume_ratio: wp.array(dtype=wp.float64)):
+    """Adds each env's elastic energy (J) to ``energy`` (num_envs,) and its smallest J = V / V0 to
+    ``min_volume_ratio`` (num_envs,) (an atomic min: initialise it large)."""
+    tid = wp.tid()
+    env = tid // num_tets
+    t = tid - env * num_tets
+    f = deformation_gradient(x, env * num_nodes, tets[t], dm_inv[t])
+    wp.atomic_add(energy, env, rest_volume[t] * snh_energy_density(f, mu, lam, alpha))
+    wp.atomic_min(min_volume_ratio, env, wp.determinant(f))
+
+
+@wp.kernel
+def elastic_gradient_hessian_kernel(x: wp.array(dtype=wp.vec3d), tets: wp.array(dtype=wp.vec4i),
+                                    dm_inv: wp.array(dtype=wp.mat33d),
+                                    rest_volume: wp.array(dtype=wp.float64), mu: wp.float64,
+                                    lam: wp.float64, alpha: wp.float64, num_tets: int, num_nodes: int,
+                                    fixed: wp.array(dtype=wp.int32), block_index: wp.array2d(dtype=wp.int32),
+                                    blocks_per_env: int, with_hessian: int,
+                                    prescribed_step: wp.array(dtype=wp.vec3d),
+                                    gradient: wp.array(dtype=wp.vec3d), values: wp.array(dtype=wp.mat33d),
+                                    lift: wp.array(dtype=wp.vec3d)):
+    """Accumulates the elastic gradient (N) at every node into ``gradient``, the projected Hessian blocks
+    between free nodes into the BSR ``values`` (block of tet t's nodes (a, b) at
+    ``block_index[t, 4a + b] + env * blocks_per_env``) and, for free nodes a, ``-sum_b K_ab d_b`` into
+    ``lift``, where ``prescribed_step`` d is the motion of the fixed nodes (zero on free nodes). With
+    ``with_hessian == 0`` only the gradient is computed."""
+    tid = wp.tid()
+    env = tid // num_tets
+    t = tid - env * num_tets
+    base = env * num_nodes
+    tet = tets[t]
+    f = deformation_gradient(x, base, tet, dm_inv[t])
+    p = snh_stress(f, mu, lam, alpha) * rest_volume[t]
+    r0, r1, r2, r3 = node_gradient_rows(dm_inv[t])
+    wp.atomic_add(gradient, base + tet[0], p * r0)
+    wp.atomic_add(gradient, base + tet[1], p * r1)
+    wp.atomic_add(gradient, base + tet[2], p * r2)
+    wp.atomic_add(gradient, base + tet[3], p * r3)
+    if with_hessian == 0:
+        return
+    k = snh_projected_hessian(f, dm_inv[t], rest_volume[t], mu, lam, alpha)
+    d = vec12d()
+    for a in range(4):
+        step = prescribed_step[base + tet[a]]
+        for i in range(3):
+            d[3 * a + i] = step[i]
+    kd = k * d
+    for a in range(4):
+        if fixed[tet[a]] == 0:
+            wp.atomic_sub(lift, base + tet[a], wp.vec3d(kd[3 * a], kd[3 * a + 1], kd[3 * a + 2]))
+            for b in range(4):
+                if fixed[tet[b]] == 0:
+                    block = wp.mat33d()
+                    for i in range(3):
+                        for ib in range(3):
+                            block[i, ib] = k[3 * a + i, 3 * b + ib]
+                    wp.atomic_add(values, block_index[t, 4 * a + b] + env * blocks_per_env, block)

@@ -1,0 +1,114 @@
+"""Linear solvers for the Newton system K dx = rhs (K: symmetric positive definite BSR, 3x3 blocks).
+
+All go through libraries: ``warp_cg`` is ``warp.optim.linear.cg`` with a block-Jacobi preconditioner (any
+device); ``scipy_cg`` is SciPy's CG with the same preconditioner and ``scipy_direct`` SciPy's sparse LU
+(SuperLU), both on zero-copy numpy views of the CPU arrays. ``tools/bench_softbody.py`` measures them on the
+same systems; :data:`DEFAULT_CPU_SOLVER` is the fastest there.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+import warp as wp
+import warp.optim.linear as wol
+import warp.sparse as wps
+
+LINEAR_SOLVERS = ("warp_cg", "scipy_cg", "scipy_direct")
+DEFAULT_CPU_SOLVER = "scipy_cg"
+DEFAULT_CUDA_SOLVER = "warp_cg"
+
+
+class LinearSolver(Protocol):
+    def solve(self, matrix: wps.BsrMatrix, rhs: wp.array, x: wp.array, rtol: float) -> int:
+        """Overwrite ``x`` (also the initial guess) with the solution to relative residual ``rtol``;
+        return the iteration count (0 for a direct solve)."""
+
+
+class WarpCG:
+    """``warp.optim.linear.cg`` with a block-Jacobi preconditioner. Warp stops on the preconditioned
+    residual, which can be far below the true one; so the true relative residual is checked after each run
+    and CG continues with a tolerance tightened by the observed gap (at most a few restarts)."""
+
+    def __init__(self, max_iterations: int, restarts: int = 4):
+        self.max_iterations = max_iterations
+        self.restarts = restarts
+
+    def solve(self, matrix, rhs, x, rtol):
+        precond = wol.preconditioner(matrix, "block_jacobi_direct")
+        rhs_norm = max(float(wp.utils.array_inner(rhs, rhs)) ** 0.5, 1e-300)
+        residual = wp.empty_like(rhs)
+        tol, total = rtol, 0
+        for _ in range(self.restarts):
+            iterations, _, _ = wol.cg(matrix, rhs, x, tol=tol, maxiter=self.max_iterations, M=precond,
+                                      check_every=10)
+            total += int(iterations)
+            wp.copy(residual, rhs)
+            wps.bsr_mv(matrix, x, residual, alpha=-1.0, beta=1.0)
+            achieved = float(wp.utils.array_inner(residual, residual)) ** 0.5 / rhs_norm
+            if achieved <= rtol:
+                break
+            tol = max(tol * 0.5 * rtol / achieved, 1e-14)
+        return total
+
+
+def scipy_view(matrix: wps.BsrMatrix) -> sp.bsr_matrix:
+    """Zero-copy SciPy view of a CPU ``warp.sparse`` BSR matrix of 3x3 blocks."""
+    nnz = matrix.nnz
+    data = matrix.values.numpy()[:nnz].reshape(nnz, 3, 3)
+    return sp.bsr_matrix((data, matrix.columns.numpy()[:nnz], matrix.offsets.numpy()[: matrix.nrow + 1]),
+                         shape=matrix.shape, copy=False)
+
+
+def block_jacobi(a: sp.bsr_matrix) -> sp.bsr_matrix:
+    """Block-diagonal inverse of the 3x3 diagonal blocks of ``a``, as a BSR matrix."""
+    n = a.shape[0] // 3
+    rows = np.repeat(np.arange(n), np.diff(a.indptr))
+    diag = a.data[rows == a.indices]
+    return sp.bsr_matrix((np.linalg.inv(diag), np.arange(n), np.arange(n + 1)), shape=a.shape)
+
+
+class ScipyCG:
+    """``scipy.sparse.linalg.cg`` with a block-Jacobi preconditioner."""
+
+    def __init__(self, max_iterations: int):
+        self.max_iterations = max_iterations
+
+    def solve(self, matrix, rhs, x, rtol):
+        a = scipy_view(matrix)
+        b = rhs.numpy().reshape(-1)
+        out = x.numpy().reshape(-1)
+        count = [0]
+
+        def tick(_):
+            count[0] += 1
+
+        solution, _ = spla.cg(a, b, x0=out.copy(), rtol=rtol, maxiter=self.max_iterations,
+                              M=block_jacobi(a), callback=tick)
+        out[:] = solution
+        return count[0]
+
+
+class ScipyDirect:
+    """SciPy's sparse LU (SuperLU) factorisation and solve."""
+
+    def solve(self, matrix, rhs, x, rtol):
+        x.numpy().reshape(-1)[:] = spla.spsolve(scipy_view(matrix).tocsc(), rhs.numpy().reshape(-1))
+        return 0
+
+
+def make_linear_solver(name: str, device, max_iterations: int) -> LinearSolver:
+    """Solver ``name`` (one of :data:`LINEAR_SOLVERS`, or ``"auto"``: the default of the device)."""
+    is_cuda = wp.get_device(device).is_cuda
+    if name == "auto":
+        name = DEFAULT_CUDA_SOLVER if is_cuda else DEFAULT_CPU_SOLVER
+    if name not in LINEAR_SOLVERS:
+        raise ValueError(f"unknown linear solver {name!r}; choose one of {LINEAR_SOLVERS} or 'auto'")
+    if is_cuda and name != "warp_cg":
+        raise ValueError(f"linear solver {name!r} runs on the CPU only; use 'warp_cg' on {device}")
+    if name == "warp_cg":
+        return WarpCG(max_iterations)
+    return ScipyCG(max_iterations) if name == "scipy_cg" else ScipyDirect()

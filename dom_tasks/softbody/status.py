@@ -1,0 +1,36 @@
+"""The report of one :meth:`~dom_tasks.softbody.sim.SoftBodySim.solve` call."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SolveStatus:
+    """Outcome of a solve, per env where an array.
+
+    Attributes:
+        converged: (num_envs,) bool; an env that did not converge kept its previous state.
+        residual: (num_envs,) float64 final relative force residual (NaN only if the solve produced NaN).
+        min_volume_ratio: (num_envs,) float64 smallest tet V / V0 of the state kept.
+        iterations: Newton iterations, summed over sub-steps.
+        linear_iterations: CG iterations, summed over Newton steps (0 for a direct solver).
+        substeps: number of sub-steps the grasp motion was split into.
+        wall_time: seconds spent in the solve.
+        message: empty when all converged, else why not.
+    """
+
+    converged: np.ndarray
+    residual: np.ndarray
+    min_volume_ratio: np.ndarray
+    iterations: int
+    linear_iterations: int
+    substeps: int
+    wall_time: float
+    message: str = ""
+
+    @property
+    def all_converged(self) -> bool:
+        return bool(np.all(self.converged))

@@ -1,0 +1,177 @@
+"""Benchmark the quasi-static soft-body solver on the three task sponges (and Newton's VBD beside it).
+
+For each preset at its default resolution: the sponge is grasped at two ends and settled under gravity,
+then driven through a sequence of control steps that move one grasp 1.5 mm each (a typical step). Reported
+per step: median wall ms per ``solve``, Newton and CG iterations, final residual, and the max node distance
+(mm) to a tightly converged equilibrium. On the CPU each linear solver is measured on the same steps. With
+``newton`` installed, SolverVBD (dynamic, 10 iterations per substep) runs the same step from the same state
+and reports the wall time it needs to come as close to the tight equilibrium as our default solve did (or
+what it reached within a time cap). Prints a table and writes JSON.
+
+    .venv/bin/python tools/bench_softbody.py [--device cpu|cuda:0] [--num-envs 1 64] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+import warp as wp
+
+from dom_tasks.softbody import SoftBodySim, SolverSettings, sponge_l, sponge_slit, sponge_square_hole
+from dom_tasks.softbody.linear_solvers import LINEAR_SOLVERS
+
+IDENTITY = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+STEP = 0.0015  # m per control step
+PRESETS = {"slit": sponge_slit, "square_hole": sponge_square_hole, "L": sponge_l}
+
+
+def grasp_regions(name, mesh):
+    if name == "L":  # the far ends of the two arms
+        return mesh.end_nodes(axis=0, side=+1, width=0.015), mesh.end_nodes(axis=1, side=+1, width=0.015)
+    return mesh.end_nodes(axis=0, side=-1, width=0.015), mesh.end_nodes(axis=0, side=+1, width=0.015)
+
+
+def make_sim(name, device, num_envs, settings):
+    mesh = PRESETS[name]()
+    sim = SoftBodySim(mesh, device=device, num_envs=num_envs, settings=settings)
+    for nodes in grasp_regions(name, mesh):
+        sim.add_grasp(nodes, IDENTITY)
+    return sim
+
+
+def step_targets(num_envs, steps):
+    """(steps, num_envs, 2, 7): grasp 1 moves 1.5 mm per step along a fixed oblique direction."""
+    direction = np.array([0.8, 0.0, 0.6])
+    targets = np.tile(np.stack([IDENTITY, IDENTITY]), (steps, num_envs, 1, 1))
+    targets[:, :, 1, :3] += (np.arange(1, steps + 1) * STEP)[:, None, None] * direction
+    return targets
+
+
+def run_steps(sim, targets):
+    rows = []
+    for target in targets:
+        status = sim.solve(target)
+        rows.append((status.wall_time, status.iterations, status.linear_iterations,
+                     float(status.residual.max()), status.all_converged))
+    return rows
+
+
+def bench_preset(name, device, num_envs, steps, solvers):
+    results = []
+    targets = step_targets(num_envs, steps)
+    tight = make_sim(name, device, 1, SolverSettings(residual_tol=1e-10, linear_rtol_min=1e-10,
+                                                     predictor_rtol=1e-10, linear_solver="auto"))
+    tight.solve(np.stack([IDENTITY, IDENTITY])[None])
+    tight_states = []
+    for target in targets[:, :1]:
+        tight.solve(target)
+        tight_states.append(tight.positions[0])
+    for solver in solvers:
+        sim = make_sim(name, device, num_envs, SolverSettings(linear_solver=solver))
+        sim.solve(np.tile(np.stack([IDENTITY, IDENTITY]), (num_envs, 1, 1)))  # settle under gravity
+        rows, errors = [], []
+        for target, reference in zip(targets, tight_states, strict=True):
+            rows += run_steps(sim, [target])
+            errors.append(np.abs(sim.positions[0] - reference).max() * 1e3)
+        times = np.array([r[0] for r in rows]) * 1e3
+        results.append({
+            "preset": name, "device": str(device), "num_envs": num_envs, "linear_solver": solver,
+            "nodes": sim.num_nodes, "tets": sim.num_tets, "median_ms": float(np.median(times)),
+            "max_ms": float(times.max()), "newton_iterations": float(np.mean([r[1] for r in rows])),
+            "cg_iterations": float(np.mean([r[2] for r in rows])), "residual": float(max(r[3] for r in rows)),
+            "all_converged": all(r[4] for r in rows), "max_error_mm": float(max(errors)),
+        })
+    return results, tight_states, targets
+
+
+def bench_vbd(name, start_positions, target, reference, accuracy_mm, time_cap_s=5.0):
+    """Newton SolverVBD from ``start_positions`` (N, 3) with the grasp nodes moved to ``target``'s poses:
+    wall seconds until its max node error to ``reference`` is at most ``accuracy_mm`` (or the cap)."""
+    import newton
+
+    mesh = PRESETS[name]()
+    sim = make_sim(name, "cpu", 1, None)
+    mu, lam = sim.material.lame_linear
+    builder = newton.ModelBuilder(up_axis=newton.Axis.Z, gravity=(0.0, 0.0, -9.81))
+    builder.add_soft_mesh(pos=wp.vec3(0.0, 0.0, 0.0), rot=wp.quat_identity(), scale=1.0, vel=wp.vec3(0.0, 0.0, 0.0),
+                          vertices=[wp.vec3(*v) for v in start_positions], indices=mesh.tets.ravel().tolist(),
+                          density=sim.material.density, k_mu=mu, k_lambda=lam, k_damp=0.0)
+    grasped = np.concatenate(grasp_regions(name, mesh))
+    for i in grasped:
+        builder.particle_mass[int(i)] = 0.0
+    builder.color()
+    model = builder.finalize(device="cpu")
+    solver = newton.solvers.SolverVBD(model, iterations=10)
+    state_in, state_out, control = model.state(), model.state(), model.control()
+    sim.set_positions(start_positions[None])
+    sim.solve(np.stack([IDENTITY, IDENTITY])[None])
+    sim.solve(target[None])
+    goal = sim.positions[0]
+    q = state_in.particle_q.numpy()
+    q[grasped] = goal[grasped]
+    state_in.particle_q.assign(q)
+    state_out.particle_q.assign(q)
+    dt, substeps_per_check = 1.0 / 600.0, 10
+    warm_in, warm_out = model.state(), model.state()  # compile VBD's kernels outside the timing
+    solver.step(warm_in, warm_out, control, None, dt)
+    elapsed, error = 0.0, np.inf
+    while elapsed < time_cap_s:
+        start = time.perf_counter()
+        for _ in range(substeps_per_check):
+            solver.step(state_in, state_out, control, None, dt)
+            state_in, state_out = state_out, state_in
+        wp.synchronize()
+        elapsed += time.perf_counter() - start
+        error = np.abs(state_in.particle_q.numpy() - reference).max() * 1e3
+        if error <= accuracy_mm:
+            break
+    return {"vbd_ms": elapsed * 1e3, "vbd_error_mm": float(error), "vbd_reached": bool(error <= accuracy_mm)}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--num-envs", type=int, nargs="+", default=[1])
+    parser.add_argument("--steps", type=int, default=15)
+    parser.add_argument("--presets", nargs="+", default=list(PRESETS))
+    parser.add_argument("--no-vbd", action="store_true")
+    parser.add_argument("--solvers", nargs="+", default=None, help="linear solvers (default: all on CPU)")
+    parser.add_argument("--json", default="bench_softbody.json")
+    args = parser.parse_args()
+    wp.config.quiet = True
+    wp.init()
+    is_cpu = wp.get_device(args.device).is_cpu
+    solvers = args.solvers or (list(LINEAR_SOLVERS) if is_cpu else ["warp_cg"])
+    table = []
+    for name in args.presets:
+        for num_envs in args.num_envs:
+            results, tight_states, targets = bench_preset(name, args.device, num_envs, args.steps, solvers)
+            if is_cpu and num_envs == 1 and not args.no_vbd:
+                best = min(results, key=lambda r: r["median_ms"])
+                try:
+                    previous = tight_states[-2]
+                    best.update(bench_vbd(name, previous, targets[-1, 0], tight_states[-1],
+                                          max(best["max_error_mm"], 1e-3)))
+                except ImportError:  # newton is an optional benchmark extra
+                    best["vbd_ms"] = None
+                    print("newton is not installed (pip install newton): VBD column skipped")
+            table += results
+    header = (f"{'preset':12s} {'dev':6s} {'envs':>5s} {'solver':13s} {'nodes':>6s} {'tets':>6s} {'med ms':>8s} "
+              f"{'max ms':>8s} {'newton':>6s} {'cg':>6s} {'resid':>8s} {'err mm':>8s} {'vbd ms':>8s} {'vbd mm':>8s}")
+    print(header)
+    for r in table:
+        vbd_ms = f"{r['vbd_ms']:8.1f}" if r.get("vbd_ms") is not None else f"{'-':>8s}"
+        vbd_mm = f"{r['vbd_error_mm']:8.3f}" if r.get("vbd_error_mm") is not None else f"{'-':>8s}"
+        print(f"{r['preset']:12s} {r['device']:6s} {r['num_envs']:5d} {r['linear_solver']:13s} {r['nodes']:6d} "
+              f"{r['tets']:6d} {r['median_ms']:8.1f} {r['max_ms']:8.1f} {r['newton_iterations']:6.2f} "
+              f"{r['cg_iterations']:6.0f} {r['residual']:8.1e} {r['max_error_mm']:8.4f} {vbd_ms} {vbd_mm}")
+    with open(args.json, "w") as f:
+        json.dump(table, f, indent=2)
+    print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
