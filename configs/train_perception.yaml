@@ -1,0 +1,24 @@
+# Train a learned keypoint extractor on a dataset file (perception/dataset.py format), e.g.
+#   python tools/train_perception.py dataset=data/task_a.npz perception=keygrid train.steps=500
+# Resume an interrupted run by pointing Hydra at its directory: hydra.run.dir=<that run directory>.
+defaults:
+  - perception: keygrid
+  - _self_
+
+dataset: ???  # path to <name>.npz (with <name>.json beside it)
+seed: 0  # seeds the initial weights and the batch order
+train:  # perception.training.TrainConfig
+  steps: 2000
+  batch_size: 8
+  optimiser: adam
+  lr: 1.0e-3
+  checkpoint_every: 100
+  log_every: 10
+  device: auto
+  progress: true
+
+hydra:
+  run:
+    dir: runs/train/${now:%Y-%m-%d}/${now:%H-%M-%S}_${perception.name}_${dom_run_token:}
+  job:
+    chdir: false

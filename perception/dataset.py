@@ -1,0 +1,98 @@
+"""The perception dataset file: point clouds with the ground-truth material points they were made from.
+
+A dataset is two files side by side:
+
+* ``<name>.npz`` with ``clouds (S, N, 3)`` float32 (camera point clouds, metres), ``material_points (S, P, 3)``
+  float32 (positions of P fixed material points of the same frames, metres, for metrics only) and, for
+  evaluation sets, ``sequence (S,)`` int64 (the sequence each frame belongs to; a sequence's frames are
+  consecutive and in time order) and ``rest_material_points (P, 3)`` float32 (the material points' rest
+  positions, metres);
+* ``<name>.json``: the config that generated it (task, seeds, motion parameters, ...).
+
+:func:`file_hash` (SHA-256 of the ``.npz``) names the data a model was trained on.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+@dataclass
+class CloudDataset:
+    """Clouds and material points of ``S`` frames (see the module docstring for shapes and units)."""
+
+    clouds: np.ndarray
+    material_points: np.ndarray
+    config: dict[str, Any] = field(default_factory=dict)
+    sequence: np.ndarray | None = None
+    rest_material_points: np.ndarray | None = None
+
+    def __post_init__(self):
+        self.clouds = np.asarray(self.clouds, dtype=np.float32)
+        self.material_points = np.asarray(self.material_points, dtype=np.float32)
+        if self.clouds.ndim != 3 or self.clouds.shape[-1] != 3:
+            raise ValueError(f"clouds must be (S, N, 3), got {self.clouds.shape}")
+        if self.material_points.ndim != 3 or self.material_points.shape[::2] != (len(self.clouds), 3):
+            raise ValueError(f"material_points must be ({len(self.clouds)}, P, 3), got {self.material_points.shape}")
+        if not (np.isfinite(self.clouds).all() and np.isfinite(self.material_points).all()):
+            raise ValueError("dataset contains NaN or inf")
+        if self.sequence is not None:
+            self.sequence = np.asarray(self.sequence, dtype=np.int64)
+            if self.sequence.shape != (len(self.clouds),):
+                raise ValueError(f"sequence must be ({len(self.clouds)},), got {self.sequence.shape}")
+            if len(np.unique(self.sequence)) != 1 + np.count_nonzero(np.diff(self.sequence)):
+                raise ValueError("each sequence's frames must be consecutive")
+        if self.rest_material_points is not None:
+            self.rest_material_points = np.asarray(self.rest_material_points, dtype=np.float32)
+            if self.rest_material_points.shape != self.material_points.shape[1:]:
+                raise ValueError(f"rest_material_points must be {self.material_points.shape[1:]}, "
+                                 f"got {self.rest_material_points.shape}")
+
+    def save(self, path: str | Path) -> Path:
+        """Write ``<path>.npz`` and ``<path>.json``; returns the ``.npz`` path."""
+        path = Path(path).with_suffix(".npz")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {"clouds": self.clouds, "material_points": self.material_points}
+        if self.sequence is not None:
+            arrays["sequence"] = self.sequence
+        if self.rest_material_points is not None:
+            arrays["rest_material_points"] = self.rest_material_points
+        np.savez(path, **arrays)
+        path.with_suffix(".json").write_text(json.dumps(self.config, indent=2, sort_keys=True))
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> CloudDataset:
+        """Read a dataset written by :meth:`save` (the ``.json`` may be missing: empty config)."""
+        path = Path(path).with_suffix(".npz")
+        with np.load(path) as data:
+            missing = {"clouds", "material_points"} - set(data.files)
+            if missing:
+                raise ValueError(f"{path} lacks {sorted(missing)}")
+            arrays = {k: data[k] for k in data.files}
+        meta = path.with_suffix(".json")
+        config = json.loads(meta.read_text()) if meta.exists() else {}
+        return cls(config=config, **arrays)
+
+    def sequences(self) -> list[slice]:
+        """The frames of each sequence, in order, as slices; raises ``ValueError`` without ``sequence``."""
+        if self.sequence is None:
+            raise ValueError("dataset has no 'sequence' labels: not an evaluation set")
+        starts = np.flatnonzero(np.diff(self.sequence, prepend=self.sequence[0] - 1))
+        ends = np.append(starts[1:], len(self.sequence))
+        return [slice(int(a), int(b)) for a, b in zip(starts, ends, strict=True)]
+
+
+def file_hash(path: str | Path) -> str:
+    """SHA-256 (hex) of a dataset's ``.npz`` file."""
+    digest = hashlib.sha256()
+    with Path(path).with_suffix(".npz").open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()

@@ -1,0 +1,84 @@
+"""Point-cloud ops against brute-force numpy."""
+
+import numpy as np
+import pytest
+import torch
+
+from perception.ops import ball_query, chamfer_distance, farthest_point_sample, gather, knn, square_distances
+
+RNG = np.random.default_rng(3)
+A = RNG.normal(size=(2, 40, 3)).astype(np.float32)
+B = RNG.normal(size=(2, 25, 3)).astype(np.float32)
+
+
+def brute_d2(a, b):
+    return ((a[:, :, None, :] - b[:, None, :, :]) ** 2).sum(-1)
+
+
+def test_square_distances():
+    np.testing.assert_allclose(square_distances(torch.from_numpy(A), torch.from_numpy(B)).numpy(), brute_d2(A, B),
+                               rtol=1e-5, atol=1e-5)
+
+
+def test_farthest_point_sample_picks_the_farthest_point_each_step():
+    index = farthest_point_sample(torch.from_numpy(A), 10, start=4).numpy()
+    for cloud, chosen in zip(A, index, strict=True):
+        expected = [4]
+        for _ in range(9):
+            gaps = np.min(((cloud[:, None] - cloud[expected][None]) ** 2).sum(-1), axis=1)
+            expected.append(int(np.argmax(gaps)))
+        assert chosen.tolist() == expected
+
+
+def test_farthest_point_sample_rejects_bad_counts():
+    with pytest.raises(ValueError, match="num_samples"):
+        farthest_point_sample(torch.from_numpy(A), 41)
+
+
+def test_gather_matches_fancy_indexing():
+    index = RNG.integers(0, 40, size=(2, 5, 4))
+    got = gather(torch.from_numpy(A), torch.from_numpy(index)).numpy()
+    np.testing.assert_array_equal(got, np.stack([A[b][index[b]] for b in range(2)]))
+
+
+def test_knn_matches_argsort():
+    d2, index = knn(torch.from_numpy(A), torch.from_numpy(B), 5)
+    brute = brute_d2(B, A)
+    order = np.argsort(brute, axis=-1)[..., :5]
+    np.testing.assert_array_equal(index.numpy(), order)
+    np.testing.assert_allclose(d2.numpy(), np.take_along_axis(brute, order, -1), rtol=1e-5, atol=1e-5)
+
+
+def test_ball_query_takes_nearest_inside_radius_and_pads_with_the_nearest():
+    radius, k = 1.0, 6
+    index = ball_query(torch.from_numpy(A), torch.from_numpy(B), radius, k).numpy()
+    d = np.sqrt(brute_d2(B, A))
+    for b in range(2):
+        for m in range(25):
+            inside = [int(i) for i in np.argsort(d[b, m]) if d[b, m, i] <= radius][:k]
+            nearest = int(np.argmin(d[b, m]))
+            assert index[b, m].tolist() == inside + [nearest] * (k - len(inside))
+
+
+def test_chamfer_distance():
+    d2 = brute_d2(A, B)
+    expected = d2.min(2).mean(1) + d2.min(1).mean(1)
+    expected_sqrt = np.sqrt(d2.min(2)).mean(1) + np.sqrt(d2.min(1)).mean(1)
+    a, b = torch.from_numpy(A), torch.from_numpy(B)
+    np.testing.assert_allclose(chamfer_distance(a, b).numpy(), expected, rtol=1e-5)
+    np.testing.assert_allclose(chamfer_distance(a, b, squared=False).numpy(), expected_sqrt, rtol=1e-4)
+    assert chamfer_distance(a, a).abs().max() < 1e-5
+
+
+def test_chamfer_gradient_matches_finite_differences():
+    a = torch.from_numpy(A[:1, :6]).double().requires_grad_()
+    b = torch.from_numpy(B[:1, :5]).double()
+    assert torch.autograd.gradcheck(lambda x: chamfer_distance(x, b, squared=False), (a,))
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_ops_agree_on_cuda():
+    a, b = torch.from_numpy(A), torch.from_numpy(B)
+    assert torch.equal(farthest_point_sample(a.cuda(), 10).cpu(), farthest_point_sample(a, 10))
+    assert torch.equal(ball_query(a.cuda(), b.cuda(), 1.0, 6).cpu(), ball_query(a, b, 1.0, 6))
+    torch.testing.assert_close(chamfer_distance(a.cuda(), b.cuda()).cpu(), chamfer_distance(a, b))

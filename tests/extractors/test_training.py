@@ -1,0 +1,63 @@
+"""The training loop: it learns (a small Key-Grid overfits a few clouds), resumes exactly, and logs."""
+
+import csv
+
+import numpy as np
+import pytest
+import torch
+
+from perception.learned import LearnedExtractor
+from perception.training import TrainConfig, train
+
+
+def test_small_keygrid_overfits_a_few_deformed_boxes(build_small, boxes, tmp_path):
+    extractor = build_small("keygrid")
+    clouds = boxes(4, seed=11)
+    history = train(extractor, clouds, TrainConfig(steps=40, batch_size=4, lr=3e-3, log_every=1, progress=False),
+                    tmp_path)
+    first, last = np.mean([h["loss"] for h in history[:3]]), np.mean([h["loss"] for h in history[-3:]])
+    print(f"keygrid loss over 40 steps: {first:.4f} -> {last:.4f}")
+    assert last < 0.6 * first
+    assert history[-1]["reconstruction"] < history[0]["reconstruction"]
+    assert history[-1]["keypoints"] < history[0]["keypoints"]
+
+
+def test_resumed_training_matches_an_uninterrupted_run(build_small, boxes, tmp_path):
+    clouds = boxes(6, seed=12)
+    config = TrainConfig(steps=6, batch_size=2, checkpoint_every=1, log_every=1, progress=False)
+    straight = build_small("skeleton_merger")
+    train(straight, clouds, config, tmp_path / "straight", dataset_hash="h")
+
+    interrupted = build_small("skeleton_merger")
+    train(interrupted, clouds, TrainConfig(**{**vars(config), "steps": 4}), tmp_path / "resumed", dataset_hash="h")
+    resumed = build_small("skeleton_merger")  # fresh weights: the checkpoint must replace them
+    history = train(resumed, clouds, config, tmp_path / "resumed", dataset_hash="h")
+
+    assert [h["step"] for h in history] == list(range(1, 7))
+    for a, b in zip(straight.net.state_dict().values(), resumed.net.state_dict().values(), strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+    with (tmp_path / "resumed" / "log.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["step"]) for r in rows] == list(range(1, 7))
+    saved = LearnedExtractor.load(tmp_path / "resumed" / "extractor.pt")
+    assert saved.dataset_hash == "h"
+    np.testing.assert_array_equal(saved(clouds), resumed(clouds))
+
+
+def test_resuming_with_other_data_or_settings_is_refused(build_small, boxes, tmp_path):
+    clouds = boxes(4)
+    train(build_small("pointnet2"), clouds, TrainConfig(steps=1, batch_size=2, progress=False), tmp_path, "h1")
+    with pytest.raises(ValueError, match="different run"):
+        train(build_small("pointnet2"), clouds, TrainConfig(steps=2, batch_size=2, progress=False), tmp_path, "h2")
+    with pytest.raises(ValueError, match="different run"):
+        train(build_small("pointnet2"), clouds, TrainConfig(steps=2, batch_size=2, lr=0.1, progress=False), tmp_path,
+              "h1")
+
+
+def test_bad_settings_are_rejected(build_small, boxes, tmp_path):
+    with pytest.raises(ValueError, match="at least 2"):
+        train(build_small("keygrid"), boxes(4), TrainConfig(batch_size=1), tmp_path)
+    with pytest.raises(ValueError, match="fewer than one batch"):
+        train(build_small("keygrid"), boxes(3), TrainConfig(batch_size=4), tmp_path)
+    with pytest.raises(ValueError, match="unknown optimiser"):
+        train(build_small("keygrid"), boxes(4), TrainConfig(batch_size=2, optimiser="sgd"), tmp_path)

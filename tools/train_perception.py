@@ -1,0 +1,43 @@
+"""Train a learned keypoint extractor on a dataset file: ``python tools/train_perception.py dataset=PATH.npz``.
+
+Configured by ``configs/train_perception.yaml`` (Hydra; ``perception=keygrid|pointnet2|skeleton_merger``,
+``train.*`` for :class:`perception.training.TrainConfig`). Writes ``checkpoint.pt``, ``log.csv`` and the trained
+``extractor.pt`` into the run directory; rerunning with ``hydra.run.dir=<run directory>`` resumes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import hydra
+import torch
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+import perception
+from dom_tasks.config import CONFIG_DIR, register_resolvers
+from perception.dataset import CloudDataset, file_hash
+from perception.learned import LearnedExtractor
+from perception.training import TrainConfig, train
+
+register_resolvers()
+
+
+@hydra.main(config_path=str(CONFIG_DIR), config_name="train_perception", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    dataset = CloudDataset.load(cfg.dataset)
+    torch.manual_seed(cfg.seed)
+    extractor = perception.make(OmegaConf.to_container(cfg.perception))
+    if not isinstance(extractor, LearnedExtractor):
+        raise ValueError(f"perception={cfg.perception.name} has nothing to train")
+    config = TrainConfig(seed=cfg.seed, **OmegaConf.to_container(cfg.train))
+    print(f"training {cfg.perception.name} on {cfg.dataset}: {dataset.clouds.shape[0]} clouds of "
+          f"{dataset.clouds.shape[1]} points; run directory {run_dir}")
+    history = train(extractor, dataset.clouds, config, run_dir, dataset_hash=file_hash(cfg.dataset))
+    print(f"final loss {history[-1]['loss']:.4f} at step {history[-1]['step']}; "
+          f"extractor saved to {run_dir / 'extractor.pt'}")
+
+
+if __name__ == "__main__":
+    main()
