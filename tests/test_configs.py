@@ -12,6 +12,7 @@ from hydra.errors import ConfigCompositionException, MissingConfigException
 from omegaconf import OmegaConf
 
 import control_plugins
+import dom_tasks.envs  # noqa: F401  (registers the sponge tasks)
 import perception
 from dom_tasks.config import CONFIG_DIR, EXPERIMENT, GROUPS, group_options, register_resolvers
 

@@ -1,0 +1,1 @@
+"""The sponge tasks; ``import dom_tasks.envs`` registers them."""

@@ -1,0 +1,286 @@
+"""Base of the sponge tasks: two UR3s hold a Warp FEM sponge above a table, under a top camera.
+
+Each control step: joint velocities (12,) rad/s -> PhysX moves the arms -> the two TCP poses ->
+``SoftBodySim.solve`` (one quasi-static equilibrium per control step, the paper's Assumption 2; the clamps'
+nodes move rigidly with the TCPs, Assumption 1) -> the sponge's render mesh -> sensors.
+
+Observations follow ManiSkill (``obs_mode="state"`` / ``"pointcloud"`` / ...); privileged ground truth is in
+``info``: ``material_points`` (1, 32, 3) m, the ROI ``features`` (1, 18) and ``target_features``, errors,
+stage, success, whether the FEM converged (its full status, with timings, is ``env.fem_status``). At reset,
+``info`` also holds ``target_cloud`` (M, 3) m (the camera's sponge points at the target, when rendering) and
+``target_material_points``.
+
+Actions: ManiSkill's dict ``{"ur3-0": (6,), "ur3-1": (6,)}`` or a flat (12,) array (left arm first).
+NaN raises ``ValueError``; components beyond the speed limit are clipped and counted in
+``info["clipped_actions"]``.
+"""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+import sapien
+import torch
+from mani_skill.envs.sapien_env import BaseEnv
+from mani_skill.utils.structs.types import SimConfig
+
+from dom_tasks.agents import READY_QPOS, UR3, DualArmLayout, action_dict, flat_qpos, reset_arms, tcp_poses
+from dom_tasks.agents.ur3 import READY_TCP_POSITION
+from dom_tasks.scene.camera import CAMERA_UID, capture_object_cloud, select_points, top_camera_config
+from dom_tasks.scene.sponge_render import SpongeRenderMesh
+from dom_tasks.softbody import NeoHookeanMaterial, SoftBodySim, TablePlane
+from dom_tasks.tasks.placement import place_between_clamps
+from dom_tasks.tasks.spec import SpongeTaskSpec
+from dom_tasks.tasks.targets import ArmIK, offset_pose
+from perception.ops import farthest_point_sample
+
+TABLE_HALF_SIZE = (0.6, 0.4, 0.02)
+"""m: the table top is at z = 0, where the arms' bases stand."""
+
+
+def material_point_ids(mesh, count: int) -> np.ndarray:
+    """Ids ``(count,)`` of the material points: a farthest-point sample of the rest surface nodes, started
+    at the node farthest from their centroid (deterministic)."""
+    surface = mesh.surface_node_ids
+    points = mesh.vertices[surface].astype(np.float64)
+    start = int(np.argmax(np.linalg.norm(points - points.mean(axis=0), axis=1)))
+    return surface[farthest_point_sample(torch.from_numpy(points)[None], count, start)[0].numpy()]
+
+
+class SpongeTaskEnv(BaseEnv):
+    """A dual-UR3 sponge-shaping task; subclasses set :attr:`task_spec` and may add scene objects and checks.
+
+    Task options (keyword arguments of ``gym.make`` besides ManiSkill's own):
+        joint_speed_clip: rad/s, the paper's 0.03.
+        control_freq: Hz (one FEM solve per control step).
+        camera_width, camera_height: top camera resolution, px.
+        fem_device: Warp device of the sponge ("cpu" or "cuda:0").
+        youngs_modulus (Pa), poisson_ratio, density (kg/m^3): the sponge's material.
+        target_scale: multiplies the task's target offsets (0 gives the start as target).
+    """
+
+    SUPPORTED_ROBOTS: ClassVar = [("ur3", "ur3")]
+    SUPPORTED_REWARD_MODES: ClassVar = ("dense", "normalized_dense", "sparse", "none")
+    task_spec: ClassVar[SpongeTaskSpec]
+    success_bonus: ClassVar[float] = 1.0
+    TASK_OPTIONS: ClassVar = dict(joint_speed_clip=0.03, control_freq=10, camera_width=320, camera_height=240,
+                                  fem_device="cpu", youngs_modulus=50e3, poisson_ratio=0.3, density=40.0,
+                                  target_scale=1.0)
+
+    def __init__(self, *args, robot_uids=("ur3", "ur3"), **kwargs):
+        base_options = set(inspect.signature(BaseEnv.__init__).parameters) - {"self", "args", "kwargs"}
+        unknown = set(kwargs) - set(self.TASK_OPTIONS) - base_options
+        if unknown:
+            raise TypeError(
+                f"{type(self).__name__}: unknown option(s) {sorted(unknown)}; task options: "
+                f"{sorted(self.TASK_OPTIONS)}; ManiSkill options: {sorted(base_options)}"
+            )
+        options = {k: kwargs.pop(k, default) for k, default in self.TASK_OPTIONS.items()}
+        self.options = options
+        arm = UR3.with_joint_speed_clip(options["joint_speed_clip"])
+        self.SUPPORTED_ROBOTS = [(arm, arm)]
+        self.material = NeoHookeanMaterial(options["youngs_modulus"], options["poisson_ratio"], options["density"])
+        rest = self.task_spec.make_mesh()
+        spec = self.task_spec
+        left_ids, right_ids = (rest.nodes_in_box(*box) for box in (spec.left_grasp, spec.right_grasp))
+        self.mesh, span, self.rest_to_world = place_between_clamps(rest, left_ids, right_ids, READY_TCP_POSITION[2])
+        self.grasp_ids = (left_ids, right_ids)
+        self.layout = DualArmLayout(separation=span + 2 * READY_TCP_POSITION[0])
+        self.material_ids = material_point_ids(rest, spec.num_material_points)
+        roi_distance = np.linalg.norm(rest.vertices[self.material_ids] - self.task_spec.roi_centre, axis=1)
+        self.roi = np.sort(np.argsort(roi_distance)[: self.task_spec.roi_size])  # indices into the material points
+        self.sponge_sim: SoftBodySim | None = None
+        self._start_positions: np.ndarray | None = None
+        if tuple(robot_uids) != ("ur3", "ur3"):
+            raise ValueError(f"sponge tasks use two UR3s, robot_uids=('ur3', 'ur3'); got {robot_uids}")
+        super().__init__(*args, robot_uids=(arm, arm), **kwargs)
+
+    # ------------------------------------------------------------------ ManiSkill configuration
+    @property
+    def _default_sim_config(self):
+        return SimConfig(sim_freq=10 * self.options["control_freq"], control_freq=self.options["control_freq"])
+
+    @property
+    def _default_sensor_configs(self):
+        return [top_camera_config(self.sponge_centre(), self.task_spec.camera_height,
+                                  self.options["camera_width"], self.options["camera_height"])]
+
+    @property
+    def _default_human_render_camera_configs(self):
+        return [top_camera_config(self.sponge_centre(), 0.6, 512, 384, fov_deg=60.0)]
+
+    def sponge_centre(self) -> np.ndarray:
+        """(3,) world centre of the rest sponge's bounding box, m."""
+        lo, hi = self.mesh.bounds()
+        return (lo + hi) / 2
+
+    # ------------------------------------------------------------------ scene
+    def _load_agent(self, options: dict):
+        super()._load_agent(options, self.layout.base_poses())
+
+    def _load_scene(self, options: dict):
+        builder = self.scene.create_actor_builder()
+        material = sapien.render.RenderMaterial(base_color=[0.55, 0.42, 0.3, 1.0], roughness=0.8)
+        pose = sapien.Pose(p=[0.0, 0.0, -TABLE_HALF_SIZE[2]])
+        builder.add_box_visual(pose, half_size=TABLE_HALF_SIZE, material=material)
+        builder.add_box_collision(pose, half_size=TABLE_HALF_SIZE)
+        builder.initial_pose = sapien.Pose()
+        self.table = builder.build_static(name="table")
+        self._load_task_objects()
+        self.sponge_sim = SoftBodySim(self.mesh, self.material, device=self.options["fem_device"],
+                                      obstacles=(TablePlane(0.0), *self._obstacles()))
+        self.sponge_render = None
+        if self.render_backend_enabled:
+            self.sponge_render = SpongeRenderMesh(self.scene.sub_scenes[0], self.mesh.surface_faces_local())
+            self.sponge_render.update(self.sponge_sim.surface_vertices()[0])
+
+    def _load_task_objects(self) -> None:
+        """Hook: add the task's own scene objects (the marker, the block)."""
+
+    def _obstacles(self) -> tuple:
+        """Hook: static contact obstacles of the task for the FEM (besides the table)."""
+        return ()
+
+    # ------------------------------------------------------------------ episodes
+    def reset(self, seed=None, options=None):
+        gym.Env.reset(self, seed=seed if isinstance(seed, int) else None)  # gymnasium's np_random, as checkers expect
+        return super().reset(seed=seed, options=options)
+
+    def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
+        start_qpos = np.concatenate([READY_QPOS, READY_QPOS])
+        reset_arms(self.agent, start_qpos, self.layout)
+        sim = self.sponge_sim
+        if self._start_positions is None:
+            poses = tcp_poses(self.agent)[0].cpu().numpy()
+            for ids, pose in zip(self.grasp_ids, poses, strict=True):
+                sim.add_grasp(ids, pose)
+            status = sim.solve(poses[None])
+            if not status.converged.all():
+                raise RuntimeError(f"the sponge found no equilibrium at the start pose: {status}")
+            self._start_positions = sim.positions
+        sim.reset()
+        sim.set_positions(self._start_positions)
+        self._iks = [ArmIK(arm, pose) for arm, pose in zip(self.agent.agents, self.layout.base_poses(), strict=True)]
+        self.targets = [self._stage_target(stage, start_qpos) for stage in self.task_spec.stages]
+        reset_arms(self.agent, start_qpos, self.layout)
+        sim.reset()
+        sim.set_positions(self._start_positions)
+        self._update_render()
+        self.stage = 0
+        self.clipped_actions = 0
+        self.fem_status = None
+
+    def _stage_target(self, stage, start_qpos: np.ndarray) -> dict[str, Any]:
+        """Sample the stage's TCP targets, solve IK, and record the sponge's equilibrium there."""
+        rng, scale = self._episode_rng, self.options["target_scale"]
+        qpos, poses = [], []
+        for index, (ik, offsets) in enumerate(zip(self._iks, (stage.left, stage.right), strict=True)):
+            arm_start = start_qpos[6 * index: 6 * index + 6]
+            offset, yaw = offsets.sample(rng, scale)
+            target = offset_pose(ik.tcp_pose(arm_start), offset, yaw)
+            qpos.append(ik.solve(target, arm_start))
+            poses.append(np.concatenate([target.p, target.q]))
+        qpos = np.concatenate(qpos)
+        reset_arms(self.agent, qpos, self.layout)
+        status = self.sponge_sim.solve(np.stack(poses)[None])
+        if not status.converged.all():
+            raise RuntimeError(f"the sponge found no equilibrium at the {stage.name} target: {status}")
+        target = dict(name=stage.name, qpos=qpos, tcp_poses=np.stack(poses),
+                      material_points=self.sponge_sim.positions[0, self.material_ids].astype(np.float32))
+        if self.render_backend_enabled:
+            self._update_render()
+            target["cloud"], target["rgb"] = capture_object_cloud(self.scene.sensors[CAMERA_UID],
+                                                                  self.sponge_render.segmentation_id)
+        return target
+
+    @property
+    def render_backend_enabled(self) -> bool:
+        """Whether this env renders (``render_backend`` is not ``"none"``)."""
+        return self.backend.render_device is not None
+
+    def _update_render(self) -> None:
+        if self.sponge_render is not None:
+            self.sponge_render.update(self.sponge_sim.surface_vertices()[0])
+            self.scene.update_render(update_sensors=True, update_human_render_cameras=False)
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, action):
+        if action is not None:
+            flat = torch.cat([torch.as_tensor(a) for a in action.values()], -1) if isinstance(action, dict) \
+                else torch.as_tensor(action, dtype=torch.float32)
+            if not torch.isfinite(flat).all():
+                raise ValueError(f"action contains NaN or inf: {action}")
+            self.clipped_actions += int((flat.abs() > self.options["joint_speed_clip"]).sum())
+            if not isinstance(action, dict):
+                action = action_dict(self.agent, flat)
+        return super().step(action)
+
+    def _after_control_step(self):
+        poses = tcp_poses(self.agent).cpu().numpy()
+        self.fem_status = self.sponge_sim.solve(poses)
+        if self.sponge_render is not None:
+            self.sponge_render.update(self.sponge_sim.surface_vertices()[0])
+        if self.stage + 1 < len(self.targets) and self._error()[1] < self.task_spec.success_threshold:
+            self.stage += 1
+
+    # ------------------------------------------------------------------ evaluation
+    def material_points(self) -> np.ndarray:
+        """(32, 3) current positions of the material points, m."""
+        return self.sponge_sim.positions[0, self.material_ids].astype(np.float32)
+
+    def _error(self) -> tuple[np.ndarray, float]:
+        """ROI error (6, 3) m against the current stage's target, and its norm."""
+        error = self.material_points()[self.roi] - self.targets[self.stage]["material_points"][self.roi]
+        return error, float(np.linalg.norm(error))
+
+    def task_success(self, stage_reached: bool) -> bool:
+        """Hook: the task's own success condition on top of the features (Task A: the marker is seen)."""
+        return stage_reached
+
+    def evaluate(self) -> dict:
+        error, norm = self._error()
+        stage_reached = norm < self.task_spec.success_threshold
+        last_stage = self.stage == len(self.targets) - 1
+        status = self.fem_status
+        info = dict(
+            stage=torch.tensor([self.stage]),
+            error_norm=torch.tensor([norm]),
+            axis_error=torch.from_numpy(np.abs(error).max(axis=0))[None],
+            stage_success=torch.tensor([stage_reached]),
+            success=torch.tensor([last_stage and self.task_success(stage_reached)]),
+            material_points=torch.from_numpy(self.material_points())[None],
+            features=torch.from_numpy(self.material_points()[self.roi].reshape(-1))[None],
+            target_features=torch.from_numpy(self.targets[self.stage]["material_points"][self.roi].reshape(-1))[None],
+            q=flat_qpos(self.agent),
+            clipped_actions=torch.tensor([self.clipped_actions]),
+            fem_converged=torch.tensor([True if status is None else bool(status.converged.all())]),
+        )
+        return info
+
+    def get_info(self) -> dict:
+        info = super().get_info()
+        if int(self.elapsed_steps[0]) == 0:
+            target = self.targets[self.stage]
+            info["target_material_points"] = torch.from_numpy(target["material_points"])[None]
+            if "cloud" in target:
+                info["target_cloud"] = target["cloud"]
+        return info
+
+    def _get_obs_extra(self, info: dict):
+        return dict(tcp_pose=tcp_poses(self.agent).reshape(-1, 14), stage=torch.tensor([[float(self.stage)]]))
+
+    def sponge_cloud(self, obs: dict) -> np.ndarray:
+        """The sponge's camera points (M, 3) m from a ``pointcloud`` observation (one env)."""
+        cloud = obs["pointcloud"]
+        return select_points(cloud["xyzw"][0], cloud["segmentation"][0], self.sponge_render.segmentation_id)
+
+    # ------------------------------------------------------------------ rewards
+    def compute_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
+        """Minus the feature error norm (m), plus :attr:`success_bonus` on success."""
+        return -info["error_norm"].float() + self.success_bonus * info["success"].float()
+
+    def compute_normalized_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
+        return self.compute_dense_reward(obs, action, info) / self.success_bonus

@@ -1,0 +1,61 @@
+"""Task B, ``DOM-SquareGrab-v1``: open the sponge's square hole, then lower and close it around a block.
+
+Stage 1 ("open") pulls the short ends apart so the 5 cm hole widens; stage 2 ("grab") lowers the sponge so
+the rigid 4 cm block standing on the table passes into the hole, and brings the ends back together so the
+hole closes around it. The block is a static contact obstacle of the FEM. ``info["stage"]`` reports the
+stage; the stage switches when the stage-1 features are within ``success_threshold`` of their target.
+"""
+
+from __future__ import annotations
+
+import sapien
+from mani_skill.utils.registration import register_env
+
+from dom_tasks.softbody import StaticBox, sponge_square_hole
+from dom_tasks.tasks.spec import SpongeTaskSpec, StageSpec, TcpOffsetRange
+from dom_tasks.tasks.sponge_env import SpongeTaskEnv
+
+BLOCK_HALF_SIZE = (0.02, 0.02, 0.035)
+"""m: a 4 x 4 x 7 cm block standing on the table under the hole (its top 1 cm below the sponge)."""
+
+HOLE_CENTRE = (0.005, 0.0, 0.0)
+"""m, rest frame: the 5 cm hole snapped to the 1 cm voxels spans x in [-2, 3] cm."""
+
+SQUARE_GRAB = SpongeTaskSpec(
+    make_mesh=sponge_square_hole,
+    left_grasp=((-1.0, -1.0, -1.0), (-0.06, 1.0, 1.0)),
+    right_grasp=((0.06, -1.0, -1.0), (1.0, 1.0, 1.0)),
+    roi_centre=(HOLE_CENTRE[0], HOLE_CENTRE[1], 0.04),
+    stages=(
+        StageSpec("open", left=TcpOffsetRange((-0.022, -0.004, -0.004), (-0.016, 0.004, 0.004)),
+                  right=TcpOffsetRange((0.016, -0.004, -0.004), (0.022, 0.004, 0.004))),
+        StageSpec("grab", left=TcpOffsetRange((-0.006, -0.003, -0.036), (-0.002, 0.003, -0.030)),
+                  right=TcpOffsetRange((0.002, -0.003, -0.036), (0.006, 0.003, -0.030))),
+    ),
+    success_threshold=0.015,
+    max_episode_steps=1200,
+)
+
+
+@register_env("DOM-SquareGrab-v1", max_episode_steps=SQUARE_GRAB.max_episode_steps)
+class SquareGrabEnv(SpongeTaskEnv):
+    """Task B: square-hole sponge, a block on the table, two stages (open, grab)."""
+
+    task_spec = SQUARE_GRAB
+
+    def block_centre(self) -> tuple[float, float, float]:
+        """World centre of the block, m: on the table under the hole's centre."""
+        hole = self.rest_to_world(HOLE_CENTRE)
+        return (float(hole[0]), float(hole[1]), BLOCK_HALF_SIZE[2])
+
+    def _load_task_objects(self) -> None:
+        builder = self.scene.create_actor_builder()
+        material = sapien.render.RenderMaterial(base_color=[0.2, 0.35, 0.7, 1.0], roughness=0.6)
+        builder.add_box_visual(half_size=BLOCK_HALF_SIZE, material=material)
+        builder.add_box_collision(half_size=BLOCK_HALF_SIZE)
+        builder.initial_pose = sapien.Pose(p=self.block_centre())
+        self.block = builder.build_static(name="block")
+
+    def _obstacles(self) -> tuple:
+        centre = self.block_centre()
+        return (StaticBox(center=centre, half_extents=BLOCK_HALF_SIZE),)

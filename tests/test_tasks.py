@@ -1,0 +1,125 @@
+"""The three sponge tasks: env checkers, a scripted Task A episode, targets, bad input, reproducibility."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium.utils.env_checker import check_env
+from mani_skill.utils.wrappers.gymnasium import CPUGymWrapper
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import dom_tasks.envs  # noqa: F401  (registers the tasks)
+from dom_tasks.agents import FlatDualArmAction
+from dom_tasks.scene.aruco import detect_marker
+from dom_tasks.tasks.letter_shape import LetterShapeEnv
+from dom_tasks.tasks.slit_open import MARKER_ID, SlitOpenEnv
+from dom_tasks.tasks.square_grab import SquareGrabEnv
+
+STATE = dict(obs_mode="state", sim_backend="physx_cpu", render_backend="none")
+CAMERA = dict(obs_mode="pointcloud", sim_backend="physx_cpu", render_backend="sapien_cpu")
+
+
+@pytest.mark.parametrize("task", [SlitOpenEnv, SquareGrabEnv, LetterShapeEnv])
+def test_env_checkers_pass_with_state_obs_and_flat_actions(task):
+    env = FlatDualArmAction(CPUGymWrapper(task(**STATE)))
+    try:
+        assert env.action_space.shape == (12,)
+        np.testing.assert_allclose(env.action_space.high, 0.03)
+        check_env(env, skip_render_check=True)
+        sb3_check_env(env, warn=False)
+    finally:
+        env.close()
+
+
+def slit_gap(env) -> float:
+    """Opening of Task A's slit at its mouth (top face), m: x distance between the two cut faces' nodes."""
+    rest = env.mesh.vertices
+    lo, hi = env.mesh.bounds()
+    x_slit = env.rest_to_world(np.zeros(3))[0]
+    mouth = np.flatnonzero((np.abs(rest[:, 0] - x_slit) < 1e-5) & (np.abs(rest[:, 1] - lo[1]) < 1e-5)
+                           & (np.abs(rest[:, 2] - hi[2]) < 1e-5))
+    assert len(mouth) == 2, "the slit's mouth has one duplicated node pair on the top face"
+    positions = env.sponge_sim.positions[0, mouth]
+    return float(abs(positions[0, 0] - positions[1, 0]))
+
+
+def test_scripted_arms_moving_apart_open_the_slit_and_reveal_the_marker():
+    env = gym.make("DOM-SlitOpen-v1", **CAMERA)
+    try:
+        obs, info = env.reset(seed=0)
+        task = env.unwrapped
+        start_cloud = task.sponge_cloud(obs)
+        assert not task.task_success(True), "the marker must be hidden under the closed sponge"
+        assert detect_marker(task.targets[0]["rgb"], MARKER_ID), "the target's camera frame shows the marker"
+        q0, q_target = info["q"][0].numpy(), task.targets[0]["qpos"]
+        duration = np.abs(q_target - q0).max() / 0.03  # s, straight joint-space line at the speed limit
+        steps = int(np.ceil(duration / task.control_timestep))
+        q_dot = (q_target - q0) / (steps * task.control_timestep)
+        gaps = [slit_gap(task)]
+        for _ in range(steps + 5):
+            obs, reward, terminated, truncated, info = env.step(q_dot if len(gaps) <= steps else np.zeros(12))
+            gaps.append(slit_gap(task))
+        assert gaps[-1] > gaps[0] + 0.03
+        assert np.all(np.diff(gaps[: steps + 1]) > -1e-4), "the gap grows monotonically while the arms pull"
+        assert info["error_norm"].item() < task.task_spec.success_threshold
+        assert task.task_success(True), "ArUco marker not detected in the camera image with the slit open"
+        assert bool(info["success"].item())
+        end_cloud = task.sponge_cloud(obs)
+        assert end_cloud[:, 0].max() - end_cloud[:, 0].min() > start_cloud[:, 0].max() - start_cloud[:, 0].min()
+        assert info["clipped_actions"].item() == 0
+    finally:
+        env.close()
+
+
+def test_targets_are_reachable_equilibria_and_reported_at_reset():
+    env = gym.make("DOM-SquareGrab-v1", **CAMERA)
+    try:
+        obs, info = env.reset(seed=3)
+        task = env.unwrapped
+        assert [t["name"] for t in task.targets] == ["open", "grab"]
+        assert info["target_cloud"].shape[1] == 3 and len(info["target_cloud"]) > 1000
+        np.testing.assert_allclose(info["target_material_points"][0].numpy(), task.targets[0]["material_points"])
+        assert info["stage"].item() == 0 and info["features"].shape == (1, 18)
+        for target in task.targets:  # IK really reaches the sampled TCP poses
+            for index, ik in enumerate(task._iks):
+                reached = ik.tcp_pose(target["qpos"][6 * index: 6 * index + 6])
+                np.testing.assert_allclose(reached.p, target["tcp_poses"][index, :3], atol=1e-4)
+        grab = task.targets[1]["material_points"]
+        assert grab[:, 2].min() > -1e-3, "the sponge stays above the table at the grab target"
+    finally:
+        env.close()
+
+
+def test_same_seed_gives_the_same_targets_and_observations():
+    runs = []
+    for _ in range(2):
+        env = gym.make("DOM-LetterShape-v1", **STATE)
+        obs, info = env.reset(seed=11)
+        obs2, *_ = env.step(np.full(12, 0.01))
+        runs.append((info["target_material_points"].numpy(), obs.numpy(), obs2.numpy()))
+        env.close()
+    for first, second in zip(*runs, strict=True):
+        np.testing.assert_array_equal(first, second)
+    env = gym.make("DOM-LetterShape-v1", **STATE)
+    _, other = env.reset(seed=12)
+    env.close()
+    assert not np.allclose(other["target_material_points"].numpy(), runs[0][0])
+
+
+def test_bad_actions_and_options():
+    env = gym.make("DOM-SlitOpen-v1", **STATE)
+    try:
+        env.reset(seed=0)
+        with pytest.raises(ValueError, match="NaN"):
+            env.step(np.r_[np.zeros(11), np.nan])
+        with pytest.raises(ValueError, match=r"shape \(12,\)"):
+            env.step(np.zeros(5))
+        _, _, _, _, info = env.step(np.r_[np.full(3, 1.0), np.zeros(9)])
+        assert info["clipped_actions"].item() == 3
+        q = info["q"][0].numpy()
+        _, _, _, _, info = env.step(torch.zeros(12))
+        assert np.abs(info["q"][0].numpy() - q).max() < 0.03 * 0.1 + 1e-4  # the clip held: <= 0.03 rad/s
+    finally:
+        env.close()
+    with pytest.raises(TypeError, match=r"unknown option\(s\) \['stifness'\]; task options: .*youngs_modulus"):
+        gym.make("DOM-SlitOpen-v1", stifness=3, **STATE)
