@@ -1,18 +1,22 @@
-# The default experiment: one option from each group. Override on the command line, e.g.
-#   python tools/run.py task=pick_cube_camera controller=hold steps=20
+# The default experiment: one option from each group, run over seeded trials. Override on the command line:
+#   python tools/run.py task=square_grab perception=oracle controller=pinv_p trials=3
 defaults:
-  - task: pick_cube_camera
+  - task: slit_open
   - perception: oracle
-  - controller: hold
+  - controller: ppc
   - _self_
 
-seed: 0
-steps: 10  # control steps to run
+seed: 0                 # trial i uses seed + i
+trials: 5
+duration_s: ${task.duration_s}  # longest trial, s
+hold_s: 2.0             # a trial ends once the task has succeeded for this long, s
+calibration_samples: 100  # random motions near the start, for controllers that need a Jacobian
+resume: null            # a run directory to resume: finished trials are kept, the others run
 
 hydra:
   run:
     # A new directory per run (date, time, and a token unique to the process): nothing is overwritten.
-    dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${task.name}_${controller.name}_${dom_run_token:}
+    dir: ${dom_run_dir:${resume},runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${task.name}_${perception.name}_${controller.name}_${dom_run_token:}}
   sweep:
     dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_multirun_${dom_run_token:}
     subdir: ${hydra.job.num}

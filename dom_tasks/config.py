@@ -23,10 +23,16 @@ def run_token() -> str:
     return secrets.token_hex(3)
 
 
+def run_dir(resume: str | None, new: str) -> str:
+    """The run directory: ``resume`` when resuming a run, else the ``new`` one."""
+    return resume if resume else new
+
+
 def register_resolvers() -> None:
-    """Register ``${dom_run_token:}`` with OmegaConf (idempotent)."""
-    if not OmegaConf.has_resolver("dom_run_token"):
-        OmegaConf.register_new_resolver("dom_run_token", run_token)
+    """Register ``${dom_run_token:}`` and ``${dom_run_dir:resume,new}`` with OmegaConf (idempotent)."""
+    for name, resolver in (("dom_run_token", run_token), ("dom_run_dir", run_dir)):
+        if not OmegaConf.has_resolver(name):
+            OmegaConf.register_new_resolver(name, resolver)
 
 
 def group_options(group: str) -> list[str]:

@@ -8,6 +8,7 @@ without being edited. Entry points are loaded lazily, the first time a name is l
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable, Mapping
 from importlib.metadata import entry_points
 from typing import Any, Generic, TypeVar
@@ -60,7 +61,14 @@ class Registry(Generic[T]):
         else:
             raise TypeError(f"{self.family} spec must be a name or a mapping, got {type(spec).__name__}")
         params.update(kwargs)
-        return self.get(name)(**params)
+        factory = self.get(name)
+        try:
+            inspect.signature(factory).bind(**params)
+        except TypeError as err:
+            accepted = [p for p in inspect.signature(factory).parameters if p not in ("args", "kwargs")]
+            raise TypeError(f"{self.family} {name!r}: {err}; it accepts: {', '.join(accepted) or '(no options)'}; "
+                            f"given: {', '.join(sorted(params))}") from None
+        return factory(**params)
 
     def get(self, name: str) -> Callable[..., T]:
         """The factory registered under ``name``; an unknown name raises ``RegistryError``."""

@@ -35,8 +35,10 @@ def test_every_group_has_options():
 def test_combination_composes_and_builds(compose_experiment, task, extractor, controller):
     cfg = compose_experiment([f"task={task}", f"perception={extractor}", f"controller={controller}"])
     assert gym.spec(cfg.task.env_id) is not None
-    assert isinstance(perception.make(OmegaConf.to_container(cfg.perception)), perception.KeypointExtractor)
-    assert isinstance(control_plugins.make(OmegaConf.to_container(cfg.controller)), control_plugins.Controller)
+    built = perception.make(OmegaConf.to_container(cfg.perception, resolve=True))
+    assert isinstance(built, perception.KeypointExtractor)
+    built = control_plugins.make(OmegaConf.to_container(cfg.controller, resolve=True))
+    assert isinstance(built, control_plugins.Controller)
 
 
 def test_option_names_match_plugin_names(compose_experiment):

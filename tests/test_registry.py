@@ -56,8 +56,8 @@ def test_config_without_name_and_bad_spec_type():
         registry.make(42)
 
 
-def test_unexpected_keyword_is_an_error():
-    with pytest.raises(TypeError, match="weight"):
+def test_unexpected_keyword_names_the_accepted_options():
+    with pytest.raises(TypeError, match=r"widget 'plain': .*'weight'.*; it accepts: size, colour; given: weight"):
         make_registry().make({"name": "plain", "weight": 2})
 
 

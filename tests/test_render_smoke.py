@@ -35,10 +35,12 @@ def test_camera_frame_shows_a_scene(renderer, tmp_path):
 def test_main_entry_point_runs_end_to_end(renderer, tmp_path):
     run_dir = tmp_path / "run"
     out = subprocess.run(
-        [sys.executable, str(ROOT / "tools" / "run.py"), "steps=1", f"hydra.run.dir={run_dir}"],
+        [sys.executable, str(ROOT / "tools" / "run.py"), "trials=1", "duration_s=1.0", "calibration_samples=12",
+         f"hydra.run.dir={run_dir}"],
         capture_output=True, text=True, cwd=ROOT, timeout=300,
     )
     assert out.returncode == 0, out.stderr
-    assert "controller plugins: " in out.stdout and "hold" in out.stdout
-    assert (run_dir / "base_camera_last.png").is_file()
-    assert np.isfinite(json.loads((run_dir / "camera_check.json").read_text())["mean_step_ms"])
+    assert "controller plugins: " in out.stdout and "ppc" in out.stdout
+    assert "slit_open / oracle / ppc: 1 trials, 0 crashed" in out.stdout
+    metrics = json.loads((run_dir / "trial_000_seed0" / "metrics.json").read_text())
+    assert metrics["steps"] == 10 and np.isfinite(metrics["steady_state_error_cm"])

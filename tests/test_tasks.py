@@ -77,8 +77,10 @@ def test_targets_are_reachable_equilibria_and_reported_at_reset():
         obs, info = env.reset(seed=3)
         task = env.unwrapped
         assert [t["name"] for t in task.targets] == ["open", "grab"]
-        assert info["target_cloud"].shape[1] == 3 and len(info["target_cloud"]) > 1000
-        np.testing.assert_allclose(info["target_material_points"][0].numpy(), task.targets[0]["material_points"])
+        assert len(info["target_clouds"]) == 2
+        assert all(cloud.shape[1] == 3 and len(cloud) > 1000 for cloud in info["target_clouds"])
+        for stage, target in enumerate(task.targets):
+            np.testing.assert_allclose(info["target_material_points"][0, stage].numpy(), target["material_points"])
         assert info["stage"].item() == 0 and info["features"].shape == (1, 18)
         for target in task.targets:  # IK really reaches the sampled TCP poses
             for index, ik in enumerate(task._iks):

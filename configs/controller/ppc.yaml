@@ -4,7 +4,7 @@ name: ppc
 # Table I column: task_a | task_b | task_c (values in control_plugins/performance.py TABLE_I), or per axis
 # {x: [mu0, mu_inf, alpha], y: [...], z: [...]} in m, m, 1/s. A task selects its column with an override,
 # e.g. `controller.bounds=task_b` on the command line or in that task's experiment config.
-bounds: task_a
+bounds: ${task.ppc_bounds}  # the task's column by default
 delta: 1.0
 k1: 2.0          # K1 = k1 I, 1/s
 kz: 1.0          # Kz = kz I

@@ -7,8 +7,8 @@ nodes move rigidly with the TCPs, Assumption 1) -> the sponge's render mesh -> s
 Observations follow ManiSkill (``obs_mode="state"`` / ``"pointcloud"`` / ...); privileged ground truth is in
 ``info``: ``material_points`` (1, 32, 3) m, the ROI ``features`` (1, 18) and ``target_features``, errors,
 stage, success, whether the FEM converged (its full status, with timings, is ``env.fem_status``). At reset,
-``info`` also holds ``target_cloud`` (M, 3) m (the camera's sponge points at the target, when rendering) and
-``target_material_points``.
+``info`` also holds, per stage, ``target_clouds`` (the camera's sponge points (M, 3) m at the target, when
+rendering) and ``target_material_points`` (1, stages, 32, 3) m.
 
 Actions: ManiSkill's dict ``{"ur3-0": (6,), "ur3-1": (6,)}`` or a flat (12,) array (left arm first).
 NaN raises ``ValueError``; components beyond the speed limit are clipped and counted in
@@ -263,10 +263,10 @@ class SpongeTaskEnv(BaseEnv):
     def get_info(self) -> dict:
         info = super().get_info()
         if int(self.elapsed_steps[0]) == 0:
-            target = self.targets[self.stage]
-            info["target_material_points"] = torch.from_numpy(target["material_points"])[None]
-            if "cloud" in target:
-                info["target_cloud"] = target["cloud"]
+            stacked = np.stack([target["material_points"] for target in self.targets])
+            info["target_material_points"] = torch.from_numpy(stacked)[None]  # (1, stages, 32, 3)
+            if all("cloud" in target for target in self.targets):
+                info["target_clouds"] = [target["cloud"] for target in self.targets]  # per stage, (M, 3)
         return info
 
     def _get_obs_extra(self, info: dict):

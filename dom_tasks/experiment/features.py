@@ -1,0 +1,73 @@
+"""From observations to controller features: a perception plugin plus the task's region of interest."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from perception import KeypointExtractor
+
+
+class FeatureReader:
+    """Extracts keypoints with ``extractor`` and keeps the ``n`` of them in the task's ROI as features.
+
+    The ROI is a region of the sponge fixed by the task: at the start of an episode, the ``n`` keypoints
+    matched one-to-one (minimum total distance) to the ROI's material points are chosen and kept for the
+    episode. For the oracle they are exactly the ROI's material points.
+
+    Args:
+        extractor: any perception plugin; its ``input_key`` says what it reads (the sponge's camera
+            cloud ``"point_cloud"`` or the privileged ``"material_points"``).
+        env: the task env (``env.unwrapped`` is a :class:`~dom_tasks.tasks.sponge_env.SpongeTaskEnv`).
+    """
+
+    def __init__(self, extractor: KeypointExtractor, env):
+        self.extractor = extractor
+        self.task = env.unwrapped
+        self.roi: np.ndarray | None = None
+
+    def keypoints(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
+        """All keypoints ``(K, 3)`` m of the current observation."""
+        return self.extractor(self._input(obs, info))
+
+    def select_roi(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
+        """Choose the ROI keypoints from a start observation; returns their indices ``(n,)``."""
+        keypoints = self.keypoints(obs, info)
+        roi_points = info["features"][0].numpy().reshape(-1, 3)
+        if len(keypoints) < len(roi_points):
+            raise ValueError(f"{len(keypoints)} keypoints cannot cover {len(roi_points)} ROI points")
+        cost = np.linalg.norm(roi_points[:, None] - keypoints[None], axis=-1)
+        _, self.roi = linear_sum_assignment(cost)
+        return self.roi
+
+    def features(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
+        """Current features ``p`` ``(3n,)`` m."""
+        return self._roi(self.keypoints(obs, info))
+
+    def target_features(self, info: Mapping[str, Any], stage: int) -> np.ndarray:
+        """Target features ``p*`` ``(3n,)`` m of ``stage``, extracted from the reset info's target data."""
+        oracle = self.extractor.input_key == "material_points"
+        key = "target_material_points" if oracle else "target_clouds"
+        if key not in info:
+            raise ValueError(f"the reset info has no {key!r}: {type(self.extractor).__name__} needs it "
+                             "(target clouds need a rendering env with obs_mode='pointcloud')")
+        target = info[key][0][stage].numpy() if oracle else info[key][stage]
+        return self._roi(self.extractor(np.asarray(target, dtype=np.float32)))
+
+    def _roi(self, keypoints: np.ndarray) -> np.ndarray:
+        if self.roi is None:
+            raise RuntimeError("select_roi() must run at the episode start first")
+        return keypoints[self.roi].reshape(-1).astype(np.float64)
+
+    def _input(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
+        if self.extractor.input_key == "material_points":
+            return info["material_points"][0].numpy()
+        if self.extractor.input_key == "point_cloud":
+            cloud = self.task.sponge_cloud(obs)
+            if len(cloud) == 0:
+                raise ValueError("the camera sees no sponge point: empty point cloud")
+            return cloud
+        raise ValueError(f"unknown extractor input_key {self.extractor.input_key!r}")

@@ -1,0 +1,66 @@
+"""Figures of a trial, like the paper's Figs. 7-9: error norm, keypoint trajectories, per-axis errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+AXES = "xyz"
+
+
+def trial_figures(log: dict[str, np.ndarray], out_dir: Path, title: str) -> list[Path]:
+    """Write ``error_norm.png``, ``trajectories.png`` and ``axis_errors.png`` into ``out_dir``."""
+    paths = [draw(log, out_dir / f"{name}.png", title) for name, draw in
+             (("error_norm", _error_norm), ("trajectories", _trajectories), ("axis_errors", _axis_errors))]
+    plt.close("all")
+    return paths
+
+
+def _error_norm(log, path: Path, title: str) -> Path:
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    ax.plot(log["t"], log["error_norm"] * 100, label="perceived features")
+    ax.plot(log["t"], log["true_error_norm"] * 100, "--", label="ground-truth ROI")
+    for switch in np.flatnonzero(np.diff(log["stage"])):
+        ax.axvline(log["t"][switch + 1], color="grey", lw=0.8, ls=":")
+    ax.set(xlabel="time (s)", ylabel="error norm (cm)", title=title)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    return path
+
+
+def _trajectories(log, path: Path, title: str) -> Path:
+    fig = plt.figure(figsize=(5, 4.5))
+    ax = fig.add_subplot(projection="3d")
+    p = log["p"].reshape(len(log["t"]), -1, 3) * 100
+    targets = log["p_star"].reshape(len(log["t"]), -1, 3) * 100
+    for k in range(p.shape[1]):
+        line = ax.plot(p[:, k, 0], p[:, k, 1], p[:, k, 2], lw=1.2)[0]
+        ax.scatter(*p[0, k], color=line.get_color(), marker="o", s=12)
+        ax.scatter(*targets[-1, k], color=line.get_color(), marker="*", s=40)
+    ax.set(xlabel="x (cm)", ylabel="y (cm)", zlabel="z (cm)", title=f"{title}: keypoints (o start, * target)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    return path
+
+
+def _axis_errors(log, path: Path, title: str) -> Path:
+    fig, axes = plt.subplots(3, 1, figsize=(6, 6), sharex=True)
+    e = log["e"].reshape(len(log["t"]), -1, 3) * 100
+    bound = log["bound"].reshape(len(log["t"]), -1, 3) * 100
+    for a, ax in enumerate(axes):
+        ax.plot(log["t"], e[:, :, a], lw=1.0)
+        if np.isfinite(bound).any():
+            ax.plot(log["t"], bound[:, 0, a], "k--", lw=1.0, label="bound")
+            ax.plot(log["t"], -bound[:, 0, a], "k--", lw=1.0)
+        ax.set_ylabel(f"e_{AXES[a]} (cm)")
+    axes[0].set_title(f"{title}: per-axis errors")
+    axes[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    return path

@@ -1,0 +1,117 @@
+"""Run an experiment: N seeded trials of one task + perception + controller; logs, metrics, figures, summary.
+
+Layout of a run directory (new per run; an existing one is only ever resumed, never overwritten)::
+
+    experiment.yaml          the resolved config
+    trial_000_seed0/         log.npz, metrics.json, error_norm.png, trajectories.png, axis_errors.png
+                             (or error.txt if the trial crashed)
+    summary.json, summary.md
+"""
+
+from __future__ import annotations
+
+import json
+import traceback
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import yaml
+from tqdm import tqdm
+
+import control_plugins
+import dom_tasks.envs  # noqa: F401  (registers the tasks)
+import perception
+from dom_tasks.experiment.features import FeatureReader
+from dom_tasks.experiment.figures import trial_figures
+from dom_tasks.experiment.metrics import summarize, trial_metrics
+from dom_tasks.experiment.trial import run_trial
+
+
+def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True) -> dict:
+    """Run ``cfg["trials"]`` trials (seeds ``cfg["seed"] + i``) into ``run_dir``; returns the summary.
+
+    ``cfg`` is the resolved experiment config (task, perception, controller groups plus ``seed``,
+    ``trials``, ``duration_s``, ``hold_s``, ``calibration_samples``). Finished trials found in ``run_dir``
+    (their ``metrics.json``) are kept and skipped; a trial that raises is recorded in ``error.txt`` and the
+    others go on.
+    """
+    run_dir.mkdir(parents=True, exist_ok=True)
+    _check_same_experiment(cfg, run_dir / "experiment.yaml")
+    task_cfg = cfg["task"]
+    env = gym.make(task_cfg["env_id"], **task_cfg["env_kwargs"])
+    threshold = env.unwrapped.task_spec.success_threshold
+    extractor = perception.make(cfg["perception"])
+    results = []
+    try:
+        for index in tqdm(range(cfg["trials"]), desc="trials", disable=not progress):
+            seed = cfg["seed"] + index
+            trial_dir = run_dir / f"trial_{index:03d}_seed{seed}"
+            done = trial_dir / "metrics.json"
+            if done.exists():
+                results.append(json.loads(done.read_text()))
+                continue
+            trial_dir.mkdir(exist_ok=True)
+            (trial_dir / "error.txt").unlink(missing_ok=True)
+            try:
+                log = run_trial(env, FeatureReader(extractor, env), control_plugins.make(cfg["controller"]),
+                                seed, cfg["duration_s"], cfg["hold_s"], cfg["calibration_samples"], progress)
+            except Exception:  # a crash in one trial is recorded; the rest go on
+                (trial_dir / "error.txt").write_text(traceback.format_exc())
+                results.append({"seed": seed, "failed": True, "success": False})
+                continue
+            np.savez_compressed(trial_dir / "log.npz", **log)
+            metrics = {"seed": seed, **trial_metrics(log, threshold)}
+            title = f"{task_cfg['name']} / {cfg['perception']['name']} / {cfg['controller']['name']}, seed {seed}"
+            metrics["figures"] = [str(p) for p in trial_figures(log, trial_dir, title)]
+            done.write_text(json.dumps(metrics, indent=2))
+            results.append(metrics)
+    finally:
+        env.close()
+    summary = {"trials": results, "summary": summarize([r for r in results if not r.get("failed")]),
+               "failed": sum(bool(r.get("failed")) for r in results)}
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    (run_dir / "summary.md").write_text(summary_table(cfg, summary))
+    return summary
+
+
+def summary_table(cfg: Mapping[str, Any], summary: dict) -> str:
+    """A Markdown table of the trials and their mean +- std."""
+    rows = ["| seed | steady-state error (cm) | true error (cm) | convergence (s) | success | violations |",
+            "| --- | --- | --- | --- | --- | --- |"]
+    for r in summary["trials"]:
+        if r.get("failed"):
+            rows.append(f"| {r['seed']} | crashed (see error.txt) | | | no | |")
+            continue
+        rows.append(f"| {r['seed']} | {r['steady_state_error_cm']:.2f} | {r['true_steady_state_error_cm']:.2f} | "
+                    f"{r['convergence_time_s']:.1f} | {'yes' if r['success'] else 'no'} | {r['bound_violations']} |")
+    s = summary["summary"]
+    if s:
+        error, true, time = (s[k] for k in ("steady_state_error_cm", "true_steady_state_error_cm",
+                                            "convergence_time_s"))
+        rows.append(f"| mean +- std | {error['mean']:.2f} +- {error['std']:.2f} "
+                    f"| {true['mean']:.2f} +- {true['std']:.2f} "
+                    f"| {time['mean']:.1f} +- {time['std']:.1f} (n={time['n']}) "
+                    f"| {100 * s['success_rate']['mean']:.0f} % | {s['bound_violations']['mean']:.1f} |")
+    head = (f"{cfg['task']['name']} / {cfg['perception']['name']} / {cfg['controller']['name']}: "
+            f"{len(summary['trials'])} trials, {summary['failed']} crashed\n\n")
+    return head + "\n".join(rows) + "\n"
+
+
+def _check_same_experiment(cfg: Mapping[str, Any], path: Path) -> None:
+    """Write the config, or check that a resumed run directory holds the same experiment."""
+    text = yaml.safe_dump(_plain(cfg), sort_keys=True)
+    if path.exists() and path.read_text() != text:
+        raise ValueError(f"{path.parent} holds a different experiment (see {path}): resume it with the same "
+                         "overrides, or start a new run directory")
+    path.write_text(text)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value

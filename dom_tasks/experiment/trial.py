@@ -1,0 +1,76 @@
+"""One trial: reset with a seed, calibrate if the controller needs it, run the closed loop, log every step."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from tqdm import tqdm
+
+from control_plugins import Controller, ControlObservation
+from dom_tasks.experiment.calibration import calibrate
+from dom_tasks.experiment.features import FeatureReader
+
+LOG_KEYS = ("t", "q", "q_dot", "p", "p_star", "e", "error_norm", "true_error_norm", "bound", "stage",
+            "violations", "success")
+
+
+@dataclass
+class TrialLog:
+    """Per-step arrays of a trial (``T`` control steps).
+
+    ``t (T,)`` s since the episode start; ``q, q_dot (T, 12)`` rad, rad/s; ``p, p_star, e (T, 3n)`` m;
+    ``error_norm (T,)`` m (perceived features); ``true_error_norm (T,)`` m (ground-truth ROI, from the
+    env); ``bound (T, 3n)`` m (the controller's upper bound, NaN if it has none); ``stage (T,)``;
+    ``violations (T,)`` bound components violated; ``success (T,)`` the env's task success.
+    """
+
+    columns: dict[str, list] = field(default_factory=lambda: {key: [] for key in LOG_KEYS})
+
+    def append(self, **row) -> None:
+        for key in LOG_KEYS:
+            self.columns[key].append(row[key])
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {key: np.asarray(values) for key, values in self.columns.items()}
+
+
+def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, duration_s: float, hold_s: float,
+              calibration_samples: int, progress: bool = True) -> dict[str, np.ndarray]:
+    """Run one closed-loop episode; returns the :class:`TrialLog` arrays.
+
+    The episode ends after ``duration_s`` s, or once the task has succeeded for ``hold_s`` s in a row.
+    """
+    task = env.unwrapped
+    obs, info = env.reset(seed=seed)
+    reader.select_roi(obs, info)
+    if controller.needs_calibration:
+        controller.calibrate(calibrate(env, reader, calibration_samples, seed=seed))
+        obs, info = env.reset(seed=seed)
+        reader.select_roi(obs, info)
+    targets = [reader.target_features(info, stage) for stage in range(len(task.targets))]
+    dt = task.control_timestep
+    stage, stage_start, held = 0, 0.0, 0
+    controller.reset({"stage": stage})
+    log = TrialLog()
+    steps = int(round(duration_s / dt))
+    for step in tqdm(range(steps), desc=f"seed {seed}", leave=False, disable=not progress):
+        t = step * dt
+        p = reader.features(obs, info)
+        control = ControlObservation(t=t - stage_start, dt=dt, q=info["q"][0].numpy(), p=p,
+                                     p_star=targets[stage], stage=stage)
+        q_dot = controller.act(control)
+        diagnostics = getattr(controller, "last_info", {})
+        bound = diagnostics.get("bound", np.full(p.shape, np.nan))
+        log.append(t=t, q=control.q, q_dot=q_dot, p=p, p_star=control.p_star, e=control.error,
+                   error_norm=float(np.linalg.norm(control.error)), true_error_norm=float(info["error_norm"][0]),
+                   bound=bound, stage=stage, violations=int(diagnostics.get("bound_violation", 0)),
+                   success=bool(info["success"][0]))
+        obs, _, _, _, info = env.step(q_dot)
+        if int(info["stage"][0]) != stage:
+            stage, stage_start = int(info["stage"][0]), t + dt
+            controller.reset({"stage": stage})
+        held = held + 1 if bool(info["success"][0]) else 0
+        if held * dt >= hold_s:
+            break
+    return log.arrays()

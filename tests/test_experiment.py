@@ -1,0 +1,70 @@
+"""The experiment runner: metrics on known logs, a short closed-loop run, resume, crash isolation."""
+
+import json
+
+import numpy as np
+import pytest
+
+from dom_tasks.experiment import run_experiment
+from dom_tasks.experiment.metrics import summarize, trial_metrics
+
+
+def synthetic_log(norm, stage=None, dt=0.1):
+    steps = len(norm)
+    return {"t": np.arange(steps) * dt, "error_norm": np.asarray(norm), "true_error_norm": np.asarray(norm),
+            "stage": np.zeros(steps, int) if stage is None else np.asarray(stage), "success": np.ones(steps, bool),
+            "violations": np.zeros(steps, int)}
+
+
+def test_convergence_time_is_when_the_error_enters_and_stays_in_the_band():
+    norm = [0.05, 0.03, 0.01, 0.02, 0.01] + [0.005] * 30  # enters at 0.2 s, leaves, stays from 0.4 s
+    metrics = trial_metrics(synthetic_log(norm), threshold=0.015)
+    assert metrics["convergence_time_s"] == pytest.approx(0.4)
+    assert metrics["steady_state_error_cm"] == pytest.approx(0.5)
+    assert metrics["duration_s"] == pytest.approx(3.5)
+
+
+def test_convergence_counts_only_the_final_stage_and_never_is_nan():
+    stage = [0] * 10 + [1] * 10
+    norm = [0.001] * 10 + [0.05] * 5 + [0.001] * 5
+    assert trial_metrics(synthetic_log(norm, stage), 0.015)["convergence_time_s"] == pytest.approx(1.5)
+    assert np.isnan(trial_metrics(synthetic_log([0.05] * 20), 0.015)["convergence_time_s"])
+    summary = summarize([trial_metrics(synthetic_log(n), 0.015) for n in ([0.05] * 20, [0.001] * 20)])
+    assert summary["convergence_time_s"]["n"] == 1 and summary["success_rate"]["mean"] == 1.0
+
+
+def experiment(controller, trials=2):
+    return {
+        "task": {"name": "slit_open", "env_id": "DOM-SlitOpen-v1",
+                 "env_kwargs": {"obs_mode": "state", "sim_backend": "physx_cpu", "render_backend": "none"}},
+        "perception": {"name": "oracle", "num_keypoints": 32},
+        "controller": controller, "seed": 0, "trials": trials, "duration_s": 6.0, "hold_s": 1.0,
+        "calibration_samples": 20,
+    }
+
+
+def test_short_ppc_run_writes_logs_metrics_figures_and_resumes(tmp_path):
+    cfg = experiment({"name": "ppc", "bounds": "task_a"})
+    summary = run_experiment(cfg, tmp_path, progress=False)
+    assert summary["failed"] == 0 and len(summary["trials"]) == 2
+    trial = tmp_path / "trial_000_seed0"
+    log = np.load(trial / "log.npz")
+    assert log["p"].shape[1] == 18 and log["q_dot"].shape[1] == 12
+    assert np.abs(log["q_dot"]).max() <= 0.03 + 1e-9
+    assert log["error_norm"][-1] < log["error_norm"][0], "PPC reduces the Task A error within 6 s"
+    for name in ("error_norm.png", "trajectories.png", "axis_errors.png"):
+        assert (trial / name).stat().st_size > 1000
+    assert "mean +- std" in (tmp_path / "summary.md").read_text()
+    stamp = (trial / "metrics.json").stat().st_mtime_ns
+    resumed = run_experiment(cfg, tmp_path, progress=False)  # finished trials are kept, not rerun
+    assert (trial / "metrics.json").stat().st_mtime_ns == stamp
+    assert resumed["trials"] == summary["trials"]
+    with pytest.raises(ValueError, match="holds a different experiment"):
+        run_experiment(experiment({"name": "hold"}), tmp_path, progress=False)
+
+
+def test_a_crashing_trial_is_recorded_and_the_others_run(tmp_path):
+    summary = run_experiment(experiment({"name": "hold", "no_such_option": 1}), tmp_path, progress=False)
+    assert summary["failed"] == 2
+    assert "no_such_option" in (tmp_path / "trial_001_seed1" / "error.txt").read_text()
+    assert json.loads((tmp_path / "summary.json").read_text())["failed"] == 2
