@@ -20,7 +20,8 @@ Choices the paper leaves open, made here (and configurable):
   at the control rate; ``Gamma`` (the paper: 1) scales the learning term, ``gamma`` is the
   sigma-modification leak;
 * optional composite term: a normalised gradient step on the prediction error ``J_hat dq - dp`` of the
-  last measured motion (see :meth:`RBFJacobian.prediction_update`), off in the paper's ``ppc``.
+  last measured motion (see :meth:`RBFJacobian.prediction_update`), off in the paper's ``ppc``; ``gmlc``
+  takes the same step over a sliding window of motions (:meth:`RBFJacobian.window_prediction_step`).
 """
 
 from __future__ import annotations
@@ -107,11 +108,42 @@ class RBFJacobian:
 
         ``W -= step theta (J_hat dq - dp) dq^T / (|theta|^2 (|dq|^2 + min_motion^2))``: with ``step`` in
         (0, 2) the prediction error of this motion shrinks by the factor ``1 - step`` (for ``|dq| >>
-        min_motion``); motions much smaller than ``min_motion`` rad barely move the weights.
+        min_motion``); motions much smaller than ``min_motion`` rad barely move the weights. This is
+        :meth:`window_prediction_step` over a window of one motion.
         """
-        residual = self.jacobian(theta) @ dq - dp
-        scale = step / (theta @ theta * (dq @ dq + min_motion**2))
-        self.weights -= scale * theta[:, None, None] * np.multiply.outer(residual, dq)[None]
+        self.window_prediction_step(theta[None], dq[None], dp[None], step, min_motion)
+
+    def window_prediction_step(
+        self, thetas: np.ndarray, dq: np.ndarray, dp: np.ndarray, step: float, min_motion: float = 0.0
+    ) -> float:
+        """A normalised gradient step on the mean prediction loss of a window of ``N`` measured motions,
+
+            L(W) = 1/(2N) sum_s ||J_hat(theta_s) dq_s - dp_s||^2,
+            W   -= step / T grad L,      T = 1/N sum_s |theta_s|^2 (|dq_s|^2 + min_motion^2).
+
+        ``T`` bounds the largest curvature of ``L`` (the trace of its Hessian), so any ``step`` in (0, 2)
+        lowers ``L``; the step does not depend on the units or scale of the motions. A window without
+        motion (``T = 0``) leaves ``W`` as it is.
+
+        Args:
+            thetas: ``(N, m)`` features where each motion started.
+            dq: ``(N, 12)`` joint motions (rad, or any consistent scaling of them).
+            dp: ``(N, 3n)`` feature motions (m, scaled like ``dq``).
+            step: normalised step, in (0, 2).
+            min_motion: regulariser of ``T`` in the units of ``dq`` (>= 0).
+
+        Returns:
+            ``L`` before the step.
+        """
+        if not 0 < step < 2 or min_motion < 0:
+            raise ValueError(f"need 0 < step < 2 and min_motion >= 0, got {step}, {min_motion}")
+        residuals = np.einsum("sk,kaj,sj->sa", thetas, self.weights, dq) - dp  # (N, 3n)
+        loss = 0.5 * float(np.mean(np.sum(residuals**2, axis=1)))
+        curvature = float(np.mean(np.sum(thetas**2, axis=1) * (np.sum(dq**2, axis=1) + min_motion**2)))
+        if curvature > 0:
+            gradient = np.einsum("sk,sa,sj->kaj", thetas, residuals, dq) / len(thetas)
+            self.weights -= (step / curvature) * gradient
+        return loss
 
     def _least_squares_weights(self, data: CalibrationData, ridge: float) -> np.ndarray:
         m = self.centres.shape[0]

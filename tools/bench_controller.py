@@ -1,29 +1,37 @@
-"""Time one ``act`` (adaptive update included) of the Jacobian controllers on the analytic plant.
+"""Time one ``act`` (adaptive update or planning included) of the controllers on the analytic plant.
 
-    .venv/bin/python tools/bench_controller.py [--steps 2000]
+    .venv/bin/python tools/bench_controller.py [--steps 2000] [--mpc-steps 200] [--gdoom-checkpoint MODEL.pt]
 
 Each controller is calibrated (100 random motions) on :class:`control_plugins.analytic_plant.DualArmStripPlant`
 (n = 6 keypoints, 18 features, 12 joints) and run closed loop toward a reachable target; the table gives
 the median and 90th-percentile wall time of ``act`` in microseconds (the plant's own cost excluded).
+``gdoom`` plans through a learned model: without ``--gdoom-checkpoint`` one is trained first on the
+analytic plant (the settings of tests/test_gdoom.py, about 15 s), and it runs ``--mpc-steps`` steps. Torch
+uses ``--threads`` CPU threads (default 1).
 """
 
 from __future__ import annotations
 
 import argparse
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
+import torch
 
 import control_plugins
 from control_plugins.analytic_plant import DualArmStripPlant
 from control_plugins.calibration import collect_calibration
 from control_plugins.controller import ControlObservation
+from control_plugins.graph_training import TrainingConfig, train_graph_dynamics
+from control_plugins.motion_data import plant_motion_sequences
 
 DT = 0.1
 
 
-def time_act(name: str, plant: DualArmStripPlant, data, p_star: np.ndarray, steps: int) -> np.ndarray:
-    controller = control_plugins.make(name)
+def time_act(spec, plant: DualArmStripPlant, data, p_star: np.ndarray, steps: int) -> np.ndarray:
+    controller = control_plugins.make(spec)
     controller.calibrate(data)
     controller.reset({"stage": 0})
     q = plant.start
@@ -40,8 +48,12 @@ def time_act(name: str, plant: DualArmStripPlant, data, p_star: np.ndarray, step
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000, help="control steps timed per controller")
-    parser.add_argument("--controllers", nargs="+", default=["ppc", "ppc_composite", "pinv_p"])
+    parser.add_argument("--controllers", nargs="+", default=["ppc", "ppc_composite", "pinv_p", "gmlc", "gdoom"])
+    parser.add_argument("--mpc-steps", type=int, default=200, help="control steps timed for gdoom")
+    parser.add_argument("--gdoom-checkpoint", help="trained gdoom model (default: train one on the plant first)")
+    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     args = parser.parse_args()
+    torch.set_num_threads(args.threads)
     plant = DualArmStripPlant()
     state = {"q": plant.start}
 
@@ -52,9 +64,25 @@ def main() -> None:
     data = collect_calibration(step, plant.start, plant.features(plant.start), dt=DT)
     p_star = plant.features(plant.start + np.random.default_rng(0).uniform(-0.1, 0.1, 12))
     print(f"{'controller':<16}{'median us':>12}{'p90 us':>10}   ({args.steps} steps, n = 6, 12 joints)")
-    for name in args.controllers:
-        times = time_act(name, plant, data, p_star, args.steps)
-        print(f"{name:<16}{np.median(times):>12.1f}{np.percentile(times, 90):>10.1f}")
+    with tempfile.TemporaryDirectory() as scratch:
+        for name in args.controllers:
+            spec, steps = name, args.steps
+            if name == "gdoom":
+                spec = {"name": "gdoom", "checkpoint": args.gdoom_checkpoint or plant_model(plant, Path(scratch))}
+                steps = args.mpc_steps
+            times = time_act(spec, plant, data, p_star, steps)
+            print(f"{name:<16}{np.median(times):>12.1f}{np.percentile(times, 90):>10.1f}   ({steps} steps)")
+
+
+def plant_model(plant: DualArmStripPlant, directory: Path) -> str:
+    """Train the small graph model of tests/test_gdoom.py on plant episodes; its checkpoint path."""
+    start = time.perf_counter()
+    model, _ = train_graph_dynamics(plant_motion_sequences(plant, DT, num_episodes=40, steps=60, seed=0), hidden=32,
+                                    training=TrainingConfig(iterations=600, batch=32))
+    path = directory / "gdoom_plant.pt"
+    model.save(path)
+    print(f"(gdoom: trained a model on the analytic plant in {time.perf_counter() - start:.1f} s)")
+    return str(path)
 
 
 if __name__ == "__main__":

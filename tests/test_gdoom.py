@@ -1,0 +1,119 @@
+"""G-DOOM on the analytic dual-UR3 plant: the graph model against a constant-velocity guess on held-out
+episodes, the MPPI planner against the exact optimum of a linear model, and the closed loop."""
+
+import numpy as np
+import pytest
+import torch
+
+import control_plugins
+from control_plugins.analytic_plant import DualArmStripPlant, rollout
+from control_plugins.bounded_command import box_damped_least_squares
+from control_plugins.gdoom import GDOOMController
+from control_plugins.graph_dynamics import KeypointGraphDynamics
+from control_plugins.graph_training import TrainingConfig, one_step_errors, train_graph_dynamics
+from control_plugins.motion_data import MotionSequences, plant_motion_sequences
+from control_plugins.sampling_mpc import MPPIPlanner
+
+DT = 0.1
+LIMIT = 0.03
+
+
+@pytest.fixture(scope="module")
+def plant():
+    return DualArmStripPlant()
+
+
+def plant_episodes(plant, num_episodes, seed):
+    return plant_motion_sequences(plant, DT, num_episodes=num_episodes, steps=60, seed=seed)
+
+
+@pytest.fixture(scope="module")
+def trained(plant, tmp_path_factory):
+    """A small model (about 15 s on one CPU thread) trained on 40 random-motion episodes; its checkpoint."""
+    torch.set_num_threads(1)
+    model, history = train_graph_dynamics(plant_episodes(plant, 40, seed=0), hidden=32,
+                                          training=TrainingConfig(iterations=600, batch=32))
+    assert history[-1] < 0.2 * history[0]
+    path = tmp_path_factory.mktemp("gdoom") / "model.pt"
+    model.save(path)
+    return model, path
+
+
+def test_motion_data_round_trips_and_rejects_foreign_files(plant, tmp_path):
+    data = plant_episodes(plant, 2, seed=3)
+    assert data.q.shape == (2, 61, 12) and data.q_dot.shape == (2, 60, 12) and data.p.shape == (2, 61, 18)
+    np.testing.assert_allclose(np.diff(data.q, axis=1), DT * data.q_dot, atol=1e-15)  # the plant integrates exactly
+    assert np.abs(data.q_dot).max() <= LIMIT
+    data.save(tmp_path / "motions.npz")
+    loaded = MotionSequences.load(tmp_path / "motions.npz")
+    np.testing.assert_array_equal(loaded.p, data.p)
+    assert loaded.dt == DT
+    np.savez(tmp_path / "other.npz", q=data.q)
+    with pytest.raises(ValueError, match="missing"):
+        MotionSequences.load(tmp_path / "other.npz")
+
+
+def test_graph_model_predicts_held_out_motion_better_than_constant_velocity(plant, trained):
+    errors = one_step_errors(trained[0], plant_episodes(plant, 10, seed=1))
+    print(f"one-step RMS error per keypoint, held-out plant episodes: {errors}")
+    assert errors["model"] < 0.5 * errors["constant_velocity"]
+
+
+def test_checkpoint_reloads_the_same_model_and_bad_paths_raise(trained, tmp_path):
+    model, path = trained
+    loaded = KeypointGraphDynamics.load(path)
+    assert loaded.config == model.config
+    p, dp, q, q_dot = torch.randn(4, 6, 3), 1e-3 * torch.randn(4, 6, 3), torch.randn(4, 12), 0.03 * torch.rand(4, 12)
+    with torch.no_grad():
+        torch.testing.assert_close(loaded(p, dp, q, q_dot), model(p, dp, q, q_dot), rtol=0, atol=0)
+    with pytest.raises(FileNotFoundError, match="train_gdoom"):
+        KeypointGraphDynamics.load(tmp_path / "absent.pt")
+    torch.save({"weights": 1}, tmp_path / "foreign.pt")
+    with pytest.raises(ValueError, match="not a"):
+        KeypointGraphDynamics.load(tmp_path / "foreign.pt")
+
+
+def test_gdoom_builds_without_a_checkpoint_but_refuses_to_act():
+    controller = control_plugins.make({"name": "gdoom", "checkpoint": None})
+    with pytest.raises(ValueError, match="controller.checkpoint"):
+        controller.reset({"stage": 0})
+
+
+def test_mppi_nearly_reaches_the_exact_optimum_of_a_linear_one_step_model(plant):
+    """Horizon 1, ``p_1 = p + dt J q_dot``: the cost is the box QP of ``gmlc``, solved exactly by BVLS. MPPI gets
+    within 10 % of the achievable cost reduction, and inside the speed box."""
+    jac = plant.jacobian(plant.start)
+    p0 = plant.features(plant.start)
+    for seed in range(3):
+        p_star = plant.features(plant.start + np.random.default_rng(seed).uniform(-0.1, 0.1, 12))
+        planner = MPPIPlanner(horizon=1, samples=256, iterations=30, control_cost=1e-4, seed=seed)
+        jac_t, p0_t = torch.tensor(DT * jac, dtype=torch.float32), torch.tensor(p0, dtype=torch.float32)
+        command = planner.plan(lambda u, j=jac_t, p=p0_t: p + torch.einsum("fj,shj->shf", j, u),
+                               torch.tensor(p_star, dtype=torch.float32)).double().numpy()
+
+        def cost(u, e=p0 - p_star):
+            return np.sum((e + DT * jac @ u) ** 2) + 1e-4 * np.sum(u**2)
+
+        optimum = box_damped_least_squares(DT * jac, p_star - p0, 1e-4, LIMIT)
+        assert np.abs(command).max() <= LIMIT
+        assert cost(command) - cost(optimum) < 0.1 * (cost(np.zeros(12)) - cost(optimum))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_gdoom_drives_the_plant_toward_the_target_within_the_speed_limit(plant, trained, seed):
+    controller = control_plugins.make({"name": "gdoom", "checkpoint": str(trained[1])})
+    p_star = plant.features(plant.start + np.random.default_rng(seed).uniform(-0.1, 0.1, 12))
+    run = rollout(controller, plant, plant.start, p_star, 120, DT)
+    assert np.abs(run.q_dot).max() <= LIMIT
+    start, end = np.linalg.norm(run.error[0]), np.linalg.norm(run.error[-1])
+    print(f"seed {seed}: |e| {start:.4f} m -> {end:.4f} m after 12 s")
+    assert end < 0.2 * start
+
+
+def test_gdoom_refuses_a_loop_that_does_not_match_its_model(plant, trained):
+    controller = GDOOMController(checkpoint=str(trained[1]))
+    controller.reset({"stage": 0})
+    obs = control_plugins.ControlObservation(t=0.0, dt=0.05, q=plant.start, p=plant.features(plant.start),
+                                             p_star=plant.features(plant.start))
+    with pytest.raises(ValueError, match="dt"):
+        controller.act(obs)
