@@ -19,10 +19,10 @@ LETTER_SHAPE = SpongeTaskSpec(
     right_grasp=((0.06, -1.0, -1.0), (1.0, 1.0, 1.0)),  # the long arm's end
     roi_centre=(-0.075, -0.035, 0.04),
     stages=(
-        StageSpec("V", left=TcpOffsetRange((0.008, -0.004, -0.004), (0.014, 0.004, 0.004), 0.18, 0.26),
-                  right=TcpOffsetRange((-0.014, -0.004, -0.004), (-0.008, 0.004, 0.004), 0.06, 0.12)),
-        StageSpec("S", left=TcpOffsetRange((0.0, -0.004, -0.004), (0.006, 0.004, 0.004), -0.26, -0.18),
-                  right=TcpOffsetRange((-0.006, -0.004, -0.004), (0.0, 0.004, 0.004), 0.18, 0.26)),
+        StageSpec("V", left=TcpOffsetRange((0.015, -0.004, -0.004), (0.025, 0.004, 0.004), 0.35, 0.45),
+                  right=TcpOffsetRange((-0.025, -0.004, -0.004), (-0.015, 0.004, 0.004), 0.12, 0.2)),
+        StageSpec("S", left=TcpOffsetRange((0.0, -0.004, -0.004), (0.008, 0.004, 0.004), -0.45, -0.35),
+                  right=TcpOffsetRange((-0.008, -0.004, -0.004), (0.0, 0.004, 0.004), 0.35, 0.45)),
     ),
     success_threshold=0.015,
     max_episode_steps=1200,

@@ -12,12 +12,14 @@ rendering) and ``target_material_points`` (1, stages, 32, 3) m.
 
 Actions: ManiSkill's dict ``{"ur3-0": (6,), "ur3-1": (6,)}`` or a flat (12,) array (left arm first).
 NaN raises ``ValueError``; components beyond the speed limit are clipped and counted in
-``info["clipped_actions"]``.
+``info["clipped_actions"]``. ``env.step_timings`` holds the last step's wall times, s: ``physx``, ``fem``,
+``render_mesh`` and ``total`` (the rest of ``total`` is evaluation, rendering and observations).
 """
 
 from __future__ import annotations
 
 import inspect
+import time
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -25,6 +27,8 @@ import numpy as np
 import sapien
 import torch
 from mani_skill.envs.sapien_env import BaseEnv
+from mani_skill.sensors.camera import CameraConfig
+from mani_skill.utils import sapien_utils
 from mani_skill.utils.structs.types import SimConfig
 
 from dom_tasks.agents import READY_QPOS, UR3, DualArmLayout, action_dict, flat_qpos, reset_arms, tcp_poses
@@ -110,7 +114,9 @@ class SpongeTaskEnv(BaseEnv):
 
     @property
     def _default_human_render_camera_configs(self):
-        return [top_camera_config(self.sponge_centre(), 0.6, 512, 384, fov_deg=60.0)]
+        centre = self.sponge_centre()
+        pose = sapien_utils.look_at(eye=(centre + [0.0, -0.5, 0.45]).tolist(), target=centre.tolist())
+        return [CameraConfig("overview", pose, 512, 384, np.deg2rad(55), 0.01, 3.0)]
 
     def sponge_centre(self) -> np.ndarray:
         """(3,) world centre of the rest sponge's bounding box, m."""
@@ -172,6 +178,7 @@ class SpongeTaskEnv(BaseEnv):
         self.stage = 0
         self.clipped_actions = 0
         self.fem_status = None
+        self.step_timings: dict[str, float] = {}
 
     def _stage_target(self, stage, start_qpos: np.ndarray) -> dict[str, Any]:
         """Sample the stage's TCP targets, solve IK, and record the sponge's equilibrium there."""
@@ -216,13 +223,23 @@ class SpongeTaskEnv(BaseEnv):
             self.clipped_actions += int((flat.abs() > self.options["joint_speed_clip"]).sum())
             if not isinstance(action, dict):
                 action = action_dict(self.agent, flat)
-        return super().step(action)
+        start = time.perf_counter()
+        result = super().step(action)
+        self.step_timings["total"] = time.perf_counter() - start
+        return result
+
+    def _before_control_step(self):
+        self._control_start = time.perf_counter()
 
     def _after_control_step(self):
+        physx_done = time.perf_counter()
         poses = tcp_poses(self.agent).cpu().numpy()
         self.fem_status = self.sponge_sim.solve(poses)
+        fem_done = time.perf_counter()
         if self.sponge_render is not None:
             self.sponge_render.update(self.sponge_sim.surface_vertices()[0])
+        self.step_timings = {"physx": physx_done - self._control_start, "fem": fem_done - physx_done,
+                             "render_mesh": time.perf_counter() - fem_done}
         if self.stage + 1 < len(self.targets) and self._error()[1] < self.task_spec.success_threshold:
             self.stage += 1
 
