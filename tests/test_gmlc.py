@@ -6,30 +6,13 @@ import numpy as np
 import pytest
 from scipy.optimize import lsq_linear
 
-from control_plugins.analytic_plant import DualArmStripPlant, rollout
+from control_plugins.analytic_plant import rollout
 from control_plugins.bounded_command import box_damped_least_squares
-from control_plugins.calibration import collect_calibration
 from control_plugins.gmlc import GMLCController, limit_keypoint_errors
 from control_plugins.rbf_jacobian import RBFJacobian
 
 DT = 0.1
 LIMIT = 0.03
-
-
-@pytest.fixture(scope="module")
-def plant():
-    return DualArmStripPlant()
-
-
-@pytest.fixture(scope="module")
-def calibration(plant):
-    state = {"q": plant.start}
-
-    def step(q_dot):
-        state["q"] = state["q"] + DT * q_dot
-        return state["q"], plant.features(state["q"])
-
-    return collect_calibration(step, plant.start, plant.features(plant.start), dt=DT)
 
 
 def target(plant, seed, amplitude):

@@ -10,8 +10,7 @@ import copy
 import numpy as np
 import pytest
 
-from control_plugins.analytic_plant import DualArmStripPlant, rollout
-from control_plugins.calibration import collect_calibration
+from control_plugins.analytic_plant import rollout
 from control_plugins.performance import performance
 from control_plugins.pinv_p import PseudoInversePController
 from control_plugins.ppc import CompositePPCController, PPCController
@@ -20,22 +19,6 @@ from control_plugins.rbf_jacobian import RBFJacobian
 DT = 0.1
 STEPS = 600  # 60 s
 MU0, MU_INF, ALPHA = 0.1, 0.01, 0.2  # Task A, every axis
-
-
-@pytest.fixture(scope="module")
-def plant():
-    return DualArmStripPlant()
-
-
-@pytest.fixture(scope="module")
-def calibration(plant):
-    state = {"q": plant.start}
-
-    def step(q_dot):
-        state["q"] = state["q"] + DT * q_dot
-        return state["q"], plant.features(state["q"])
-
-    return collect_calibration(step, plant.start, plant.features(plant.start), dt=DT)
 
 
 def target(plant, seed, amplitude=0.1):

@@ -11,6 +11,9 @@ from control_plugins import Controller, ControlObservation
 from dom_tasks.experiment.calibration import calibrate
 from dom_tasks.experiment.features import FeatureReader
 
+SETTLED_M = 1e-3
+"""m: a trial may end early only once its error norm varies by less than this over ``hold_s``."""
+
 LOG_KEYS = ("t", "q", "q_dot", "p", "p_star", "e", "error_norm", "true_error_norm", "bound", "stage",
             "violations", "success")
 
@@ -39,7 +42,8 @@ def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, dur
               calibration_samples: int, progress: bool = True) -> dict[str, np.ndarray]:
     """Run one closed-loop episode; returns the :class:`TrialLog` arrays.
 
-    The episode ends after ``duration_s`` s, or once the task has succeeded for ``hold_s`` s in a row.
+    The episode ends after ``duration_s`` s, or once the task has succeeded for ``hold_s`` s in a row with
+    the feature error settled (its norm varying by less than :data:`SETTLED_M` over that time).
     """
     task = env.unwrapped
     obs, info = env.reset(seed=seed)
@@ -71,6 +75,7 @@ def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, dur
             stage, stage_start = int(info["stage"][0]), t + dt
             controller.reset({"stage": stage})
         held = held + 1 if bool(info["success"][0]) else 0
-        if held * dt >= hold_s:
+        recent = log.columns["error_norm"][-max(1, int(round(hold_s / dt))):]
+        if held * dt >= hold_s and max(recent) - min(recent) < SETTLED_M:
             break
     return log.arrays()
