@@ -1,6 +1,7 @@
 """Env steps per second on this machine for each sponge task, with ``state`` and ``pointcloud`` observations.
 
     python tools/bench_env.py [--steps 30] [--tasks DOM-SlitOpen-v1 ...] [--json bench_env.json]
+                              [--render-backend sapien_cpu|sapien_cuda] [--fem-device cpu|cuda:0]
 
 Each step commands a smooth joint-velocity pattern at the speed limit (so the sponge really deforms) and
 records the split of its wall time: PhysX (arms), FEM solve, render-mesh update, the rest of the step
@@ -20,11 +21,12 @@ import numpy as np
 import dom_tasks.envs
 from dom_tasks.tasks.sponge_env import SpongeTaskEnv
 
-OBS_MODES = {"state": "none", "pointcloud": "sapien_cpu"}
+OBS_MODES = ("state", "pointcloud")
 
 
-def bench(task_id: str, obs_mode: str, steps: int) -> dict:
-    env = gym.make(task_id, obs_mode=obs_mode, sim_backend="physx_cpu", render_backend=OBS_MODES[obs_mode])
+def bench(task_id: str, obs_mode: str, steps: int, render_backend: str, fem_device: str) -> dict:
+    env = gym.make(task_id, obs_mode=obs_mode, sim_backend="physx_cpu", fem_device=fem_device,
+                   render_backend=render_backend if obs_mode == "pointcloud" else "none")
     task: SpongeTaskEnv = env.unwrapped
     env.reset(seed=0)
     phase = np.linspace(0, np.pi, 12)
@@ -42,8 +44,9 @@ def bench(task_id: str, obs_mode: str, steps: int) -> dict:
                      "other": timings["total"] - timings["physx"] - timings["fem"] - timings["render_mesh"]})
     env.close()
     median = {key: 1e3 * float(np.median([r[key] for r in rows])) for key in rows[0]}
-    return {"task": task_id, "obs_mode": obs_mode, "steps_per_s": 1e3 / median["step"], "median_ms": median,
-            "nodes": task.mesh.num_nodes, "tets": task.mesh.num_tets}
+    return {"task": task_id, "obs_mode": obs_mode, "render_backend": render_backend, "fem_device": fem_device,
+            "steps_per_s": 1e3 / median["step"], "median_ms": median, "nodes": task.mesh.num_nodes,
+            "tets": task.mesh.num_tets}
 
 
 def main() -> None:
@@ -51,8 +54,11 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--tasks", nargs="+", default=list(dom_tasks.envs.TASK_IDS))
     parser.add_argument("--json", default="bench_env.json")
+    parser.add_argument("--render-backend", default="sapien_cpu")
+    parser.add_argument("--fem-device", default="cpu")
     args = parser.parse_args()
-    results = [bench(task, mode, args.steps) for task in args.tasks for mode in OBS_MODES]
+    results = [bench(task, mode, args.steps, args.render_backend, args.fem_device)
+               for task in args.tasks for mode in OBS_MODES]
     print(f"{'task':20s} {'obs':10s} {'steps/s':>8s} {'step':>7s} {'physx':>7s} {'fem':>7s} {'mesh':>6s} "
           f"{'render+obs':>10s} {'cloud':>6s}  (median ms)")
     for r in results:
