@@ -2,7 +2,9 @@
 
 For each preset at its default resolution: the sponge is grasped at two ends and settled under gravity,
 then driven through a sequence of control steps that move one grasp 1.5 mm each (a typical step). Reported
-per step: median wall ms per ``solve``, Newton and CG iterations, final residual, and the max node distance
+per step: median and mean wall ms per ``solve`` (the mean includes the occasional Hessian factorisation of
+``scipy_reused_lu``) and the same in CPU ms of the solving thread (less sensitive to other load on a shared
+machine), Newton and CG iterations, final residual, and the max node distance
 (mm) to a tightly converged equilibrium. On the CPU each linear solver is measured on the same steps. With
 ``newton`` installed, SolverVBD (dynamic, 10 iterations per substep) runs the same step from the same state
 and reports the wall time it needs to come as close to the tight equilibrium as our default solve did (or
@@ -53,9 +55,10 @@ def step_targets(num_envs, steps):
 def run_steps(sim, targets):
     rows = []
     for target in targets:
+        cpu_start = time.thread_time()
         status = sim.solve(target)
         rows.append((status.wall_time, status.iterations, status.linear_iterations,
-                     float(status.residual.max()), status.all_converged))
+                     float(status.residual.max()), status.all_converged, time.thread_time() - cpu_start))
     return rows
 
 
@@ -77,10 +80,13 @@ def bench_preset(name, device, num_envs, steps, solvers):
             rows += run_steps(sim, [target])
             errors.append(np.abs(sim.positions[0] - reference).max() * 1e3)
         times = np.array([r[0] for r in rows]) * 1e3
+        cpu_times = np.array([r[5] for r in rows]) * 1e3  # this thread's CPU time: less hit by a busy machine
         results.append({
             "preset": name, "device": str(device), "num_envs": num_envs, "linear_solver": solver,
             "nodes": sim.num_nodes, "tets": sim.num_tets, "median_ms": float(np.median(times)),
-            "max_ms": float(times.max()), "newton_iterations": float(np.mean([r[1] for r in rows])),
+            "mean_ms": float(times.mean()), "max_ms": float(times.max()),
+            "median_cpu_ms": float(np.median(cpu_times)), "mean_cpu_ms": float(cpu_times.mean()),
+            "newton_iterations": float(np.mean([r[1] for r in rows])),
             "cg_iterations": float(np.mean([r[2] for r in rows])), "residual": float(max(r[3] for r in rows)),
             "all_converged": all(r[4] for r in rows), "max_error_mm": float(max(errors)),
         })
@@ -159,15 +165,18 @@ def main():
                     best["vbd_ms"] = None
                     print("newton is not installed (pip install newton): VBD column skipped")
             table += results
-    header = (f"{'preset':12s} {'dev':6s} {'envs':>5s} {'solver':13s} {'nodes':>6s} {'tets':>6s} {'med ms':>8s} "
-              f"{'max ms':>8s} {'newton':>6s} {'cg':>6s} {'resid':>8s} {'err mm':>8s} {'vbd ms':>8s} {'vbd mm':>8s}")
+    header = (f"{'preset':12s} {'dev':6s} {'envs':>5s} {'solver':15s} {'nodes':>6s} {'tets':>6s} {'med ms':>8s} "
+              f"{'mean ms':>8s} {'max ms':>8s} {'cpu med':>8s} {'cpu mean':>8s} {'newton':>6s} {'cg':>6s} "
+              f"{'resid':>8s} {'err mm':>8s} {'vbd ms':>8s} {'vbd mm':>8s}")
     print(header)
     for r in table:
         vbd_ms = f"{r['vbd_ms']:8.1f}" if r.get("vbd_ms") is not None else f"{'-':>8s}"
         vbd_mm = f"{r['vbd_error_mm']:8.3f}" if r.get("vbd_error_mm") is not None else f"{'-':>8s}"
-        print(f"{r['preset']:12s} {r['device']:6s} {r['num_envs']:5d} {r['linear_solver']:13s} {r['nodes']:6d} "
-              f"{r['tets']:6d} {r['median_ms']:8.1f} {r['max_ms']:8.1f} {r['newton_iterations']:6.2f} "
-              f"{r['cg_iterations']:6.0f} {r['residual']:8.1e} {r['max_error_mm']:8.4f} {vbd_ms} {vbd_mm}")
+        print(f"{r['preset']:12s} {r['device']:6s} {r['num_envs']:5d} {r['linear_solver']:15s} {r['nodes']:6d} "
+              f"{r['tets']:6d} {r['median_ms']:8.1f} {r['mean_ms']:8.1f} {r['max_ms']:8.1f} "
+              f"{r['median_cpu_ms']:8.1f} {r['mean_cpu_ms']:8.1f} "
+              f"{r['newton_iterations']:6.2f} {r['cg_iterations']:6.0f} {r['residual']:8.1e} {r['max_error_mm']:8.4f} "
+              f"{vbd_ms} {vbd_mm}")
     with open(args.json, "w") as f:
         json.dump(table, f, indent=2)
     print(f"wrote {args.json}")

@@ -2,8 +2,12 @@
 
 All go through libraries: ``warp_cg`` is ``warp.optim.linear.cg`` with a block-Jacobi preconditioner (any
 device); ``scipy_cg`` is SciPy's CG with the same preconditioner and ``scipy_direct`` SciPy's sparse LU
-(SuperLU), both on zero-copy numpy views of the CPU arrays. ``tools/bench_softbody.py`` measures them on the
-same systems; :data:`DEFAULT_CPU_SOLVER` is the fastest there.
+(SuperLU), both on zero-copy numpy views of the CPU arrays. ``scipy_reused_lu`` keeps one SuperLU
+factorisation of a Hessian for many Newton steps and control steps (a modified Newton method: the Newton
+loop asks for a new factorisation only when convergence slows, see
+:attr:`~dom_tasks.softbody.settings.SolverSettings.refresh_contraction`), which spares both the Hessian
+assembly and the factorisation on most steps. ``tools/bench_softbody.py`` measures them on the same
+systems; :data:`DEFAULT_CPU_SOLVER` is the fastest there.
 """
 
 from __future__ import annotations
@@ -17,18 +21,32 @@ import warp as wp
 import warp.optim.linear as wol
 import warp.sparse as wps
 
-LINEAR_SOLVERS = ("warp_cg", "scipy_cg", "scipy_direct")
-DEFAULT_CPU_SOLVER = "scipy_cg"
+LINEAR_SOLVERS = ("warp_cg", "scipy_cg", "scipy_direct", "scipy_reused_lu")
+DEFAULT_CPU_SOLVER = "scipy_reused_lu"
 DEFAULT_CUDA_SOLVER = "warp_cg"
 
 
 class LinearSolver(Protocol):
+    reuses_factorization: bool  # True: solve() uses the matrix of the last factorize(), not its argument
+
+    def factorize(self, matrix: wps.BsrMatrix) -> None:
+        """Prepare for solves with ``matrix`` (only solvers that reuse a factorisation keep anything)."""
+
     def solve(self, matrix: wps.BsrMatrix, rhs: wp.array, x: wp.array, rtol: float) -> int:
         """Overwrite ``x`` (also the initial guess) with the solution to relative residual ``rtol``;
         return the iteration count (0 for a direct solve)."""
 
 
-class WarpCG:
+class FreshMatrixSolver:
+    """A solver that reads the matrix passed to each solve: nothing to factorise ahead."""
+
+    reuses_factorization = False
+
+    def factorize(self, matrix) -> None:
+        pass
+
+
+class WarpCG(FreshMatrixSolver):
     """``warp.optim.linear.cg`` with a block-Jacobi preconditioner. Warp stops on the preconditioned
     residual, which can be far below the true one; so the true relative residual is checked after each run
     and CG continues with a tolerance tightened by the observed gap (at most a few restarts)."""
@@ -71,7 +89,7 @@ def block_jacobi(a: sp.bsr_matrix) -> sp.bsr_matrix:
     return sp.bsr_matrix((np.linalg.inv(diag), np.arange(n), np.arange(n + 1)), shape=a.shape)
 
 
-class ScipyCG:
+class ScipyCG(FreshMatrixSolver):
     """``scipy.sparse.linalg.cg`` with a block-Jacobi preconditioner."""
 
     def __init__(self, max_iterations: int):
@@ -92,11 +110,34 @@ class ScipyCG:
         return count[0]
 
 
-class ScipyDirect:
+class ScipyDirect(FreshMatrixSolver):
     """SciPy's sparse LU (SuperLU) factorisation and solve."""
 
     def solve(self, matrix, rhs, x, rtol):
         x.numpy().reshape(-1)[:] = spla.spsolve(scipy_view(matrix).tocsc(), rhs.numpy().reshape(-1))
+        return 0
+
+
+class ScipyReusedLU:
+    """SuperLU factorisation of the matrix last given to :meth:`factorize` (symmetric mode: minimum-degree
+    ordering of A^T + A, diagonal pivots, as suits the symmetric positive definite Hessian), used for every
+    solve until the next :meth:`factorize`. ``factorizations`` counts them."""
+
+    reuses_factorization = True
+
+    def __init__(self):
+        self._lu = None
+        self.factorizations = 0
+
+    def factorize(self, matrix) -> None:
+        self._lu = spla.splu(scipy_view(matrix).tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                             options={"SymmetricMode": True})
+        self.factorizations += 1
+
+    def solve(self, matrix, rhs, x, rtol):
+        if self._lu is None:
+            raise RuntimeError("factorize() a matrix before solving with it")
+        x.numpy().reshape(-1)[:] = self._lu.solve(rhs.numpy().reshape(-1))
         return 0
 
 
@@ -111,4 +152,6 @@ def make_linear_solver(name: str, device, max_iterations: int) -> LinearSolver:
         raise ValueError(f"linear solver {name!r} runs on the CPU only; use 'warp_cg' on {device}")
     if name == "warp_cg":
         return WarpCG(max_iterations)
+    if name == "scipy_reused_lu":
+        return ScipyReusedLU()
     return ScipyCG(max_iterations) if name == "scipy_cg" else ScipyDirect()

@@ -13,12 +13,16 @@ class SolverSettings:
         residual_tol: stop when |free-node force residual| / (|elastic forces| + |gravity forces|) is below
             this (per env, 2-norms over nodes).
         max_iterations: Newton iterations per sub-step before the solve is reported failed.
-        linear_solver: "auto" (``warp_cg`` on CUDA, the fastest measured on the CPU), "warp_cg",
-            "scipy_cg" or "scipy_direct" (see :mod:`dom_tasks.softbody.linear_solvers`).
+        linear_solver: "auto" (``warp_cg`` on CUDA, the fastest measured on the CPU: ``scipy_reused_lu``),
+            "warp_cg", "scipy_cg", "scipy_direct" or "scipy_reused_lu" (see
+            :mod:`dom_tasks.softbody.linear_solvers`).
         linear_rtol_min, linear_rtol_max: bounds of the CG relative tolerance; each Newton step asks for
             half the residual reduction still needed, clipped to these.
         predictor_rtol: CG relative tolerance of the Newton step that moves the grasps.
         max_linear_iterations: CG iteration cap per Newton step.
+        refresh_contraction: with a linear solver that reuses a factorisation, the Hessian is assembled and
+            factorised anew when a Newton step with the old one (grasps at rest) cut the residual by less
+            than this factor, or its line search found no admissible step.
         max_substep_motion: sub-step the grasp motion so that no grasped node moves more than this
             fraction of the shortest mesh edge per sub-step.
         max_substep_rotation: ... and no grasp frame turns more than this (radians) per sub-step.
@@ -35,6 +39,7 @@ class SolverSettings:
     linear_rtol_max: float = 1e-1
     predictor_rtol: float = 1e-5
     max_linear_iterations: int = 2000
+    refresh_contraction: float = 0.5
     max_substep_motion: float = 0.5
     max_substep_rotation: float = 0.3
     min_volume_ratio: float = 1e-6
@@ -48,6 +53,8 @@ class SolverSettings:
             raise ValueError("iteration limits must be at least 1")
         if not 0 < self.linear_rtol_min <= self.linear_rtol_max < 1 or not 0 < self.predictor_rtol < 1:
             raise ValueError("need 0 < linear_rtol_min <= linear_rtol_max < 1 and 0 < predictor_rtol < 1")
+        if not 0 < self.refresh_contraction < 1:
+            raise ValueError(f"refresh_contraction must lie in (0, 1), got {self.refresh_contraction}")
         if self.max_substep_motion <= 0 or self.max_substep_rotation <= 0:
             raise ValueError("sub-step limits must be positive")
         if not 0 <= self.min_volume_ratio < 1:

@@ -106,7 +106,8 @@ class SoftBodySim:
         flat = self.num_envs * self.num_nodes
         self._x = wp.array(self._rest_positions, dtype=wp.vec3d, device=dev)
         self._x_trial, self._x_backup, self._dx, self._rhs, self._step, self._lift, self._gradient, \
-            self._elastic_gradient, self._scratch = (wp.zeros(flat, dtype=wp.vec3d, device=dev) for _ in range(9))
+            self._moved_gradient, self._elastic_gradient, self._scratch, self._previous_dx = \
+            (wp.zeros(flat, dtype=wp.vec3d, device=dev) for _ in range(11))
         self._pattern = build_hessian_pattern(mesh.tets, self.num_nodes, self.num_envs, dev)
         self._contacts = ContactSet(obstacles, dev)
         self._surface_nodes = wp.array(mesh.surface_node_ids, dtype=wp.int32, device=dev)
@@ -163,6 +164,9 @@ class SoftBodySim:
         start = self._poses
         substeps = self._count_substeps(start, target)
         wp.copy(self._x_backup, self._x)
+        motion = self._grasp_node_positions(target) - self._grasp_node_positions(start)  # (E, K, 3)
+        if substeps == 1:
+            self._extrapolate(motion)
         active = np.ones(self.num_envs, dtype=bool)
         residual = np.zeros(self.num_envs)
         iterations = linear_iterations = 0
@@ -186,6 +190,7 @@ class SoftBodySim:
                       outputs=[self._x], device=self.device)
         self._poses = np.where(converged[:, None, None], target, start)
         _, min_ratio = self._energy(self._x)
+        self._remember_step(np.where(converged[:, None, None], motion, 0.0), min_ratio.numpy())
         return SolveStatus(converged=converged, residual=residual, min_volume_ratio=min_ratio.numpy().copy(),
                            iterations=iterations, linear_iterations=linear_iterations, substeps=substeps,
                            wall_time=time.perf_counter() - start_time, message="; ".join(messages))
@@ -200,11 +205,15 @@ class SoftBodySim:
 
     def set_positions(self, positions) -> None:
         """Overwrite the node positions (num_envs, N, 3) metres (e.g. to place the body in the world before
-        adding grasps). Grasped nodes keep their frame-relative offsets, so move them consistently."""
+        adding grasps). Grasped nodes keep their frame-relative offsets, so move them consistently. The next
+        solve starts from a new Hessian factorisation (if its linear solver keeps one), so that what follows
+        depends only on the state set here, not on earlier solves."""
         positions = np.asarray(positions, dtype=np.float64)
         if positions.shape != (self.num_envs, self.num_nodes, 3) or not np.all(np.isfinite(positions)):
             raise ValueError(f"positions must be finite with shape {(self.num_envs, self.num_nodes, 3)}")
         self._x.assign(wp.array(positions.reshape(-1, 3), dtype=wp.vec3d, device=self.device))
+        self._needs_factorization = True
+        self._previous_motion = None
 
     @property
     def positions(self) -> np.ndarray:
@@ -248,6 +257,44 @@ class SoftBodySim:
         self._grasp_node = wp.array(nodes, dtype=wp.int32, device=dev)
         self._grasp_owner = wp.array(owner, dtype=wp.int32, device=dev)
         self._grasp_local_wp = wp.array(self._grasp_local.reshape(-1, 3), dtype=wp.vec3d, device=dev)
+        self._needs_factorization = True  # the grasped nodes' rows changed
+        self._previous_motion = None  # (E, K, 3) the last solve's grasped-node motion, m (None: no warm start)
+
+    def _grasp_node_positions(self, poses: np.ndarray) -> np.ndarray:
+        """(E, K, 3) positions of the grasped nodes (in grasp order) with the frames at ``poses`` (E, G, 7)."""
+        owner = np.concatenate([np.full(len(n), g) for g, n in enumerate(self._grasp_nodes)]) \
+            if self._grasp_nodes else np.zeros(0, np.int64)
+        p = poses[:, owner]
+        return p[..., :3] + quat_rotate(p[..., 3:], self._grasp_local)
+
+    def _extrapolate(self, motion: np.ndarray) -> None:
+        """Warm start for grasped nodes moving by ``motion`` (E, K, 3): where the last solve moved them
+        along a similar direction, add its displacement of the whole body, scaled by the projection of the
+        new motion on the old (at most 2x), unless that would more than halve the smallest tet volume ratio.
+        The Newton iterations then only correct the change of the motion (only the residual decides)."""
+        if self._previous_motion is None:
+            return
+        old = self._previous_motion
+        old_sq = np.einsum("ekc,ekc->e", old, old)
+        scale = np.where(old_sq > 0, np.einsum("ekc,ekc->e", motion, old) / np.maximum(old_sq, 1e-300), 0.0)
+        scale = np.clip(scale, 0.0, 2.0)
+        if not np.any(scale > 0):
+            return
+        self._launch(nk.line_step_kernel, self._x.shape[0],
+                     [self._x, self._previous_dx, wp.array(scale, dtype=wp.float64, device=self.device),
+                      self.num_nodes, self._x_trial])
+        _, ratio = self._energy(self._x_trial)
+        take = (scale > 0) & (ratio.numpy() > 0.5 * self._previous_min_ratio)
+        keep = wp.array(take.astype(np.int32), dtype=wp.int32, device=self.device)
+        self._launch(nk.select_envs_kernel, self._x.shape[0], [self._x_trial, keep, self.num_nodes, self._x])
+
+    def _remember_step(self, motion: np.ndarray, min_ratio: np.ndarray) -> None:
+        """Keep this solve's grasped-node motion (E, K, 3), body displacement and final smallest volume
+        ratio (E,) for the next solve's :meth:`_extrapolate`."""
+        minus_one = wp.array(np.full(self.num_envs, -1.0), dtype=wp.float64, device=self.device)
+        self._launch(nk.line_step_kernel, self._x.shape[0],
+                     [self._x, self._x_backup, minus_one, self.num_nodes, self._previous_dx])
+        self._previous_motion, self._previous_min_ratio = motion, min_ratio
 
     def _count_substeps(self, start: np.ndarray, target: np.ndarray) -> int:
         """Sub-steps for the grasp motion start -> target (E, G, 7): the motion of the grasped nodes is split
@@ -256,13 +303,7 @@ class SoftBodySim:
         obstacles the whole motion counts, so that no sub-step moves a node through an obstacle."""
         if self.num_grasps == 0:
             return 1
-        owner = np.concatenate([np.full(len(n), g) for g, n in enumerate(self._grasp_nodes)])
-
-        def node_positions(poses):
-            p = poses[:, owner]
-            return p[..., :3] + quat_rotate(p[..., 3:], self._grasp_local)
-
-        before, after = node_positions(start), node_positions(target)
+        before, after = self._grasp_node_positions(start), self._grasp_node_positions(target)
         rotation, deforming = best_fit_rotation(before, after)
         if not self._contacts.empty:  # rigid motion too, or the predictor could tunnel through obstacles
             deforming = float(np.linalg.norm(after - before, axis=-1).max())
@@ -296,10 +337,12 @@ class SoftBodySim:
                       wp.float64(self.contact_stiffness), self.num_nodes, self._fixed, p.diag_index,
                       p.blocks_per_env, int(with_hessian), energy, gradient, p.matrix.values])
 
-    def _evaluate(self, x: wp.array, with_hessian: bool) -> None:
-        """Gradient of the total potential into ``_gradient`` (elastic part in ``_elastic_gradient``); with
-        the Hessian, also the BSR values (fixed rows identity) and the ``_lift`` of the prescribed step."""
+    def _evaluate(self, x: wp.array, with_hessian: bool, gradient: wp.array | None = None) -> None:
+        """Gradient of the total potential into ``gradient`` (default ``_gradient``; elastic part in
+        ``_elastic_gradient``); with the Hessian, also the BSR values (fixed rows identity) and the ``_lift``
+        of the prescribed step."""
         p, n = self._pattern, self.num_nodes
+        gradient = self._gradient if gradient is None else gradient
         self._elastic_gradient.zero_()
         if with_hessian:
             p.matrix.values.zero_()
@@ -310,8 +353,8 @@ class SoftBodySim:
                       self._step, self._elastic_gradient, p.matrix.values, self._lift])
         sink = wp.zeros(self.num_envs, dtype=wp.float64, device=self.device)
         self._launch(nk.gravity_kernel, x.shape[0],
-                     [x, self._mass, self.gravity, n, self._elastic_gradient, self._gradient, sink])
-        self._contact(x, sink, self._gradient, with_hessian)
+                     [x, self._mass, self.gravity, n, self._elastic_gradient, gradient, sink])
+        self._contact(x, sink, gradient, with_hessian)
         if with_hessian:
             self._launch(nk.fixed_diagonal_kernel, x.shape[0],
                          [self._fixed, p.diag_index, n, p.blocks_per_env, p.matrix.values])
@@ -329,15 +372,24 @@ class SoftBodySim:
 
     def _newton(self, poses: wp.array, tol: float, active: np.ndarray):
         """Newton iterations towards the equilibrium with grasps at ``poses`` (E * G, 7). Returns (done (E,),
-        residual (E,), Newton iterations, CG iterations, message)."""
+        residual (E,), Newton iterations, CG iterations, message).
+
+        With a linear solver that reuses its factorisation, steps are modified Newton steps with the old
+        matrix (the converged state is the same: only the residual decides). The first such step in this call
+        that cuts the residual by less than ``settings.refresh_contraction``, or whose line search fails,
+        makes the next step assemble and factorise the current Hessian; after a second one, every step does
+        (to the end of this call), as full Newton does."""
         dev, n, flat = self.device, self.num_nodes, self._x.shape[0]
         settings = self.settings
-        terms, _ = self._energy(self._x)
-        energy = sum(t.numpy() for t in terms)
+        reuse = self._linear.reuses_factorization
+        terms, min_ratio = self._energy(self._x)
+        energy, min_ratio = sum(t.numpy() for t in terms), min_ratio.numpy()
         failed = ~active
         residual = np.full(self.num_envs, np.nan)
         linear_iterations = 0
         message = ""
+        previous, old_matrix_step = residual, False  # the last step's residual, and whether it reused a matrix
+        full_newton, slow_steps = not reuse, 0
         for iteration in range(settings.max_iterations + 1):
             self._step.zero_()
             max_step = wp.zeros(self.num_envs, dtype=wp.float64, device=dev)
@@ -346,35 +398,69 @@ class SoftBodySim:
                              [self._x, poses, self._grasp_node, self._grasp_owner, self._grasp_local_wp, n,
                               self.num_grasps, self._step, max_step])
             moving = max_step.numpy() > _STEP_DONE
-            self._evaluate(self._x, with_hessian=False)
-            residual = self._residuals()
-            failed |= ~np.isfinite(residual)
-            done = ~failed & ~moving & (residual <= tol)
-            if np.all(done | failed):
-                break
-            if iteration == settings.max_iterations:
-                message = f"not converged in {settings.max_iterations} Newton iterations"
-                break
-            self._evaluate(self._x, with_hessian=True)
-            self._launch(nk.newton_rhs_kernel, flat, [self._gradient, self._lift, self._step, self._fixed, n,
-                                                      self._rhs])
-            scale = max(float(np.max(residual[~failed & ~done])), 1e-30)
-            rtol = float(np.clip(0.5 * tol / scale, settings.linear_rtol_min, settings.linear_rtol_max))
+            done = np.zeros(self.num_envs, dtype=bool)
+            if not np.all(moving & ~failed) or iteration == settings.max_iterations:
+                # (while all grasps still move, no residual is needed: their step comes first)
+                self._evaluate(self._x, with_hessian=False)
+                residual = self._residuals()
+                failed |= ~np.isfinite(residual)
+                done = ~failed & ~moving & (residual <= tol)
+                if np.all(done | failed):
+                    break
+                if iteration == settings.max_iterations:
+                    message = f"not converged in {settings.max_iterations} Newton iterations"
+                    break
+                slow = (residual > settings.refresh_contraction * previous) & ~done & ~failed
+                if old_matrix_step and np.any(slow):
+                    slow_steps += 1
+                    self._needs_factorization, full_newton = True, slow_steps > 1
+            fresh = full_newton or self._needs_factorization
+            if fresh:
+                self._evaluate(self._x, with_hessian=True)
+                self._linear.factorize(self._pattern.matrix)
+                self._needs_factorization = False
+                self._launch(nk.newton_rhs_kernel, flat, [self._gradient, self._lift, self._step, self._fixed, n,
+                                                          self._rhs])
+            else:
+                self._old_matrix_rhs(moving)
             if np.any(moving & ~failed):
                 rtol = settings.predictor_rtol
+            else:
+                scale = max(float(np.max(residual[~failed & ~done])), 1e-30)
+                rtol = float(np.clip(0.5 * tol / scale, settings.linear_rtol_min, settings.linear_rtol_max))
             self._dx.zero_()
             linear_iterations += self._linear.solve(self._pattern.matrix, self._rhs, self._dx, rtol)
-            step_ok, energy = self._line_search(energy, moving, done | failed)
-            if not np.all(step_ok | done | failed):
+            step_ok, energy, min_ratio = self._line_search(energy, min_ratio, moving, done | failed)
+            stuck = ~step_ok & ~done & ~failed
+            if np.any(stuck) and not fresh:  # try again with the current Hessian
+                slow_steps += 1
+                self._needs_factorization, full_newton = True, slow_steps > 1
+            elif np.any(stuck):
                 message = "line search failed (no admissible step)"
-            failed |= ~step_ok & ~done
+                failed |= stuck
+            previous, old_matrix_step = residual, not fresh and not np.any(moving)
         return done & ~failed, residual, iteration, linear_iterations, message
 
-    def _line_search(self, energy: np.ndarray, moving: np.ndarray, frozen: np.ndarray):
-        """Backtracking along ``_dx`` per env. Envs still moving their grasps accept the longest step that
+    def _old_matrix_rhs(self, moving: np.ndarray) -> None:
+        """Right-hand side of a Newton step with the reused factorisation, whose matrix has no columns of the
+        grasped nodes to give the lift -K d of their step d: the free rows are minus the gradient with the
+        grasped nodes already moved by d (the same to first order in d), the grasped rows d."""
+        n, flat = self.num_nodes, self._x.shape[0]
+        self._lift.zero_()
+        gradient = self._gradient
+        if np.any(moving):
+            ones = wp.array(np.ones(self.num_envs), dtype=wp.float64, device=self.device)
+            self._launch(nk.line_step_kernel, flat, [self._x, self._step, ones, n, self._x_trial])
+            self._evaluate(self._x_trial, with_hessian=False, gradient=self._moved_gradient)
+            gradient = self._moved_gradient
+        self._launch(nk.newton_rhs_kernel, flat, [gradient, self._lift, self._step, self._fixed, n, self._rhs])
+
+    def _line_search(self, energy: np.ndarray, current_ratio: np.ndarray, moving: np.ndarray, frozen: np.ndarray):
+        """Backtracking along ``_dx`` per env from the state of total potential ``energy`` (E,) and smallest
+        tet volume ratio ``current_ratio`` (E,). Envs still moving their grasps accept the longest step that
         keeps every tet above half the current smallest volume ratio (and the settings' floor); the others
-        also need the Armijo decrease of the total potential. Frozen
-        envs do not move. Updates ``_x``; returns (success (E,), energy (E,))."""
+        also need the Armijo decrease of the total potential. Frozen envs do not move. Updates ``_x``;
+        returns (success (E,), energy (E,), min volume ratio (E,)) of the new state."""
         dev, n, flat = self.device, self.num_nodes, self._x.shape[0]
         slope = wp.zeros(self.num_envs, dtype=wp.float64, device=dev)
         self._launch(nk.directional_derivative_kernel, flat, [self._gradient, self._dx, self._fixed, n, slope])
@@ -384,8 +470,7 @@ class SoftBodySim:
         trial_energy = energy
         tolerance = 1e-12 * np.abs(energy) + self._energy_tolerance
         # no step may more than halve the smallest tet volume ratio (nor go below the settings' floor)
-        _, current_ratio = self._energy(self._x)
-        floor = np.maximum(0.5 * current_ratio.numpy(), self.settings.min_volume_ratio)
+        floor = np.maximum(0.5 * current_ratio, self.settings.min_volume_ratio)
         for _ in range(self.settings.max_line_search_halvings):
             trial_energy, min_ratio = self._try_step(alpha)
             decrease = trial_energy <= energy + 1e-4 * alpha * slope + tolerance
@@ -397,7 +482,7 @@ class SoftBodySim:
             alpha = np.where(ok, alpha, 0.5 * alpha)
         if not ok.all():
             alpha = np.where(ok, alpha, 0.0)
-            trial_energy = self._try_step(alpha)[0]
+            trial_energy, min_ratio = self._try_step(alpha)
         wp.copy(self._x, self._x_trial)
         # The projected Hessian over-estimates curvature in compression (buckling), which makes full Newton
         # steps too short: where the energy along dx is clearly convex with its minimum beyond the step,
@@ -408,13 +493,14 @@ class SoftBodySim:
         better = np.clip(-slope / np.where(curvature > 0, curvature, 1.0), 1.0, 8.0)
         if np.any(extend & (better > 1.5)):
             longer = np.where(extend & (better > 1.5), better, alpha)
-            longer_energy, min_ratio = self._try_step(longer)
-            take = (longer_energy < trial_energy) & (min_ratio > self.settings.min_volume_ratio)
+            longer_energy, longer_ratio = self._try_step(longer)
+            take = (longer_energy < trial_energy) & (longer_ratio > self.settings.min_volume_ratio)
             if np.any(take):
                 keep = wp.array(take.astype(np.int32), dtype=wp.int32, device=dev)
                 self._launch(nk.select_envs_kernel, flat, [self._x_trial, keep, n, self._x])
                 trial_energy = np.where(take, longer_energy, trial_energy)
-        return ok | frozen, trial_energy
+                min_ratio = np.where(take, longer_ratio, min_ratio)
+        return ok | frozen, trial_energy, min_ratio
 
     def _try_step(self, alpha: np.ndarray):
         """``_x_trial = _x + alpha _dx``; returns its (total energy (E,), min volume ratio (E,))."""
