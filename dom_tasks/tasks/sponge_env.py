@@ -70,6 +70,7 @@ class SpongeTaskEnv(BaseEnv):
     SUPPORTED_REWARD_MODES: ClassVar = ("dense", "normalized_dense", "sparse", "none")
     task_spec: ClassVar[SpongeTaskSpec]
     success_bonus: ClassVar[float] = 1.0
+    TARGET_ATTEMPTS: ClassVar[int] = 10
     TASK_OPTIONS: ClassVar = dict(joint_speed_clip=0.03, control_freq=10, camera_width=320, camera_height=240,
                                   fem_device="cpu", youngs_modulus=50e3, poisson_ratio=0.3, density=40.0,
                                   target_scale=1.0)
@@ -170,6 +171,7 @@ class SpongeTaskEnv(BaseEnv):
         sim.reset()
         sim.set_positions(self._start_positions)
         self._iks = [ArmIK(arm, pose) for arm, pose in zip(self.agent.agents, self.layout.base_poses(), strict=True)]
+        self.target_redraws = 0
         self.targets = [self._stage_target(stage, start_qpos) for stage in self.task_spec.stages]
         reset_arms(self.agent, start_qpos, self.layout)
         sim.reset()
@@ -181,27 +183,46 @@ class SpongeTaskEnv(BaseEnv):
         self.step_timings: dict[str, float] = {}
 
     def _stage_target(self, stage, start_qpos: np.ndarray) -> dict[str, Any]:
-        """Sample the stage's TCP targets, solve IK, and record the sponge's equilibrium there."""
+        """Sample the stage's TCP targets, solve IK, and record the sponge's equilibrium there.
+
+        A sample that IK cannot reach or where the FEM finds no equilibrium is drawn again (the sponge keeps
+        its previous state then), up to :attr:`TARGET_ATTEMPTS` times.
+        """
         rng, scale = self._episode_rng, self.options["target_scale"]
-        qpos, poses = [], []
-        for index, (ik, offsets) in enumerate(zip(self._iks, (stage.left, stage.right), strict=True)):
-            arm_start = start_qpos[6 * index: 6 * index + 6]
-            offset, yaw = offsets.sample(rng, scale)
-            target = offset_pose(ik.tcp_pose(arm_start), offset, yaw)
-            qpos.append(ik.solve(target, arm_start))
-            poses.append(np.concatenate([target.p, target.q]))
-        qpos = np.concatenate(qpos)
-        reset_arms(self.agent, qpos, self.layout)
-        status = self.sponge_sim.solve(np.stack(poses)[None])
-        if not status.converged.all():
-            raise RuntimeError(f"the sponge found no equilibrium at the {stage.name} target: {status}")
-        target = dict(name=stage.name, qpos=qpos, tcp_poses=np.stack(poses),
+        failures = []
+        for _ in range(self.TARGET_ATTEMPTS):
+            samples = [offsets.sample(rng, scale) for offsets in (stage.left, stage.right)]
+            try:
+                qpos, poses = self._reach(samples, start_qpos)
+            except ValueError as err:
+                failures.append(str(err))
+                continue
+            reset_arms(self.agent, qpos, self.layout)
+            status = self.sponge_sim.solve(poses[None])
+            if status.converged.all():
+                break
+            failures.append(f"no FEM equilibrium: {status.message}")
+        else:
+            raise RuntimeError(f"no reachable {stage.name} target in {self.TARGET_ATTEMPTS} draws: {failures}")
+        self.target_redraws += len(failures)
+        target = dict(name=stage.name, qpos=qpos, tcp_poses=poses,
                       material_points=self.sponge_sim.positions[0, self.material_ids].astype(np.float32))
         if self.render_backend_enabled:
             self._update_render()
             target["cloud"], target["rgb"] = capture_object_cloud(self.scene.sensors[CAMERA_UID],
                                                                   self.sponge_render.segmentation_id)
         return target
+
+    def _reach(self, samples, start_qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joint targets (12,) rad and TCP poses (2, 7) for per-arm (offset, yaw) samples; ValueError if
+        IK cannot reach them."""
+        qpos, poses = [], []
+        for index, (ik, (offset, yaw)) in enumerate(zip(self._iks, samples, strict=True)):
+            arm_start = start_qpos[6 * index: 6 * index + 6]
+            target = offset_pose(ik.tcp_pose(arm_start), offset, yaw)
+            qpos.append(ik.solve(target, arm_start))
+            poses.append(np.concatenate([target.p, target.q]))
+        return np.concatenate(qpos), np.stack(poses)
 
     @property
     def render_backend_enabled(self) -> bool:
