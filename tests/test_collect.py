@@ -1,0 +1,207 @@
+"""Data collection (dom_tasks/collection): a tiny Task A collection, checked against the env and the FEM mesh."""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+import dom_tasks.envs  # noqa: F401  (registers the tasks)
+from control_plugins.motion_data import MotionSequences
+from dom_tasks.collection import CollectionConfig, RandomWaypoints, SetSpec, SmoothSinusoids, collect, prepare_cloud
+from dom_tasks.collection.clouds import inlier_mask, voxel_thin
+from dom_tasks.collection.episodes import record_episode
+from perception.dataset import CloudDataset, file_hash
+
+TASK = "DOM-SlitOpen-v1"
+CAMERA = dict(obs_mode="pointcloud", sim_backend="physx_cpu", render_backend="sapien_cpu")
+REACH = 0.15
+SPEED = 0.03
+TINY = CollectionConfig(
+    env_id=TASK, env_kwargs=CAMERA, num_points=256, seed=3,
+    sets=(SetSpec("train", episodes=2, steps=3, motion={"kind": "waypoints", "reach": REACH, "max_hold": 3}),
+          SetSpec("eval", episodes=1, steps=5, motion={"kind": "smooth"}, sequences=True)),
+)
+
+
+@pytest.fixture(scope="module")
+def collected(tmp_path_factory):
+    out = tmp_path_factory.mktemp("collect")
+    report = collect(TINY, out, progress=False)
+    assert {name: r["status"] for name, r in report.items()} == {"train": "complete", "eval": "complete"}
+    return out
+
+
+@pytest.fixture(scope="module")
+def task():
+    env = gym.make(TASK, target_scale=0.0, **CAMERA)
+    yield env
+    env.close()
+
+
+def test_datasets_load_in_the_perception_format_with_their_config(collected, task):
+    mesh = task.unwrapped.mesh
+    train, evaluation = CloudDataset.load(collected / "train.npz"), CloudDataset.load(collected / "eval.npz")
+    assert train.clouds.shape == (6, 256, 3) and evaluation.clouds.shape == (5, 256, 3)
+    assert train.material_points.shape == (6, mesh.num_nodes, 3)
+    assert train.sequence is None
+    np.testing.assert_array_equal(evaluation.sequence, np.zeros(5))
+    assert [s.indices(5) for s in evaluation.sequences()] == [(0, 5, 1)]
+    np.testing.assert_array_equal(evaluation.rest_material_points, mesh.vertices)
+    assert evaluation.config["generating_config"]["set"]["motion"] == {"kind": "smooth"}
+    assert evaluation.config["generating_config"]["env_kwargs"]["target_scale"] == 0.0
+    assert len(file_hash(collected / "train.npz")) == 64
+    assert not list(collected.glob("*.partial"))
+
+
+def surface_samples(positions: np.ndarray, triangles: np.ndarray, divisions: int = 8) -> np.ndarray:
+    """Points on every triangle of the surface (barycentric grid, ``divisions`` per edge), m."""
+    steps = [(i, j) for i in range(divisions + 1) for j in range(divisions + 1 - i)]
+    weights = np.array([(i, j, divisions - i - j) for i, j in steps], dtype=np.float64) / divisions
+    corners = positions[triangles]  # (F, 3 corners, 3)
+    return np.einsum("wc,fcx->fwx", weights, corners).reshape(-1, 3)
+
+
+def test_every_cloud_point_lies_on_the_deformed_fem_surface(collected, task):
+    """Each point is within 2.5 mm of the FEM surface of its own frame (camera depth is quantised to 1 mm;
+    the triangle sampling adds < 1 mm), and the sampled points spread over the whole top of the sponge."""
+    mesh = task.unwrapped.mesh
+    for name in ("train", "eval"):
+        data = CloudDataset.load(collected / f"{name}.npz")
+        for cloud, nodes in zip(data.clouds, data.material_points, strict=True):
+            distance, _ = cKDTree(surface_samples(nodes, mesh.surface)).query(cloud)
+            assert distance.max() < 2.5e-3
+            top = nodes[mesh.surface_node_ids]
+            extent = np.ptp(cloud[:, :2], axis=0) / np.ptp(top[:, :2], axis=0)
+            assert extent.min() > 0.9
+
+
+def test_material_points_q_and_features_match_a_replay_on_the_env(collected, task):
+    """Replaying the recorded commands on a fresh env reproduces the recorded ground truth."""
+    data = CloudDataset.load(collected / "train.npz")
+    motions = MotionSequences.load(collected / "train_motions.npz")
+    ids, roi = np.array(data.config["material_point_ids"]), np.array(data.config["roi"])
+    np.testing.assert_array_equal(ids, task.unwrapped.material_ids)
+    for episode in range(motions.num_episodes):
+        _, info = task.reset(seed=episode)
+        np.testing.assert_allclose(motions.q[episode, 0], info["q"][0].numpy(), atol=1e-6)
+        for step, q_dot in enumerate(motions.q_dot[episode]):
+            _, _, _, _, info = task.step(q_dot)
+            frame = 3 * episode + step
+            np.testing.assert_allclose(data.material_points[frame, ids], info["material_points"][0].numpy(), atol=1e-5)
+            np.testing.assert_allclose(motions.q[episode, step + 1], info["q"][0].numpy(), atol=1e-5)
+            np.testing.assert_allclose(motions.p[episode, step + 1], info["features"][0].numpy(), atol=1e-5)
+            np.testing.assert_allclose(motions.p[episode, step + 1], data.material_points[frame, ids[roi]].ravel(),
+                                       atol=1e-6)
+            assert int(info["clipped_actions"][0]) == 0
+
+
+def test_motion_data_loads_and_stays_within_the_speed_limit_near_the_start(collected):
+    motions = MotionSequences.load(collected / "train_motions.npz")
+    assert motions.q.shape == (2, 4, 12) and motions.q_dot.shape == (2, 3, 12) and motions.p.shape == (2, 4, 18)
+    assert motions.dt == pytest.approx(0.1)
+    assert np.abs(motions.q_dot).max() <= SPEED + 1e-9
+    assert np.abs(motions.q - motions.q[:, :1]).max() <= REACH
+    executed = np.diff(motions.q, axis=1) / motions.dt  # the arms follow the commands
+    np.testing.assert_allclose(executed, motions.q_dot, atol=0.2 * SPEED)
+    meta = json.loads((collected / "train_motions.json").read_text())
+    assert meta["fem_restarts"] == 0 and meta["generating_config"]["set"]["name"] == "train"
+
+
+def test_an_interrupted_collection_resumes_to_the_same_files(collected, tmp_path):
+    first = collect(TINY, tmp_path, episode_budget=1, progress=False)
+    assert first["train"]["status"] == "partial" and first["train"]["episodes_done"] == 1
+    assert first["eval"]["status"] == "partial" and first["eval"]["episodes_done"] == 0
+    assert not (tmp_path / "train.npz").exists() and len(list((tmp_path / "train.partial").glob("episode_*"))) == 1
+    second = collect(TINY, tmp_path, progress=False)
+    assert second["train"]["new_episodes"] == 1 and second["eval"]["new_episodes"] == 1
+    for name in ("train.npz", "eval.npz", "train_motions.npz", "eval_motions.npz"):
+        with np.load(collected / name) as expected, np.load(tmp_path / name) as resumed:
+            assert sorted(expected.files) == sorted(resumed.files)
+            for key in expected.files:
+                np.testing.assert_array_equal(resumed[key], expected[key], err_msg=f"{name}:{key}")
+
+
+def test_a_finished_dataset_is_skipped_and_never_overwritten(collected):
+    before = file_hash(collected / "train.npz")
+    assert {r["status"] for r in collect(TINY, collected, progress=False).values()} == {"existing"}
+    other = CollectionConfig(env_id=TASK, env_kwargs=CAMERA, num_points=256, seed=4, sets=TINY.sets)
+    with pytest.raises(FileExistsError, match="never overwritten"):
+        collect(other, collected, progress=False)
+    assert file_hash(collected / "train.npz") == before
+
+
+class FailingFirstAttempt(gym.Wrapper):
+    """Reports a non-converged FEM at the second step of the first episode attempt (a solver failure)."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.resets = 0
+
+    def reset(self, **kwargs):
+        self.resets += 1
+        self.steps = 0
+        return self.env.reset(**kwargs)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.steps += 1
+        if self.resets == 1 and self.steps == 2:
+            info = {**info, "fem_converged": np.array([False])}
+        return obs, reward, terminated, truncated, info
+
+
+def test_an_episode_whose_fem_fails_is_restarted_and_counted(task):
+    env = FailingFirstAttempt(task)
+    progress = []
+    record = record_episode(env, {"kind": "smooth"}, steps=3, seed=(0, 1), cloud_options={"num_points": 64},
+                            on_step=progress.append)
+    assert record.restarts == 1 and env.resets == 2
+    assert record.clouds.shape == (3, 64, 3) and record.q_dot.shape == (3, 12)
+    assert progress == [1, -1, 1, 1, 1]  # one frame recorded, then withdrawn with the failed attempt
+
+
+def test_prepare_cloud_drops_isolated_points_and_keeps_a_spread_subset():
+    rng = np.random.default_rng(0)
+    grid = np.stack(np.meshgrid(np.arange(0, 0.1, 0.001), np.arange(0, 0.05, 0.001), [0.1]), -1).reshape(-1, 3)
+    outliers = np.array([[0.05, 0.025, 0.3], [0.5, 0.5, 0.1], [-0.2, 0.0, 0.0]])
+    cloud = rng.permutation(np.vstack([grid, outliers])).astype(np.float32)
+    assert inlier_mask(cloud).sum() == len(grid)
+    thinned = voxel_thin(cloud, 0.002)
+    assert len(np.unique(np.floor(thinned / 0.002), axis=0)) == len(thinned)
+    assert len(thinned) >= 50 * 25
+    sample = prepare_cloud(cloud, 200)
+    assert sample.shape == (200, 3) and sample.dtype == np.float32
+    assert len(np.unique(sample, axis=0)) == 200
+    assert cKDTree(sample).query(outliers)[0].min() > 0.1  # no outlier kept
+    assert cKDTree(grid).query(sample)[0].max() < 1e-6  # only camera points, none invented
+    assert cKDTree(sample).query(grid)[0].max() < 0.006  # 200 points cover the 10 x 5 cm patch
+    with pytest.raises(ValueError, match="fewer than"):
+        prepare_cloud(cloud, 5000)
+    with pytest.raises(ValueError, match="finite"):
+        prepare_cloud(np.full((10, 3), np.nan), 5)
+
+
+def test_random_waypoints_stay_in_the_box_within_the_speed_limit():
+    q0 = np.linspace(-1, 1, 12)
+    motion = RandomWaypoints(np.random.default_rng(0), q0, dt=0.1, speed=SPEED, reach=0.05)
+    q, qs = q0.copy(), []
+    for step in range(2000):
+        q_dot = motion(step, q)
+        assert np.abs(q_dot).max() <= SPEED
+        q = q + 0.1 * q_dot
+        qs.append(q)
+    offset = np.abs(np.array(qs) - q0)
+    assert offset.max() <= 0.05
+    assert (offset.max(axis=0) > 0.04).all()  # and it explores the box in every joint
+
+
+def test_smooth_sinusoids_are_low_frequency_within_the_speed_limit():
+    motion = SmoothSinusoids(np.random.default_rng(0), np.zeros(12), dt=0.1, speed=SPEED, min_hz=0.03, max_hz=0.15)
+    commands = np.array([motion(step, None) for step in range(2000)])  # 200 s
+    assert np.abs(commands).max() <= SPEED + 1e-12
+    spectrum = np.abs(np.fft.rfft(commands, axis=0)) ** 2
+    frequency = np.fft.rfftfreq(len(commands), d=0.1)
+    assert spectrum[frequency <= 0.2].sum() / spectrum.sum() > 0.99
+    assert np.abs(np.diff(commands, axis=0)).max() <= 2 * np.pi * 0.15 * SPEED * 0.1  # |q_ddot| dt bound

@@ -1,0 +1,37 @@
+"""Collect a task's perception datasets and G-DOOM motion data: ``python tools/collect.py task=slit_open``.
+
+Configured by ``configs/collect.yaml`` (Hydra; ``task=slit_open|square_grab|letter_shape``, ``sets.train.*``,
+``sets.eval.*``, ``num_points``, ...). Writes ``train``/``eval`` datasets (``perception.dataset`` format) and
+their ``*_motions.npz`` (``MotionSequences``) into ``out_dir`` (default ``data/<task>/``); see
+:mod:`dom_tasks.collection.datasets`. Rerunning an interrupted collection resumes it. Prints, per set, the wall
+time per new frame (the collection's cost on this machine).
+"""
+
+from __future__ import annotations
+
+import json
+
+import hydra
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from dom_tasks.collection import CollectionConfig, SetSpec, collect
+from dom_tasks.config import CONFIG_DIR, register_resolvers
+
+register_resolvers()
+
+
+@hydra.main(config_path=str(CONFIG_DIR), config_name="collect", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    torch.set_num_threads(cfg.threads)
+    sets = tuple(SetSpec(name=name, **OmegaConf.to_container(spec)) for name, spec in cfg.sets.items())
+    config = CollectionConfig(env_id=cfg.task.env_id, sets=sets, env_kwargs=OmegaConf.to_container(cfg.task.env_kwargs),
+                              seed=cfg.seed, num_points=cfg.num_points, max_restarts=cfg.max_restarts,
+                              **OmegaConf.to_container(cfg.cloud))
+    report = collect(config, cfg.out_dir, episode_budget=cfg.episode_budget, progress=cfg.progress)
+    print(f"{cfg.task.name} -> {cfg.out_dir}")
+    print(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()
