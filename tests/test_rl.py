@@ -1,0 +1,156 @@
+"""RL baseline: the feature env's reward and observations, PPO/SAC smoke training and resuming, checkpoint round
+trip, and the ``rl`` controller's actions."""
+
+import json
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_checker import check_env
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+import control_plugins
+from control_plugins import ControlObservation
+from control_plugins.rl_checkpoint import PolicyMetadata, load_checkpoint, save_checkpoint
+from dom_tasks.agents import flat_qpos
+from dom_tasks.config import CONFIG_DIR, register_resolvers
+from dom_tasks.rl.curves import read_curves
+from dom_tasks.rl.env import make_feature_env
+from dom_tasks.rl.training import train_policy
+
+register_resolvers()
+STATE = dict(obs_mode="state", sim_backend="physx_cpu", render_backend="none")
+SPEED = 0.03  # rad/s, the tasks' joint speed clip
+TINY = ["max_episode_steps=16", "checkpoint_every=32", "eval.every=32", "eval.episodes=1", "verbose=0"]
+
+
+def train_config(overrides):
+    with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
+        cfg = OmegaConf.to_container(compose("train_rl", overrides=TINY + overrides), resolve=True)
+    cfg.pop("resume"), cfg.pop("torch_threads")
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def env():
+    env = make_feature_env("DOM-SlitOpen-v1", STATE, "oracle", max_episode_steps=32)
+    yield env
+    env.close()
+
+
+@pytest.fixture(scope="module")
+def ppo_run(tmp_path_factory):
+    """32 PPO steps on Task A (episodes of 16 steps), then resumed up to 64."""
+    run_dir = tmp_path_factory.mktemp("ppo")
+    ppo = ["algo=ppo", "ppo.n_steps=32", "ppo.batch_size=32", "ppo.n_epochs=1"]
+    train_policy(train_config(ppo + ["total_timesteps=32"]), run_dir)
+    first = read_curves(run_dir)
+    final = train_policy(train_config(ppo + ["total_timesteps=64"]), run_dir)
+    return run_dir, final, first
+
+
+def test_env_passes_sb3_checker_and_reward_is_minus_the_observed_feature_error(env):
+    check_env(env, warn=False)
+    obs, info = env.reset(seed=1)
+    assert env.observation_space.shape == (50,) and obs.dtype == np.float32
+    errors, rewards = [], []
+    rng = np.random.default_rng(0)
+    for step in range(1, 13):
+        action = np.ones(12) if step <= 6 else rng.uniform(-1, 1, 12)
+        obs, reward, terminated, truncated, info = env.step(action)
+        p, p_star, q = obs[:18], obs[18:36], obs[36:48]
+        error = float(np.linalg.norm(p.astype(np.float64) - p_star))  # the oracle features are the ROI points
+        assert not info["success"] and not terminated and not truncated
+        assert reward == pytest.approx(-error, abs=1e-6)
+        assert reward == pytest.approx(-info["error_norm"], abs=1e-9)
+        np.testing.assert_allclose(q, flat_qpos(env.unwrapped.agent)[0].numpy(), atol=1e-6)
+        assert obs[48] == 0 and obs[49] == pytest.approx(0.1 * step)  # stage, time since the stage started (s)
+        errors.append(error)
+        rewards.append(reward)
+    order = np.argsort(errors)
+    assert np.ptp(errors) > 0.005, "the actions moved the sponge: states with errors 5 mm or more apart"
+    assert np.all(np.diff(np.asarray(rewards)[order]) < 0), "a larger error gives a smaller reward"
+
+
+def test_unit_actions_are_scaled_to_the_speed_limit(env):
+    env.reset(seed=2)
+    q0 = env.unwrapped.agent.agents[0].robot.get_qpos()[0].numpy().copy()
+    action = np.zeros(12)
+    action[0] = 5.0  # beyond the box: clipped to 1, i.e. the speed limit
+    for _ in range(10):
+        env.step(action)
+    moved = env.unwrapped.agent.agents[0].robot.get_qpos()[0].numpy() - q0
+    assert moved[0] == pytest.approx(SPEED * 1.0, rel=0.1), "1 s at the speed limit"
+    assert np.abs(moved[1:]).max() < 1e-3
+    assert env.unwrapped.clipped_actions == 0, "the env never saw a command beyond its clip"
+
+
+def test_checkpoint_round_trip_gives_the_same_actions(env, tmp_path):
+    venv = VecNormalize(DummyVecEnv([lambda: env]))
+    rng = np.random.default_rng(3)
+    venv.obs_rms.mean = rng.normal(size=50)
+    venv.obs_rms.var = rng.uniform(0.01, 4.0, size=50)
+    model = PPO("MlpPolicy", venv, seed=0, device="cpu", n_steps=64)
+    metadata = PolicyMetadata("ppo", 0, SPEED, 50, "DOM-SlitOpen-v1", "oracle")
+    loaded = load_checkpoint(save_checkpoint(tmp_path / "ckpt", model, venv, metadata))
+    assert loaded.metadata == metadata
+    observations = rng.normal(scale=0.3, size=(20, 50)).astype(np.float32)
+    expected, _ = model.predict(venv.normalize_obs(observations), deterministic=True)
+    unnormalized, _ = model.predict(observations, deterministic=True)
+    assert not np.allclose(expected, unnormalized), "the statistics matter, so the test sees them"
+    np.testing.assert_allclose(np.stack([loaded.action(o) for o in observations]), expected, atol=1e-6)
+    with pytest.raises(ValueError, match=r"shape \(50,\)"):
+        loaded.action(observations[0, :10])
+
+
+def test_ppo_smoke_run_trains_checkpoints_and_resumes(ppo_run):
+    run_dir, final, first = ppo_run
+    meta = json.loads((final / "policy.json").read_text())
+    assert meta["num_timesteps"] == 64 and meta["algo"] == "ppo" and meta["speed_limit"] == SPEED
+    steps = sorted(p.name for p in (run_dir / "checkpoints").iterdir())
+    assert steps == ["step_000000032", "step_000000064"]
+    assert [p.name for p in sorted((run_dir / "sessions").iterdir())] == ["000_from_000000000", "001_from_000000032"]
+    assert (run_dir / "best" / "model.zip").exists() and (run_dir / "learning_curve.png").stat().st_size > 0
+    assert list((run_dir / "tensorboard").rglob("events.out.tfevents.*"))
+    curves = read_curves(run_dir)
+    assert len(first.train_steps) == 2 and first.train_steps[-1] == 32, "2 episodes of 16 steps"
+    np.testing.assert_array_equal(curves.train_steps, 16 * np.arange(1, 5))
+    np.testing.assert_array_equal(curves.eval_steps, [32, 64])
+    assert np.all(curves.eval_return < 0) and np.all(curves.eval_success == 0)
+
+
+def test_resuming_with_other_settings_is_refused(ppo_run):
+    run_dir, _, _ = ppo_run
+    with pytest.raises(ValueError, match="differs in ppo"):
+        train_policy(train_config(["algo=ppo", "total_timesteps=256"]), run_dir)
+
+
+def test_sac_smoke_run_keeps_its_replay_buffer(tmp_path):
+    cfg = train_config(["algo=sac", "total_timesteps=16", "sac.learning_starts=8", "sac.batch_size=8",
+                        "sac.buffer_size=1000", "checkpoint_every=16", "eval.every=16"])
+    final = train_policy(cfg, tmp_path)
+    assert json.loads((final / "policy.json").read_text())["algo"] == "sac"
+    assert (tmp_path / "checkpoints" / "step_000000016" / "replay_buffer.pkl").exists()
+    action = load_checkpoint(final).action(np.zeros(50, dtype=np.float32))
+    assert action.shape == (12,) and np.abs(action).max() <= 1
+
+
+def test_rl_controller_acts_within_the_speed_limit(ppo_run):
+    controller = control_plugins.make({"name": "rl", "checkpoint": str(ppo_run[1]), "deterministic": False})
+    rng = np.random.default_rng(4)
+    for scale in (0.01, 1.0, 100.0):  # far outside anything seen in training, too
+        obs = ControlObservation(t=scale, dt=0.1, q=rng.normal(size=12), p=rng.normal(scale=scale, size=18),
+                                 p_star=rng.normal(size=18))
+        q_dot = controller.act(obs)
+        assert q_dot.shape == (12,) and np.abs(q_dot).max() <= SPEED + 1e-12
+
+
+def test_rl_controller_without_checkpoint_builds_but_refuses_to_act():
+    controller = control_plugins.make({"name": "rl", "checkpoint": None})
+    obs = ControlObservation(t=0.0, dt=0.1, q=np.zeros(12), p=np.zeros(18), p_star=np.zeros(18))
+    with pytest.raises(ValueError, match=r"controller\.checkpoint="):
+        controller.act(obs)
+    with pytest.raises(FileNotFoundError, match="not an RL checkpoint"):
+        control_plugins.make({"name": "rl", "checkpoint": "/nonexistent"})

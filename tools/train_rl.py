@@ -1,0 +1,46 @@
+"""Train an RL baseline on a task: ``python tools/train_rl.py task=slit_open algo=ppo|sac total_timesteps=N``.
+
+Configured by ``configs/train_rl.yaml`` (Hydra). Each run gets a new directory under runs/train_rl/ with
+checkpoints, ``best/`` and ``final/`` policies, TensorBoard logs and ``learning_curve.png`` (see
+:mod:`dom_tasks.rl.training`); ``resume=<run dir>`` continues from its latest checkpoint. Prints the training
+speed in environment steps per second (all envs together, evaluation time included).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import hydra
+import torch
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from control_plugins.rl_checkpoint import load_metadata
+from dom_tasks.config import CONFIG_DIR, register_resolvers
+from dom_tasks.rl.training import latest_checkpoint, train_policy
+
+register_resolvers()
+
+
+@hydra.main(config_path=str(CONFIG_DIR), config_name="train_rl", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    config = OmegaConf.to_container(cfg, resolve=True)
+    config.pop("resume")
+    torch.set_num_threads(config.pop("torch_threads"))
+    print(OmegaConf.to_yaml(config))
+    latest = latest_checkpoint(run_dir)
+    start_steps = 0 if latest is None else int(latest.name.removeprefix("step_"))
+    start = time.perf_counter()
+    final = train_policy(config, run_dir)
+    elapsed = time.perf_counter() - start
+    steps = load_metadata(final).num_timesteps - start_steps
+    print(f"trained {steps} environment steps in {elapsed:.1f} s: {steps / elapsed:.1f} steps/s "
+          f"({config['n_envs']} env(s), {config['algo']}, evaluation and start-up included)")
+    print(f"policy: {final}; best: {run_dir / 'best'}; learning curve: {run_dir / 'learning_curve.png'}")
+    print(f"evaluate: python tools/run.py task={config['task']['name']} controller=rl controller.checkpoint={final}")
+
+
+if __name__ == "__main__":
+    main()
