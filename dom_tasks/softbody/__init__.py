@@ -10,6 +10,8 @@ Typical use::
     render_vertices = sim.surface_vertices()
 """
 
+import warp as wp
+
 from dom_tasks.softbody.contact import StaticBox, TablePlane
 from dom_tasks.softbody.material import NeoHookeanMaterial
 from dom_tasks.softbody.mesh import TetMesh
@@ -25,6 +27,8 @@ from dom_tasks.softbody.mesher import (
 from dom_tasks.softbody.settings import SolverSettings
 from dom_tasks.softbody.sim import EnergyTerms, SoftBodySim
 from dom_tasks.softbody.status import SolveStatus
+
+wp.config.log_level = max(wp.config.log_level, wp.LOG_WARNING)  # no kernel-module load lines in every run
 
 __all__ = [
     "EnergyTerms", "NeoHookeanMaterial", "RemoveBox", "Slit", "SoftBodySim", "SolveStatus", "SolverSettings",
