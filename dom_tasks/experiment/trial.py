@@ -54,14 +54,14 @@ def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, dur
         reader.select_roi(obs, info)
     targets = [reader.target_features(info, stage) for stage in range(len(task.targets))]
     dt = task.control_timestep
-    stage, stage_start, held = 0, 0.0, 0
+    stage, stage_start, held = 0, 0, 0  # stage_start: the step index the current stage began at
     controller.reset({"stage": stage})
     log = TrialLog()
     steps = int(round(duration_s / dt))
     for step in tqdm(range(steps), desc=f"seed {seed}", leave=False, disable=not progress):
         t = step * dt
         p = reader.features(obs, info)
-        control = ControlObservation(t=t - stage_start, dt=dt, q=info["q"][0].numpy(), p=p,
+        control = ControlObservation(t=(step - stage_start) * dt, dt=dt, q=info["q"][0].numpy(), p=p,
                                      p_star=targets[stage], stage=stage)
         q_dot = controller.act(control)
         diagnostics = getattr(controller, "last_info", {})
@@ -72,7 +72,7 @@ def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, dur
                    success=bool(info["success"][0]))
         obs, _, _, _, info = env.step(q_dot)
         if int(info["stage"][0]) != stage:
-            stage, stage_start = int(info["stage"][0]), t + dt
+            stage, stage_start = int(info["stage"][0]), step + 1
             controller.reset({"stage": stage})
         held = held + 1 if bool(info["success"][0]) else 0
         recent = log.columns["error_norm"][-max(1, int(round(hold_s / dt))):]
