@@ -2,11 +2,16 @@
 
 import json
 
+import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 
-from dom_tasks.experiment import run_experiment
+import dom_tasks.envs  # noqa: F401  (registers the tasks)
+from dom_tasks.experiment import FeatureReader, run_experiment
 from dom_tasks.experiment.metrics import summarize, trial_metrics
+from perception import KeypointExtractor
+from perception.ops import farthest_point_sample
 
 
 def synthetic_log(norm, stage=None, dt=0.1):
@@ -68,3 +73,29 @@ def test_a_crashing_trial_is_recorded_and_the_others_run(tmp_path):
     assert summary["failed"] == 2
     assert "no_such_option" in (tmp_path / "trial_001_seed1" / "error.txt").read_text()
     assert json.loads((tmp_path / "summary.json").read_text())["failed"] == 2
+
+
+class SampledKeypoints(KeypointExtractor):
+    """32 keypoints = a farthest-point sample of the cloud: a learning-free extractor of the camera cloud."""
+
+    num_keypoints = 32
+
+    def extract_batch(self, cloud):
+        index = farthest_point_sample(cloud, self.num_keypoints)
+        return torch.stack([c[i] for c, i in zip(cloud, index, strict=True)])
+
+
+def test_point_cloud_features_come_from_the_prepared_camera_cloud_near_the_roi():
+    env = gym.make("DOM-SlitOpen-v1", obs_mode="pointcloud", sim_backend="physx_cpu", render_backend="sapien_cpu")
+    try:
+        obs, info = env.reset(seed=0)
+        reader = FeatureReader(SampledKeypoints(), env, num_points=512)
+        reader.select_roi(obs, info)
+        p, p_star = reader.features(obs, info), reader.target_features(info, 0)
+        assert p.shape == p_star.shape == (18,)
+        roi_points = info["features"][0].numpy().reshape(-1, 3)
+        # the camera sees the top surface; the chosen keypoints lie near the ROI's material points
+        assert np.linalg.norm(p.reshape(-1, 3) - roi_points, axis=1).max() < 0.05
+        assert np.abs(p_star - p).max() > 0.005, "the target cloud is the opened sponge, not the start"
+    finally:
+        env.close()

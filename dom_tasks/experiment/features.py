@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from dom_tasks.collection.clouds import prepare_cloud
 from perception import KeypointExtractor
 
 
@@ -22,11 +23,14 @@ class FeatureReader:
         extractor: any perception plugin; its ``input_key`` says what it reads (the sponge's camera
             cloud ``"point_cloud"`` or the privileged ``"material_points"``).
         env: the task env (``env.unwrapped`` is a :class:`~dom_tasks.tasks.sponge_env.SpongeTaskEnv`).
+        num_points: camera clouds are prepared as the training data were (voxel thinning, outlier removal,
+            farthest point sampling to this many points; the paper: 2048).
     """
 
-    def __init__(self, extractor: KeypointExtractor, env):
+    def __init__(self, extractor: KeypointExtractor, env, num_points: int = 2048):
         self.extractor = extractor
         self.task = env.unwrapped
+        self.num_points = num_points
         self.roi: np.ndarray | None = None
 
     def keypoints(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
@@ -54,7 +58,7 @@ class FeatureReader:
         if key not in info:
             raise ValueError(f"the reset info has no {key!r}: {type(self.extractor).__name__} needs it "
                              "(target clouds need a rendering env with obs_mode='pointcloud')")
-        target = info[key][0][stage].numpy() if oracle else info[key][stage]
+        target = info[key][0][stage].numpy() if oracle else prepare_cloud(info[key][stage], self.num_points)
         return self._roi(self.extractor(np.asarray(target, dtype=np.float32)))
 
     def _roi(self, keypoints: np.ndarray) -> np.ndarray:
@@ -69,5 +73,5 @@ class FeatureReader:
             cloud = self.task.sponge_cloud(obs)
             if len(cloud) == 0:
                 raise ValueError("the camera sees no sponge point: empty point cloud")
-            return cloud
+            return prepare_cloud(cloud, self.num_points)
         raise ValueError(f"unknown extractor input_key {self.extractor.input_key!r}")
