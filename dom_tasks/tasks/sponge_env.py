@@ -88,15 +88,15 @@ class SpongeTaskEnv(BaseEnv):
         arm = UR3.with_joint_speed_clip(options["joint_speed_clip"])
         self.SUPPORTED_ROBOTS = [(arm, arm)]
         self.material = NeoHookeanMaterial(options["youngs_modulus"], options["poisson_ratio"], options["density"])
-        rest = self.task_spec.make_mesh()
         spec = self.task_spec
+        rest = spec.make_mesh()
         left_ids, right_ids = (rest.nodes_in_box(*box) for box in (spec.left_grasp, spec.right_grasp))
         self.mesh, span, self.rest_to_world = place_between_clamps(rest, left_ids, right_ids, READY_TCP_POSITION[2])
         self.grasp_ids = (left_ids, right_ids)
         self.layout = DualArmLayout(separation=span + 2 * READY_TCP_POSITION[0])
         self.material_ids = material_point_ids(rest, spec.num_material_points)
-        roi_distance = np.linalg.norm(rest.vertices[self.material_ids] - self.task_spec.roi_centre, axis=1)
-        self.roi = np.sort(np.argsort(roi_distance)[: self.task_spec.roi_size])  # indices into the material points
+        roi_distance = np.linalg.norm(rest.vertices[self.material_ids] - spec.roi_centre, axis=1)
+        self.roi = np.sort(np.argsort(roi_distance)[: spec.roi_size])  # indices into the material points
         self.sponge_sim: SoftBodySim | None = None
         self._start_positions: np.ndarray | None = None
         if tuple(robot_uids) != ("ur3", "ur3"):
@@ -269,9 +269,11 @@ class SpongeTaskEnv(BaseEnv):
         """(32, 3) current positions of the material points, m."""
         return self.sponge_sim.positions[0, self.material_ids].astype(np.float32)
 
-    def _error(self) -> tuple[np.ndarray, float]:
-        """ROI error (6, 3) m against the current stage's target, and its norm."""
-        error = self.material_points()[self.roi] - self.targets[self.stage]["material_points"][self.roi]
+    def _error(self, points: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+        """ROI error (6, 3) m against the current stage's target, and its norm; ``points`` are the current
+        material points if the caller has them."""
+        points = self.material_points() if points is None else points
+        error = points[self.roi] - self.targets[self.stage]["material_points"][self.roi]
         return error, float(np.linalg.norm(error))
 
     def task_success(self, stage_reached: bool) -> bool:
@@ -279,7 +281,8 @@ class SpongeTaskEnv(BaseEnv):
         return stage_reached
 
     def evaluate(self) -> dict:
-        error, norm = self._error()
+        points = self.material_points()
+        error, norm = self._error(points)
         stage_reached = norm < self.task_spec.success_threshold
         last_stage = self.stage == len(self.targets) - 1
         status = self.fem_status
@@ -289,8 +292,8 @@ class SpongeTaskEnv(BaseEnv):
             axis_error=torch.from_numpy(np.abs(error).max(axis=0))[None],
             stage_success=torch.tensor([stage_reached]),
             success=torch.tensor([last_stage and self.task_success(stage_reached)]),
-            material_points=torch.from_numpy(self.material_points())[None],
-            features=torch.from_numpy(self.material_points()[self.roi].reshape(-1))[None],
+            material_points=torch.from_numpy(points)[None],
+            features=torch.from_numpy(points[self.roi].reshape(-1))[None],
             target_features=torch.from_numpy(self.targets[self.stage]["material_points"][self.roi].reshape(-1))[None],
             q=flat_qpos(self.agent),
             clipped_actions=torch.tensor([self.clipped_actions]),
