@@ -48,7 +48,9 @@ class SpongeTaskSpec:
     Attributes:
         make_mesh: builds the sponge (rest frame: centred in x, y; z from 0 to the thickness).
         left_grasp, right_grasp: boxes (lo, hi) in the rest frame, m: the nodes each clamp holds.
-        roi_centre: (3,) rest-frame point, m; the ROI is the ``roi_size`` material points nearest to it.
+        roi_anchors: rest-frame points (each (3,), m) that place the region of interest: the ROI is the
+            ``roi_size`` material points nearest to any anchor (one anchor: a compact region; several spread
+            along the sponge: a region that covers its shape).
         stages: the stages in order (one for Task A, two for B and C).
         success_threshold: feature error norm, m, under which a stage counts as reached.
         max_episode_steps: episode limit in control steps.
@@ -58,7 +60,7 @@ class SpongeTaskSpec:
     make_mesh: Callable[..., TetMesh]
     left_grasp: Box
     right_grasp: Box
-    roi_centre: tuple[float, float, float]
+    roi_anchors: tuple[tuple[float, float, float], ...]
     stages: tuple[StageSpec, ...]
     success_threshold: float = 0.015
     max_episode_steps: int = 400

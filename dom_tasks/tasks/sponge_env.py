@@ -95,7 +95,8 @@ class SpongeTaskEnv(BaseEnv):
         self.grasp_ids = (left_ids, right_ids)
         self.layout = DualArmLayout(separation=span + 2 * READY_TCP_POSITION[0])
         self.material_ids = material_point_ids(rest, spec.num_material_points)
-        roi_distance = np.linalg.norm(rest.vertices[self.material_ids] - spec.roi_centre, axis=1)
+        anchors = np.asarray(spec.roi_anchors, dtype=np.float64)
+        roi_distance = np.linalg.norm(rest.vertices[self.material_ids][:, None] - anchors[None], axis=2).min(axis=1)
         self.roi = np.sort(np.argsort(roi_distance)[: spec.roi_size])  # indices into the material points
         self.sponge_sim: SoftBodySim | None = None
         self._start_positions: np.ndarray | None = None
