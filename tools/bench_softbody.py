@@ -65,7 +65,8 @@ def run_steps(sim, targets):
 def bench_preset(name, device, num_envs, steps, solvers):
     results = []
     targets = step_targets(num_envs, steps)
-    tight = make_sim(name, device, 1, SolverSettings(residual_tol=1e-10, linear_rtol_min=1e-10,
+    # The reference is always a CPU solve (sparse LU, near machine precision), whatever device is measured.
+    tight = make_sim(name, "cpu", 1, SolverSettings(residual_tol=1e-10, linear_rtol_min=1e-10,
                                                      predictor_rtol=1e-10, linear_solver="auto"))
     tight.solve(np.stack([IDENTITY, IDENTITY])[None])
     tight_states = []

@@ -49,7 +49,9 @@ class FreshMatrixSolver:
 class WarpCG(FreshMatrixSolver):
     """``warp.optim.linear.cg`` with a block-Jacobi preconditioner. Warp stops on the preconditioned
     residual, which can be far below the true one; so the true relative residual is checked after each run
-    and CG continues with a tolerance tightened by the observed gap (at most a few restarts)."""
+    and CG continues with a tolerance tightened by the observed gap (at most a few restarts). Warp takes an
+    unset absolute tolerance equal to the relative one (in newtons here): it is passed as 0 (Warp's floor)
+    so that only the relative tolerance decides; else small right-hand sides returned without a step."""
 
     def __init__(self, max_iterations: int, restarts: int = 4):
         self.max_iterations = max_iterations
@@ -61,7 +63,7 @@ class WarpCG(FreshMatrixSolver):
         residual = wp.empty_like(rhs)
         tol, total = rtol, 0
         for _ in range(self.restarts):
-            iterations, _, _ = wol.cg(matrix, rhs, x, tol=tol, maxiter=self.max_iterations, M=precond,
+            iterations, _, _ = wol.cg(matrix, rhs, x, tol=tol, atol=0.0, maxiter=self.max_iterations, M=precond,
                                       check_every=10)
             total += int(iterations)
             wp.copy(residual, rhs)
@@ -81,6 +83,12 @@ def scipy_view(matrix: wps.BsrMatrix) -> sp.bsr_matrix:
                          shape=matrix.shape, copy=False)
 
 
+def write(x: wp.array, values: np.ndarray) -> None:
+    """Copy flat ``values`` (3n,) into the vec3 array ``x`` (n,). (Writing through ``x.numpy()`` is not
+    enough: with numpy >= 2.5 that can be a copy.)"""
+    x.assign(values.reshape(x.shape[0], 3))
+
+
 def block_jacobi(a: sp.bsr_matrix) -> sp.bsr_matrix:
     """Block-diagonal inverse of the 3x3 diagonal blocks of ``a``, as a BSR matrix."""
     n = a.shape[0] // 3
@@ -98,15 +106,14 @@ class ScipyCG(FreshMatrixSolver):
     def solve(self, matrix, rhs, x, rtol):
         a = scipy_view(matrix)
         b = rhs.numpy().reshape(-1)
-        out = x.numpy().reshape(-1)
         count = [0]
 
         def tick(_):
             count[0] += 1
 
-        solution, _ = spla.cg(a, b, x0=out.copy(), rtol=rtol, maxiter=self.max_iterations,
+        solution, _ = spla.cg(a, b, x0=x.numpy().reshape(-1), rtol=rtol, maxiter=self.max_iterations,
                               M=block_jacobi(a), callback=tick)
-        out[:] = solution
+        write(x, solution)
         return count[0]
 
 
@@ -114,7 +121,7 @@ class ScipyDirect(FreshMatrixSolver):
     """SciPy's sparse LU (SuperLU) factorisation and solve."""
 
     def solve(self, matrix, rhs, x, rtol):
-        x.numpy().reshape(-1)[:] = spla.spsolve(scipy_view(matrix).tocsc(), rhs.numpy().reshape(-1))
+        write(x, spla.spsolve(scipy_view(matrix).tocsc(), rhs.numpy().reshape(-1)))
         return 0
 
 
@@ -137,7 +144,7 @@ class ScipyReusedLU:
     def solve(self, matrix, rhs, x, rtol):
         if self._lu is None:
             raise RuntimeError("factorize() a matrix before solving with it")
-        x.numpy().reshape(-1)[:] = self._lu.solve(rhs.numpy().reshape(-1))
+        write(x, self._lu.solve(rhs.numpy().reshape(-1)))
         return 0
 
 
