@@ -4,9 +4,12 @@ After Ma, Hsu, Lee (ICRA 2022): :class:`control_plugins.graph_dynamics.KeypointG
 offline on random-motion episodes (``tools/train_gdoom.py``), predicts the keypoints over a horizon for a
 batch of joint-velocity sequences; :class:`control_plugins.sampling_mpc.MPPIPlanner` picks the command.
 
-The trained model comes from ``checkpoint`` (``controller.checkpoint=PATH`` in the config). It is read at
-the first :meth:`GDOOMController.reset`, not when the controller is built, so that configs compose and
-build without one; acting without a checkpoint raises a ``ValueError`` that says how to make one.
+The trained model comes from ``checkpoint``: ``configs/controller/gdoom.yaml`` defaults it to the task's
+``models/gdoom/<task>.pt`` (relative paths are taken from the working directory, the repository root for
+``tools/run.py``); ``controller.checkpoint=PATH`` picks another. It is read at the first
+:meth:`GDOOMController.reset`, not when the controller is built, so that configs compose and build without
+one; no checkpoint (``ValueError``) or a missing file (``FileNotFoundError``) raises with the command that
+trains one.
 """
 
 from __future__ import annotations
@@ -22,6 +25,9 @@ from control_plugins.controller import Controller, ControlObservation
 from control_plugins.graph_dynamics import KeypointGraphDynamics
 from control_plugins.registry import register
 from control_plugins.sampling_mpc import MPPIPlanner
+
+TRAIN_COMMAND = ("make one with: .venv/bin/python tools/collect.py task=TASK && .venv/bin/python tools/train_gdoom.py "
+                 "data/TASK/train_motions.npz --eval data/TASK/eval_motions.npz --out PATH")
 
 
 @register("gdoom")
@@ -46,8 +52,11 @@ class GDOOMController(Controller):
         """Load the model (first call), clear the plan; stage 0 also forgets the last keypoint motion."""
         if self.model is None:
             if self.checkpoint is None:
-                raise ValueError("gdoom needs a trained model: set controller.checkpoint=PATH (train one with "
-                                 "tools/train_gdoom.py from tools/collect.py data)")
+                raise ValueError(f"gdoom needs a trained model: set controller.checkpoint=PATH; {TRAIN_COMMAND}")
+            if not self.checkpoint.is_file():
+                raise FileNotFoundError(f"no gdoom model at {self.checkpoint.resolve()} (a relative path starts at the "
+                                        f"working directory: run from the repository root); "
+                                        f"{TRAIN_COMMAND.replace('PATH', str(self.checkpoint))}")
             self.model = KeypointGraphDynamics.load(self.checkpoint)
         if int(info.get("stage", 0)) == 0:
             self._previous_p = None

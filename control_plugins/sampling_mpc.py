@@ -62,8 +62,9 @@ class MPPIPlanner:
         self.last_cost = float("nan")
 
     def reset(self) -> None:
-        """Forget the previous plan (an episode or stage starts)."""
-        self.mean.zero_()
+        """Forget the previous plan (an episode or stage starts). A new tensor: the last plan may be an inference
+        tensor (planned under ``torch.inference_mode``), which cannot be changed in place outside it."""
+        self.mean = torch.zeros(self.horizon, self.num_joints)
 
     def plan(self, predict: Predictor, p_star: torch.Tensor) -> torch.Tensor:
         """The command ``(num_joints,)`` rad/s for this step.

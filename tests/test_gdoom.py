@@ -1,11 +1,16 @@
 """G-DOOM on the analytic dual-UR3 plant: the graph model against a constant-velocity guess on held-out
-episodes, the MPPI planner against the exact optimum of a linear model, and the closed loop."""
+episodes, the MPPI planner against the exact optimum of a linear model, and the closed loop; the task models
+that ``controller=gdoom`` loads by default."""
 
 import numpy as np
 import pytest
 import torch
+from hydra import compose, initialize_config_dir
+from mani_skill.utils.registration import REGISTERED_ENVS
+from omegaconf import OmegaConf
 
 import control_plugins
+import dom_tasks.envs  # noqa: F401  (registers the sponge tasks)
 from control_plugins.analytic_plant import DualArmStripPlant, rollout
 from control_plugins.bounded_command import box_damped_least_squares
 from control_plugins.gdoom import GDOOMController
@@ -13,6 +18,7 @@ from control_plugins.graph_dynamics import KeypointGraphDynamics
 from control_plugins.graph_training import TrainingConfig, one_step_errors, train_graph_dynamics
 from control_plugins.motion_data import MotionSequences, plant_motion_sequences
 from control_plugins.sampling_mpc import MPPIPlanner
+from dom_tasks.config import CONFIG_DIR, EXPERIMENT, group_options, register_resolvers
 
 DT = 0.1
 LIMIT = 0.03
@@ -73,10 +79,29 @@ def test_checkpoint_reloads_the_same_model_and_bad_paths_raise(trained, tmp_path
         KeypointGraphDynamics.load(tmp_path / "foreign.pt")
 
 
-def test_gdoom_builds_without_a_checkpoint_but_refuses_to_act():
+def test_gdoom_builds_without_a_checkpoint_but_refuses_to_act(tmp_path):
     controller = control_plugins.make({"name": "gdoom", "checkpoint": None})
     with pytest.raises(ValueError, match="controller.checkpoint"):
         controller.reset({"stage": 0})
+    controller = control_plugins.make({"name": "gdoom", "checkpoint": str(tmp_path / "absent.pt")})
+    with pytest.raises(FileNotFoundError, match=r"absent\.pt.*tools/train_gdoom\.py .*--out .*absent\.pt"):
+        controller.reset({"stage": 0})
+
+
+@pytest.mark.parametrize("task", group_options("task"))
+def test_each_task_defaults_to_its_own_trained_model(task):
+    """``task=X controller=gdoom`` loads ``models/gdoom/X.pt`` (shipped with the repository), a model of the
+    task's keypoints at its control period; ``controller.checkpoint`` still overrides it."""
+    register_resolvers()
+    with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(EXPERIMENT, overrides=[f"task={task}", "controller=gdoom"])
+        other = compose(EXPERIMENT, overrides=[f"task={task}", "controller=gdoom", "controller.checkpoint=m.pt"])
+    assert OmegaConf.to_container(cfg.controller, resolve=True)["checkpoint"] == f"models/gdoom/{task}.pt"
+    assert other.controller.checkpoint == "m.pt"
+    model = KeypointGraphDynamics.load(CONFIG_DIR.parent / cfg.controller.checkpoint)
+    env_class = REGISTERED_ENVS[cfg.task.env_id].cls
+    assert model.config.num_keypoints == env_class.task_spec.roi_size
+    assert model.config.dt == pytest.approx(1 / env_class.TASK_OPTIONS["control_freq"])
 
 
 def test_mppi_nearly_reaches_the_exact_optimum_of_a_linear_one_step_model(plant):
@@ -108,6 +133,18 @@ def test_gdoom_drives_the_plant_toward_the_target_within_the_speed_limit(plant, 
     start, end = np.linalg.norm(run.error[0]), np.linalg.norm(run.error[-1])
     print(f"seed {seed}: |e| {start:.4f} m -> {end:.4f} m after 12 s")
     assert end < 0.2 * start
+
+
+def test_gdoom_starts_a_new_stage_from_an_empty_plan(plant, trained):
+    """Multi-stage tasks reset the controller between stages, after it has planned (under inference mode)."""
+    controller = GDOOMController(checkpoint=str(trained[1]))
+    p_star = plant.features(plant.start + 0.05)
+    for stage in (0, 1):
+        controller.reset({"stage": stage})
+        assert not controller.planner.mean.any()
+        obs = control_plugins.ControlObservation(t=0.0, dt=DT, q=plant.start, p=plant.features(plant.start),
+                                                 p_star=p_star, stage=stage)
+        assert np.abs(controller.act(obs)).max() > 0
 
 
 def test_gdoom_refuses_a_loop_that_does_not_match_its_model(plant, trained):

@@ -1,8 +1,10 @@
 # Baseline 2 (Ma, Hsu, Lee, ICRA 2022): keypoint interaction-network dynamics + MPPI over joint velocities.
-# The model is trained offline: python tools/train_gdoom.py DATA.npz --out MODEL.pt (DATA from tools/collect.py),
-# then run with controller.checkpoint=MODEL.pt. Without one the controller builds but refuses to act.
+# The model is trained offline per task, from tools/collect.py's motion data:
+#   .venv/bin/python tools/train_gdoom.py data/<task>/train_motions.npz --eval data/<task>/eval_motions.npz \
+#       --out models/gdoom/<task>.pt
+# The task's model is the default; controller.checkpoint=MODEL.pt runs another. A missing file fails at reset.
 name: gdoom
-checkpoint: null      # path of a KeypointGraphDynamics checkpoint
+checkpoint: models/gdoom/${task.name}.pt  # KeypointGraphDynamics checkpoint, relative to the working directory
 horizon: 8            # control steps planned ahead
 samples: 256          # candidate sequences per MPPI iteration
 noise: 0.015          # std of the perturbations, rad/s
