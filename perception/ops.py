@@ -1,4 +1,4 @@
-"""Batched point-cloud operations in pure PyTorch (CPU and CUDA, differentiable where that makes sense).
+"""Batched point-cloud operations in PyTorch (CPU and CUDA, differentiable where that makes sense).
 
 All functions take batched point sets ``(B, N, 3)`` (any consistent unit) and work on the tensors' device:
 
@@ -6,13 +6,22 @@ All functions take batched point sets ``(B, N, 3)`` (any consistent unit) and wo
 * :func:`farthest_point_sample` — indices ``(B, M)`` of a farthest-point subset;
 * :func:`gather` — pick points or features by index;
 * :func:`knn` — the ``k`` nearest points of each query, sorted by distance;
-* :func:`ball_query` — up to ``k`` nearest points within a radius of each query;
+* :func:`ball_query` — up to ``k`` nearest points within a radius of each query (several radii at the cost
+  of one neighbour search: :func:`multi_ball_query`);
 * :func:`chamfer_distance` — symmetric Chamfer distance ``(B,)``.
+
+Farthest-point sampling and the nearest-neighbour search run on CUDA as torch operations and on the CPU as
+compiled Warp kernels (:mod:`perception.cpu_kernels`: a loop of torch calls costs ~50 us of overhead per
+chosen point, and a dense distance matrix plus ``topk`` dominated the encoders' CPU time).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
+
+from perception.cpu_kernels import farthest_point_sample_cpu, knn_cpu
 
 
 def square_distances(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -43,6 +52,8 @@ def farthest_point_sample(points: torch.Tensor, num_samples: int, start: int = 0
         raise ValueError(f"farthest_point_sample: num_samples must be in [1, {n}], got {num_samples}")
     if not 0 <= start < n:
         raise ValueError(f"farthest_point_sample: start must be in [0, {n}), got {start}")
+    if points.device.type == "cpu":
+        return farthest_point_sample_cpu(points, num_samples, start)
     chosen = torch.empty(batch, num_samples, dtype=torch.long, device=points.device)
     nearest = torch.full((batch, n), float("inf"), dtype=points.dtype, device=points.device)
     latest = torch.full((batch,), start, dtype=torch.long, device=points.device)
@@ -68,9 +79,14 @@ def knn(points: torch.Tensor, queries: torch.Tensor, k: int) -> tuple[torch.Tens
     """The ``k`` nearest ``points (B, N, 3)`` of each of ``queries (B, M, 3)``.
 
     Returns squared distances ``(B, M, k)`` in ascending order and their indices ``(B, M, k)`` into ``points``.
+    The distances carry gradients when an input requires them (then the dense torch path runs on the CPU too).
     """
     if not 0 < k <= points.shape[1]:
         raise ValueError(f"knn: k must be in [1, {points.shape[1]}], got {k}")
+    _check_points(points, "points")
+    _check_points(queries, "queries")
+    if points.device.type == "cpu" and not (points.requires_grad or queries.requires_grad):
+        return knn_cpu(points, queries, k)
     d2, index = square_distances(queries, points).topk(k, dim=-1, largest=False, sorted=True)
     return d2, index
 
@@ -82,14 +98,25 @@ def ball_query(points: torch.Tensor, queries: torch.Tensor, radius: float, k: in
     query gets ``k`` valid indices (the nearest point even when none lies inside the ball). Taking the nearest
     points rather than the first ones in storage order makes the result independent of the points' order.
     """
-    if radius <= 0:
-        raise ValueError(f"ball_query: radius must be positive, got {radius}")
-    k_eff = min(k, points.shape[1])
-    d2, index = knn(points, queries, k_eff)
-    index = torch.where(d2 <= radius * radius, index, index[..., :1])
-    if k_eff < k:
-        index = torch.cat([index, index[..., :1].expand(-1, -1, k - k_eff)], dim=-1)
-    return index
+    return multi_ball_query(points, queries, [radius], [k])[0]
+
+
+def multi_ball_query(points: torch.Tensor, queries: torch.Tensor, radii: Sequence[float],
+                     ks: Sequence[int]) -> list[torch.Tensor]:
+    """:func:`ball_query` for each ``(radius, k)`` pair, from one search of the ``max(ks)`` nearest points."""
+    if len(radii) != len(ks) or not radii:
+        raise ValueError(f"multi_ball_query: need one k per radius, got radii {radii} and ks {ks}")
+    if min(radii) <= 0:
+        raise ValueError(f"ball_query: radius must be positive, got {min(radii)}")
+    d2_all, index_all = knn(points, queries, min(max(ks), points.shape[1]))
+    out = []
+    for radius, k in zip(radii, ks, strict=True):
+        d2, index = d2_all[..., :k], index_all[..., :k]
+        index = torch.where(d2 <= radius * radius, index, index[..., :1])
+        if index.shape[-1] < k:
+            index = torch.cat([index, index[..., :1].expand(-1, -1, k - index.shape[-1])], dim=-1)
+        out.append(index)
+    return out
 
 
 def chamfer_distance(a: torch.Tensor, b: torch.Tensor, squared: bool = True) -> torch.Tensor:

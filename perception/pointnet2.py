@@ -19,13 +19,16 @@ from collections.abc import Callable, Mapping, Sequence
 import torch
 from torch import nn
 
-from perception.ops import ball_query, farthest_point_sample, gather, knn
+from perception.ops import farthest_point_sample, gather, knn, multi_ball_query
 
 Level = Mapping[str, object]
 
 
 class SharedMLP(nn.Module):
-    """Per-point MLP ``(..., in_channels) -> (..., widths[-1])``: Linear, BatchNorm over channels, ReLU per layer."""
+    """Per-point MLP ``(..., in_channels) -> (..., widths[-1])``: Linear, BatchNorm over channels, ReLU per layer.
+
+    In eval mode each BatchNorm is folded into its Linear layer (one affine map per layer, same result).
+    """
 
     def __init__(self, in_channels: int, widths: Sequence[int]):
         super().__init__()
@@ -39,7 +42,13 @@ class SharedMLP(nn.Module):
         self.out_channels = in_channels
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.layers(x)
+        if self.training:
+            return self.layers(x)
+        for linear, norm in zip(self.layers[0::3], self.layers[1::3], strict=True):
+            scale = norm.weight * torch.rsqrt(norm.running_var + norm.eps)
+            bias = (linear.bias - norm.running_mean) * scale + norm.bias
+            x = torch.relu(nn.functional.linear(x, linear.weight * scale[:, None], bias))
+        return x
 
 
 class SetAbstractionMSG(nn.Module):
@@ -68,8 +77,8 @@ class SetAbstractionMSG(nn.Module):
             raise ValueError(f"set abstraction needs at least {self.centroids} points, got {xyz.shape[1]}")
         centres = gather(xyz, farthest_point_sample(xyz, self.centroids))
         pooled = []
-        for radius, k, mlp in zip(self.radii, self.samples, self.mlps, strict=True):
-            index = ball_query(xyz, centres, radius, k)  # (B, M, k)
+        for index, mlp in zip(multi_ball_query(xyz, centres, self.radii, self.samples), self.mlps, strict=True):
+            # index: (B, M, k) per scale
             grouped = gather(xyz, index) - centres.unsqueeze(2)
             if features is not None:
                 grouped = torch.cat([grouped, gather(features, index)], dim=-1)

@@ -4,7 +4,16 @@ import numpy as np
 import pytest
 import torch
 
-from perception.ops import ball_query, chamfer_distance, farthest_point_sample, gather, knn, square_distances
+from perception.ops import (
+    ball_query,
+    chamfer_distance,
+    farthest_point_sample,
+    gather,
+    knn,
+    multi_ball_query,
+    square_distances,
+)
+from perception.pointnet2 import SharedMLP
 
 RNG = np.random.default_rng(3)
 A = RNG.normal(size=(2, 40, 3)).astype(np.float32)
@@ -28,6 +37,49 @@ def test_farthest_point_sample_picks_the_farthest_point_each_step():
             gaps = np.min(((cloud[:, None] - cloud[expected][None]) ** 2).sum(-1), axis=1)
             expected.append(int(np.argmax(gaps)))
         assert chosen.tolist() == expected
+
+
+def test_farthest_point_sample_and_knn_break_ties_to_the_lowest_index():
+    grid = np.stack(np.meshgrid(*[np.arange(4.0)] * 3, indexing="ij"), -1).reshape(1, -1, 3).astype(np.float32)
+    index = farthest_point_sample(torch.from_numpy(grid), 12).numpy()[0]
+    expected = [0]
+    for _ in range(11):
+        gaps = np.min(((grid[0][:, None] - grid[0][expected][None]) ** 2).sum(-1), axis=1)
+        expected.append(int(np.argmax(gaps)))  # numpy: the first maximum
+    assert index.tolist() == expected
+    _, neighbours = knn(torch.from_numpy(grid), torch.from_numpy(grid[:, :5]), 7)
+    order = np.argsort(brute_d2(grid[:, :5], grid), axis=-1, kind="stable")[..., :7]
+    np.testing.assert_array_equal(neighbours.numpy(), order)
+
+
+def test_knn_with_gradients_matches_the_kernel_and_differentiates():
+    points, queries = torch.from_numpy(A), torch.from_numpy(B).requires_grad_()
+    d2, index = knn(points, queries, 4)
+    d2_kernel, index_kernel = knn(points, queries.detach(), 4)
+    assert torch.equal(index, index_kernel)
+    torch.testing.assert_close(d2.detach(), d2_kernel, rtol=1e-5, atol=1e-5)
+    d2.sum().backward()
+    expected = 2 * (queries.detach()[:, :, None] - gather(points, index)).sum(2)
+    torch.testing.assert_close(queries.grad, expected, rtol=1e-4, atol=1e-4)
+
+
+def test_multi_ball_query_matches_one_query_per_radius():
+    radii, ks = [0.5, 1.0, 2.0], [3, 6, 12]
+    got = multi_ball_query(torch.from_numpy(A), torch.from_numpy(B), radii, ks)
+    for index, radius, k in zip(got, radii, ks, strict=True):
+        assert torch.equal(index, ball_query(torch.from_numpy(A), torch.from_numpy(B), radius, k))
+    with pytest.raises(ValueError, match="one k per radius"):
+        multi_ball_query(torch.from_numpy(A), torch.from_numpy(B), radii, ks[:2])
+
+
+def test_shared_mlp_in_eval_mode_equals_its_batchnorm_layers():
+    torch.manual_seed(0)
+    mlp = SharedMLP(3, [8, 5])
+    with torch.no_grad():
+        mlp(torch.randn(64, 10, 3) * 3)  # training mode: updates the running statistics
+    mlp.eval()
+    x = torch.randn(4, 7, 3)
+    torch.testing.assert_close(mlp(x), mlp.layers(x), rtol=1e-5, atol=1e-6)
 
 
 def test_farthest_point_sample_rejects_bad_counts():
