@@ -1,0 +1,10 @@
+# `pointnet2` (Key-Grid without the grid heatmap) at the sizes of keygrid_compact: the ablation at equal size.
+defaults:
+  - /perception_sizes/compact@_here_
+  - _self_
+name: pointnet2
+num_keypoints: 32
+weights: null  # a checkpoint from tools/train_perception.py; null = untrained
+device: cpu
+decoder: [[128, 128], [128, 128], [128, 64], [64, 64, 64]]
+reconstruction_mlp: [64, 64, 64, 32, 16]

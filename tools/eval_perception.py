@@ -1,0 +1,64 @@
+"""Compare trained keypoint extractors on a task's held-out sequences against the ground-truth material points.
+
+    python tools/eval_perception.py --data data/slit_open/eval.npz \\
+        --extractor keygrid=runs/train/.../extractor.pt --extractor pointnet2=runs/train/.../extractor.pt ...
+
+Each ``--extractor`` is ``LABEL=CHECKPOINT`` (a :meth:`LearnedExtractor.save` file; the plugin is read from it) or
+``LABEL=untrained:PLUGIN``. Writes ``table.md``, ``results.json`` and ``keypoints.png`` (the paper's Fig. 6) into
+a new directory under ``--out`` and prints the table. Latency is the median wall ms per 2048-point cloud on the
+CPU with ``--threads`` torch threads.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import torch
+
+import perception
+from perception.comparison import compare, keypoint_figure, report_table
+from perception.dataset import CloudDataset, file_hash
+from perception.learned import LearnedExtractor
+
+
+def load_extractor(spec: str):
+    label, sep, source = spec.partition("=")
+    if not sep or not label:
+        raise SystemExit(f"--extractor needs LABEL=CHECKPOINT or LABEL=untrained:PLUGIN, got {spec!r}")
+    if source.startswith("untrained:"):
+        return label, perception.make(source.removeprefix("untrained:"))
+    if not Path(source).is_file():
+        raise SystemExit(f"--extractor {label}: no checkpoint at {source}")
+    return label, LearnedExtractor.load(source)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", required=True, help="evaluation set .npz (tools/collect.py: data/<task>/eval.npz)")
+    parser.add_argument("--extractor", action="append", required=True, metavar="LABEL=CHECKPOINT")
+    parser.add_argument("--out", default="runs/eval_perception", help="parent of the new result directory")
+    parser.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    dataset = CloudDataset.load(args.data)
+    extractors = dict(load_extractor(spec) for spec in args.extractor)
+    for label, extractor in extractors.items():
+        trained_on = getattr(extractor, "dataset_hash", None)
+        print(f"{label}: {type(extractor).__name__}, trained on dataset {trained_on or 'none (untrained)'}")
+    out = Path(args.out) / f"{time.strftime('%Y-%m-%d_%H-%M-%S')}_{Path(args.data).parent.name}_{Path(args.data).stem}"
+    out.mkdir(parents=True, exist_ok=False)
+    rows = compare(extractors, dataset)
+    table = report_table(rows)
+    (out / "table.md").write_text(table)
+    (out / "results.json").write_text(json.dumps({"data": args.data, "data_hash": file_hash(args.data),
+                                                  "threads": args.threads, "rows": rows}, indent=2))
+    figure = keypoint_figure(extractors, dataset, out / "keypoints.png")
+    print(table)
+    print(f"wrote {out / 'table.md'}, {out / 'results.json'}, {figure}")
+
+
+if __name__ == "__main__":
+    main()
