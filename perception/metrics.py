@@ -11,7 +11,8 @@ positions ``rest (P, 3)`` (all metres), with ``c_k(t)`` the material point neare
 * :func:`jitter` — ``mean |Δkp_k(t) - Δm_{c_k(t)}(t)|`` over consecutive frames: keypoint motion beyond the
   true motion of the material under it;
 * :func:`inclusivity` — fraction of keypoints within a threshold of the cloud;
-* :func:`coverage` — IoU of the keypoints' and the cloud's axis-aligned bounding boxes, averaged over frames.
+* :func:`coverage` — IoU of the keypoints' and the cloud's axis-aligned bounding boxes (areas for a flat cloud),
+  averaged over frames.
 
 :func:`evaluate` runs an extractor on every sequence of a :class:`CloudDataset` and averages;
 :func:`inference_latency_ms` times it.
@@ -77,12 +78,17 @@ def inclusivity(keypoints: np.ndarray, clouds: np.ndarray, threshold: float = IN
     return float((distances < threshold).mean())
 
 
-def coverage(keypoints: np.ndarray, clouds: np.ndarray) -> float:
-    """Mean over frames of the IoU of the keypoints' and the cloud's axis-aligned bounding boxes."""
+def coverage(keypoints: np.ndarray, clouds: np.ndarray, flat: float = 0.05) -> float:
+    """Mean over frames of the IoU of the keypoints' and the cloud's axis-aligned bounding boxes.
+
+    Axes along which a frame's cloud extends less than ``flat`` times its largest extent are left out (a top
+    camera sees a nearly planar sponge: its 3D box has almost no volume), so the IoU is of areas there."""
     _check_sequence(keypoints, clouds)
     k_low, k_high, c_low, c_high = keypoints.min(1), keypoints.max(1), clouds.min(1), clouds.max(1)
-    overlap = np.clip(np.minimum(k_high, c_high) - np.maximum(k_low, c_low), 0.0, None).prod(-1)
-    union = (k_high - k_low).prod(-1) + (c_high - c_low).prod(-1) - overlap
+    extent = c_high - c_low  # (T, 3)
+    used = extent >= flat * extent.max(-1, keepdims=True)
+    overlap = np.where(used, np.clip(np.minimum(k_high, c_high) - np.maximum(k_low, c_low), 0.0, None), 1.0).prod(-1)
+    union = np.where(used, k_high - k_low, 1.0).prod(-1) + np.where(used, extent, 1.0).prod(-1) - overlap
     return float((overlap / union).mean())
 
 

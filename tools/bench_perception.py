@@ -1,36 +1,73 @@
-"""Inference latency of the learned extractors at their default (paper) sizes on a synthetic cloud.
+"""Inference latency of the learned extractors, as configured in ``configs/perception/``, on a 2048-point cloud.
 
-``python tools/bench_perception.py [--points 2048] [--threads 1] [--device cpu] [--repeats 10]``: prints the median
-ms per unbatched cloud for each plugin (untrained weights: the cost does not depend on them).
+``python tools/bench_perception.py [--configs keygrid keygrid_compact ...] [--points 2048] [--threads 2]
+[--device cpu] [--repeats 20]``: prints, per config, the median wall ms and the median process CPU ms per
+unbatched cloud (the CPU time is less affected by other work on a shared machine), and the parameter count.
+Weights are untrained: the cost does not depend on them. Writes JSON with ``--json``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import time
 
 import numpy as np
 import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
 import perception
-from perception.metrics import inference_latency_ms
+from dom_tasks.config import CONFIG_DIR
 
-PLUGINS = ("keygrid", "pointnet2", "skeleton_merger")
+CONFIGS = ("keygrid", "pointnet2", "skeleton_merger", "keygrid_compact", "pointnet2_compact", "skeleton_merger_compact")
+
+
+def perception_config(name: str) -> dict:
+    """``configs/perception/<name>.yaml`` composed (its defaults list included), as a plain dict."""
+    with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose("train_perception", overrides=[f"perception={name}", "dataset=-"])
+    return OmegaConf.to_container(cfg.perception)
+
+
+def latency(extractor, cloud: np.ndarray, repeats: int, warmup: int = 3) -> tuple[float, float]:
+    """Median (wall ms, process CPU ms) of one call ``extractor(cloud)``."""
+    for _ in range(warmup):
+        extractor(cloud)
+    wall, cpu = [], []
+    for _ in range(repeats):
+        w, c = time.perf_counter(), time.process_time()
+        extractor(cloud)
+        wall.append(time.perf_counter() - w)
+        cpu.append(time.process_time() - c)
+    return 1e3 * float(np.median(wall)), 1e3 * float(np.median(cpu))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--configs", nargs="+", default=list(CONFIGS))
     parser.add_argument("--points", type=int, default=2048)
-    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--device", default="cpu")
-    parser.add_argument("--repeats", type=int, default=10)
+    parser.add_argument("--repeats", type=int, default=20)
+    parser.add_argument("--json", help="write the results here")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    cloud = np.random.default_rng(0).uniform([-0.05, -0.03, 0.0], [0.05, 0.03, 0.02], (args.points, 3))
+    cloud = np.random.default_rng(0).uniform([-0.10, -0.06, 0.0], [0.10, 0.06, 0.04], (args.points, 3))
     cloud = cloud.astype(np.float32)
-    for name in PLUGINS:
-        extractor = perception.make(name, device=args.device)
-        ms = inference_latency_ms(extractor, cloud, repeats=args.repeats)
-        print(f"{name}: {ms:.1f} ms per {args.points}-point cloud ({args.device}, {args.threads} thread(s))")
+    results = []
+    print(f"{'config':<26s} {'wall ms':>8s} {'cpu ms':>8s} {'params':>10s}   ({args.device}, {args.threads} thread(s))")
+    for name in args.configs:
+        config = perception_config(name)
+        extractor = perception.make({**config, "device": args.device})
+        wall_ms, cpu_ms = latency(extractor, cloud, args.repeats)
+        params = sum(p.numel() for p in extractor.net.parameters())
+        results.append({"config": name, "wall_ms": wall_ms, "cpu_ms": cpu_ms, "params": params,
+                        "points": args.points, "threads": args.threads, "device": args.device})
+        print(f"{name:<26s} {wall_ms:8.1f} {cpu_ms:8.1f} {params:10d}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=2)
 
 
 if __name__ == "__main__":

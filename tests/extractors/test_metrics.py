@@ -50,6 +50,9 @@ def test_inclusivity_and_coverage():
     keypoints = np.array([[[0.0, 0.0, 0.0], [0.5, 0.5, 0.5], [0.001, 0.0, 0.0], [0.5, 0.0, 0.0]]])
     assert inclusivity(keypoints, cloud, threshold=0.01) == pytest.approx(0.5)
     assert coverage(keypoints, cloud) == pytest.approx(0.5 * 0.5 * 0.5)  # box [0, .5]^3 inside [0, 1]^3
+    flat_cloud, flat_keypoints = cloud * [1.0, 1.0, 0.0], keypoints * [1.0, 1.0, 0.0]
+    assert coverage(flat_keypoints, flat_cloud) == pytest.approx(0.5 * 0.5)  # a planar cloud: areas
+    assert coverage(flat_keypoints * 0.0, flat_cloud) == 0.0  # keypoints collapsed to one point
 
 
 def test_evaluate_runs_an_extractor_over_the_sequences_of_a_dataset(tmp_path, build_small, boxes):
