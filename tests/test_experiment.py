@@ -68,6 +68,13 @@ def test_short_ppc_run_writes_logs_metrics_figures_and_resumes(tmp_path):
         run_experiment(experiment({"name": "hold"}), tmp_path, progress=False)
 
 
+def test_a_learned_extractor_without_weights_is_refused_before_anything_runs(tmp_path):
+    cfg = {**experiment({"name": "hold"}), "perception": {"name": "keygrid", "num_keypoints": 32, "weights": None}}
+    with pytest.raises(ValueError, match="perception.weights="):
+        run_experiment(cfg, tmp_path / "run", progress=False)
+    assert not (tmp_path / "run").exists()
+
+
 def test_a_crashing_trial_is_recorded_and_the_others_run(tmp_path):
     summary = run_experiment(experiment({"name": "hold", "no_such_option": 1}), tmp_path, progress=False)
     assert summary["failed"] == 2
