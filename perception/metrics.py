@@ -15,7 +15,7 @@ positions ``rest (P, 3)`` (all metres), with ``c_k(t)`` the material point neare
   averaged over frames.
 
 :func:`evaluate` runs an extractor on every sequence of a :class:`CloudDataset` and averages;
-:func:`inference_latency_ms` times it.
+:func:`inference_latency_ms` / :func:`inference_latency` time it.
 """
 
 from __future__ import annotations
@@ -117,14 +117,22 @@ def evaluate(extractor: KeypointExtractor, dataset: CloudDataset, thresholds: Se
 
 def inference_latency_ms(extractor: KeypointExtractor, cloud: np.ndarray, repeats: int = 20, warmup: int = 3) -> float:
     """Median wall time (ms) of one unbatched call ``extractor(cloud (N, 3))``."""
+    return inference_latency(extractor, cloud, repeats, warmup)[0]
+
+
+def inference_latency(extractor: KeypointExtractor, cloud: np.ndarray, repeats: int = 20,
+                      warmup: int = 3) -> tuple[float, float]:
+    """Median (wall ms, process CPU ms) of one unbatched call ``extractor(cloud (N, 3))``; the CPU time is less
+    affected by other work on a shared machine."""
     for _ in range(warmup):
         extractor(cloud)
-    times = []
+    wall, cpu = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start_wall, start_cpu = time.perf_counter(), time.process_time()
         extractor(cloud)
-        times.append(time.perf_counter() - start)
-    return 1e3 * float(np.median(times))
+        wall.append(time.perf_counter() - start_wall)
+        cpu.append(time.process_time() - start_cpu)
+    return 1e3 * float(np.median(wall)), 1e3 * float(np.median(cpu))
 
 
 def _check_sequence(points: np.ndarray, reference: np.ndarray) -> None:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import numpy as np
 import torch
@@ -19,6 +18,7 @@ from omegaconf import OmegaConf
 
 import perception
 from dom_tasks.config import CONFIG_DIR
+from perception.metrics import inference_latency
 
 CONFIGS = ("keygrid", "pointnet2", "skeleton_merger", "keygrid_compact", "pointnet2_compact", "skeleton_merger_compact")
 
@@ -28,19 +28,6 @@ def perception_config(name: str) -> dict:
     with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
         cfg = compose("train_perception", overrides=[f"perception={name}", "dataset=-"])
     return OmegaConf.to_container(cfg.perception)
-
-
-def latency(extractor, cloud: np.ndarray, repeats: int, warmup: int = 3) -> tuple[float, float]:
-    """Median (wall ms, process CPU ms) of one call ``extractor(cloud)``."""
-    for _ in range(warmup):
-        extractor(cloud)
-    wall, cpu = [], []
-    for _ in range(repeats):
-        w, c = time.perf_counter(), time.process_time()
-        extractor(cloud)
-        wall.append(time.perf_counter() - w)
-        cpu.append(time.process_time() - c)
-    return 1e3 * float(np.median(wall)), 1e3 * float(np.median(cpu))
 
 
 def main() -> None:
@@ -60,7 +47,7 @@ def main() -> None:
     for name in args.configs:
         config = perception_config(name)
         extractor = perception.make({**config, "device": args.device})
-        wall_ms, cpu_ms = latency(extractor, cloud, args.repeats)
+        wall_ms, cpu_ms = inference_latency(extractor, cloud, args.repeats)
         params = sum(p.numel() for p in extractor.net.parameters())
         results.append({"config": name, "wall_ms": wall_ms, "cpu_ms": cpu_ms, "params": params,
                         "points": args.points, "threads": args.threads, "device": args.device})
