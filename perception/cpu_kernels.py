@@ -23,8 +23,9 @@ import warp as wp
 wp.config.log_level = max(wp.config.log_level, wp.LOG_WARNING)  # no kernel-module load lines
 
 
-def farthest_point_sample_cpu(points: torch.Tensor, num_samples: int, start: int) -> torch.Tensor:
-    """Indices ``(B, num_samples)`` (int64) of a farthest-point subset of CPU ``points (B, N, 3)``, from ``start``.
+def farthest_point_sample_cpu(points: torch.Tensor, num_samples: int, start: torch.Tensor) -> torch.Tensor:
+    """Indices ``(B, num_samples)`` (int64) of a farthest-point subset of CPU ``points (B, N, 3)``, from the
+    indices ``start (B,)`` int64.
 
     Arguments are checked by the caller (:func:`perception.ops.farthest_point_sample`)."""
     wp.init()
@@ -32,7 +33,8 @@ def farthest_point_sample_cpu(points: torch.Tensor, num_samples: int, start: int
     chosen = torch.empty(batch, num_samples, dtype=torch.int64)
     nearest = torch.full((batch, n), float("inf"), dtype=torch.float32)
     wp.launch(_farthest_point_kernel, dim=batch, device="cpu",
-              inputs=[_vec3(points), int(start), wp.from_torch(nearest)], outputs=[wp.from_torch(chosen)])
+              inputs=[_vec3(points), wp.from_torch(start.cpu()), wp.from_torch(nearest)],
+              outputs=[wp.from_torch(chosen)])
     return chosen
 
 
@@ -59,10 +61,10 @@ def _square_distance(a: wp.vec3, b: wp.vec3) -> float:
 
 
 @wp.kernel
-def _farthest_point_kernel(points: wp.array2d(dtype=wp.vec3), start: int, nearest: wp.array2d(dtype=float),
-                           chosen: wp.array2d(dtype=wp.int64)):
+def _farthest_point_kernel(points: wp.array2d(dtype=wp.vec3), start: wp.array(dtype=wp.int64),
+                           nearest: wp.array2d(dtype=float), chosen: wp.array2d(dtype=wp.int64)):
     cloud = wp.tid()
-    latest = start
+    latest = int(start[cloud])
     for i in range(chosen.shape[1]):
         chosen[cloud, i] = wp.int64(latest)
         centre = points[cloud, latest]

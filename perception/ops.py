@@ -3,7 +3,8 @@
 All functions take batched point sets ``(B, N, 3)`` (any consistent unit) and work on the tensors' device:
 
 * :func:`square_distances` — all pairwise squared distances ``(B, N, M)`` (and an unclamped variant);
-* :func:`farthest_point_sample` — indices ``(B, M)`` of a farthest-point subset;
+* :func:`farthest_point_sample` — indices ``(B, M)`` of a farthest-point subset, from a given start or from
+  :func:`outermost_point` (then the subset does not depend on the order the points are stored in);
 * :func:`gather` — pick points or features by index;
 * :func:`knn` — the ``k`` nearest points of each query, sorted by distance;
 * :func:`ball_query` — up to ``k`` nearest points within a radius of each query (several radii at the cost
@@ -40,23 +41,25 @@ def unclamped_square_distances(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor
     return (a * a).sum(-1, keepdim=True) - 2.0 * a @ b.transpose(1, 2) + (b * b).sum(-1).unsqueeze(1)
 
 
-def farthest_point_sample(points: torch.Tensor, num_samples: int, start: int = 0) -> torch.Tensor:
+def farthest_point_sample(points: torch.Tensor, num_samples: int, start: int | torch.Tensor = 0) -> torch.Tensor:
     """Indices ``(B, num_samples)`` (int64) of a farthest-point subset of ``points (B, N, 3)``.
 
-    The first index is ``start``; each following one is the point farthest (Euclidean) from those chosen so far
-    (ties go to the lowest index). Deterministic, so the same cloud always gives the same subset.
+    The first index is ``start`` (one for all clouds, or one per cloud ``(B,)``, e.g. :func:`outermost_point`);
+    each following one is the point farthest (Euclidean) from those chosen so far (ties go to the lowest index).
+    Deterministic, so the same cloud always gives the same subset.
     """
     _check_points(points, "points")
     batch, n, _ = points.shape
     if not 0 < num_samples <= n:
         raise ValueError(f"farthest_point_sample: num_samples must be in [1, {n}], got {num_samples}")
-    if not 0 <= start < n:
-        raise ValueError(f"farthest_point_sample: start must be in [0, {n}), got {start}")
+    start = torch.as_tensor(start, dtype=torch.long, device=points.device).expand(batch).contiguous()
+    if not bool(((start >= 0) & (start < n)).all()):
+        raise ValueError(f"farthest_point_sample: start must be in [0, {n}), got {start.tolist()}")
     if points.device.type == "cpu":
         return farthest_point_sample_cpu(points, num_samples, start)
     chosen = torch.empty(batch, num_samples, dtype=torch.long, device=points.device)
     nearest = torch.full((batch, n), float("inf"), dtype=points.dtype, device=points.device)
-    latest = torch.full((batch,), start, dtype=torch.long, device=points.device)
+    latest = start
     rows = torch.arange(batch, device=points.device)
     with torch.no_grad():
         for i in range(num_samples):
@@ -65,6 +68,16 @@ def farthest_point_sample(points: torch.Tensor, num_samples: int, start: int = 0
             nearest = torch.minimum(nearest, ((points - centre) ** 2).sum(-1))
             latest = nearest.argmax(-1)
     return chosen
+
+
+def outermost_point(points: torch.Tensor) -> torch.Tensor:
+    """Index ``(B,)`` (int64) of each cloud's point farthest from its centroid, ``points (B, N, 3)``.
+
+    A farthest-point-sampling start fixed by the shape, not by the storage order (ties to the lowest index).
+    """
+    _check_points(points, "points")
+    with torch.no_grad():
+        return ((points - points.mean(dim=1, keepdim=True)) ** 2).sum(-1).argmax(dim=-1)
 
 
 def gather(values: torch.Tensor, index: torch.Tensor) -> torch.Tensor:

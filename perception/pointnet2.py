@@ -19,7 +19,7 @@ from collections.abc import Callable, Mapping, Sequence
 import torch
 from torch import nn
 
-from perception.ops import farthest_point_sample, gather, knn, multi_ball_query
+from perception.ops import farthest_point_sample, gather, knn, multi_ball_query, outermost_point
 
 Level = Mapping[str, object]
 
@@ -75,7 +75,7 @@ class SetAbstractionMSG(nn.Module):
         """Centroids ``(B, M, 3)`` and their features ``(B, M, C')`` from ``xyz (B, N, 3)``, ``features (B, N, C)``."""
         if xyz.shape[1] < self.centroids:
             raise ValueError(f"set abstraction needs at least {self.centroids} points, got {xyz.shape[1]}")
-        centres = gather(xyz, farthest_point_sample(xyz, self.centroids))
+        centres = gather(xyz, farthest_point_sample(xyz, self.centroids, outermost_point(xyz)))
         pooled = []
         for index, mlp in zip(multi_ball_query(xyz, centres, self.radii, self.samples), self.mlps, strict=True):
             # index: (B, M, k) per scale

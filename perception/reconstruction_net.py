@@ -18,7 +18,7 @@ from torch import nn
 
 from perception.keypoint_encoder import DEFAULT_LEVELS, DEFAULT_PROPAGATION, EncodedCloud, KeypointEncoder
 from perception.learned import KeypointNet
-from perception.ops import chamfer_distance, farthest_point_sample, gather
+from perception.ops import chamfer_distance, farthest_point_sample, gather, outermost_point
 from perception.pointnet2 import FeaturePropagationPath, Level, SharedMLP
 
 DEFAULT_DECODER: tuple[list[int], ...] = ([256, 256], [256, 256], [256, 128], [128, 128, 128])
@@ -64,7 +64,7 @@ class ReconstructionKeypointNet(KeypointNet):
         encoded, reconstruction = self(x)
         if x.shape[1] < self.num_targets:
             raise ValueError(f"need at least {self.num_targets} points for the keypoint target, got {x.shape[1]}")
-        targets = gather(x, farthest_point_sample(x, self.num_targets))
+        targets = gather(x, farthest_point_sample(x, self.num_targets, outermost_point(x)))
         reconstruction_loss = chamfer_distance(reconstruction, x, squared=False).mean()
         keypoint_loss = chamfer_distance(encoded.keypoints, targets, squared=False).mean()
         return {"loss": reconstruction_loss + keypoint_loss, "reconstruction": reconstruction_loss,

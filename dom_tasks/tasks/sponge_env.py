@@ -39,7 +39,7 @@ from dom_tasks.softbody import NeoHookeanMaterial, SoftBodySim, TablePlane
 from dom_tasks.tasks.placement import place_between_clamps
 from dom_tasks.tasks.spec import SpongeTaskSpec
 from dom_tasks.tasks.targets import ArmIK, offset_pose
-from perception.ops import farthest_point_sample
+from perception.ops import farthest_point_sample, outermost_point
 
 TABLE_HALF_SIZE = (0.6, 0.4, 0.02)
 """m: the table top is at z = 0, where the arms' bases stand."""
@@ -49,9 +49,8 @@ def material_point_ids(mesh, count: int) -> np.ndarray:
     """Ids ``(count,)`` of the material points: a farthest-point sample of the rest surface nodes, started
     at the node farthest from their centroid (deterministic)."""
     surface = mesh.surface_node_ids
-    points = mesh.vertices[surface].astype(np.float64)
-    start = int(np.argmax(np.linalg.norm(points - points.mean(axis=0), axis=1)))
-    return surface[farthest_point_sample(torch.from_numpy(points)[None], count, start)[0].numpy()]
+    points = torch.from_numpy(mesh.vertices[surface].astype(np.float64))[None]
+    return surface[farthest_point_sample(points, count, outermost_point(points))[0].numpy()]
 
 
 class SpongeTaskEnv(BaseEnv):

@@ -42,6 +42,14 @@ def test_keypoints_follow_a_translation_and_scaling_of_the_cloud(build_small, bo
     np.testing.assert_allclose(extractor(moved), 3.0 * extractor(clouds) + np.array([0.5, -1.0, 2.0]), atol=1e-5)
 
 
+@pytest.mark.parametrize("name", ["keygrid", "pointnet2", "skeleton_merger"])
+def test_keypoints_do_not_depend_on_the_order_of_the_points(name, build_small, boxes):
+    extractor = build_small(name)
+    clouds = boxes(2, seed=8)
+    order = np.random.default_rng(9).permutation(clouds.shape[1])
+    np.testing.assert_allclose(extractor(clouds[:, order]), extractor(clouds), atol=1e-6)
+
+
 def test_normalise_maps_into_the_unit_cube_with_one_scale():
     cloud = torch.tensor([[[0.0, 0.0, 0.0], [4.0, 1.0, 0.5], [2.0, 0.0, 0.1]]])
     x, centre, scale = normalise(cloud)

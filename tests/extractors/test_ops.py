@@ -11,6 +11,7 @@ from perception.ops import (
     gather,
     knn,
     multi_ball_query,
+    outermost_point,
     square_distances,
 )
 from perception.pointnet2 import SharedMLP
@@ -37,6 +38,22 @@ def test_farthest_point_sample_picks_the_farthest_point_each_step():
             gaps = np.min(((cloud[:, None] - cloud[expected][None]) ** 2).sum(-1), axis=1)
             expected.append(int(np.argmax(gaps)))
         assert chosen.tolist() == expected
+
+
+def test_farthest_point_sample_takes_one_start_per_cloud_and_outermost_ignores_the_order():
+    points = torch.from_numpy(A)
+    start = outermost_point(points)
+    expected = [int(np.argmax(((c - c.mean(0)) ** 2).sum(-1))) for c in A]
+    assert start.tolist() == expected
+    per_cloud = farthest_point_sample(points, 10, start)
+    for b, s in enumerate(expected):
+        assert torch.equal(per_cloud[b], farthest_point_sample(points[b:b + 1], 10, start=s)[0])
+    order = torch.from_numpy(np.random.default_rng(4).permutation(A.shape[1]))
+    shuffled = points[:, order]
+    chosen = order[farthest_point_sample(shuffled, 10, outermost_point(shuffled))]
+    assert torch.equal(chosen, per_cloud)
+    with pytest.raises(ValueError, match="start"):
+        farthest_point_sample(points, 10, torch.tensor([0, 40]))
 
 
 def test_farthest_point_sample_and_knn_break_ties_to_the_lowest_index():
@@ -132,5 +149,7 @@ def test_chamfer_gradient_matches_finite_differences():
 def test_ops_agree_on_cuda():
     a, b = torch.from_numpy(A), torch.from_numpy(B)
     assert torch.equal(farthest_point_sample(a.cuda(), 10).cpu(), farthest_point_sample(a, 10))
+    start = outermost_point(a)
+    assert torch.equal(farthest_point_sample(a.cuda(), 10, start.cuda()).cpu(), farthest_point_sample(a, 10, start))
     assert torch.equal(ball_query(a.cuda(), b.cuda(), 1.0, 6).cpu(), ball_query(a, b, 1.0, 6))
     torch.testing.assert_close(chamfer_distance(a.cuda(), b.cuda()).cpu(), chamfer_distance(a, b))
