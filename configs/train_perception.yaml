@@ -16,6 +16,7 @@ train:  # perception.training.TrainConfig
   log_every: 10
   device: auto
   progress: true
+  time_limit_s: null  # stop (checkpoint + extractor.pt) after this many seconds; rerun to continue
 
 hydra:
   run:

@@ -35,8 +35,10 @@ def main(cfg: DictConfig) -> None:
     print(f"training {cfg.perception.name} on {cfg.dataset}: {dataset.clouds.shape[0]} clouds of "
           f"{dataset.clouds.shape[1]} points; run directory {run_dir}")
     history = train(extractor, dataset.clouds, config, run_dir, dataset_hash=file_hash(cfg.dataset))
-    print(f"final loss {history[-1]['loss']:.4f} at step {history[-1]['step']}; "
-          f"extractor saved to {run_dir / 'extractor.pt'}")
+    last = history[-1]
+    stopped = "" if last["step"] == config.steps else f" (time limit; rerun with hydra.run.dir={run_dir} to go on)"
+    print(f"final loss {last['loss']:.4f} at step {last['step']} of {config.steps}{stopped} after "
+          f"{last['elapsed_s'] / 60:.1f} min of training; extractor saved to {run_dir / 'extractor.pt'}")
 
 
 if __name__ == "__main__":

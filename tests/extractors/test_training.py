@@ -61,3 +61,21 @@ def test_bad_settings_are_rejected(build_small, boxes, tmp_path):
         train(build_small("keygrid"), boxes(3), TrainConfig(batch_size=4), tmp_path)
     with pytest.raises(ValueError, match="unknown optimiser"):
         train(build_small("keygrid"), boxes(4), TrainConfig(batch_size=2, optimiser="sgd"), tmp_path)
+
+
+def test_a_time_limit_stops_with_a_usable_extractor_and_a_rerun_goes_on(build_small, boxes, tmp_path):
+    clouds = boxes(4, seed=13)
+    config = TrainConfig(steps=5, batch_size=2, log_every=1, progress=False)
+    history = train(build_small("keygrid"), clouds, TrainConfig(**{**vars(config), "time_limit_s": 1e-9}), tmp_path)
+    assert [h["step"] for h in history] == [1]
+    stopped = LearnedExtractor.load(tmp_path / "extractor.pt")
+    assert np.isfinite(stopped(clouds)).all()
+    history = train(build_small("keygrid"), clouds, config, tmp_path)
+    assert [h["step"] for h in history] == list(range(1, 6))
+    elapsed = [h["elapsed_s"] for h in history]
+    assert elapsed == sorted(elapsed) and elapsed[0] > 0
+
+
+def test_a_non_positive_time_limit_is_rejected(build_small, boxes, tmp_path):
+    with pytest.raises(ValueError, match="time_limit_s"):
+        train(build_small("keygrid"), boxes(4), TrainConfig(batch_size=2, time_limit_s=0), tmp_path)
