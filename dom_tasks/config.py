@@ -10,6 +10,7 @@ import secrets
 from functools import cache
 from pathlib import Path
 
+from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
@@ -33,6 +34,15 @@ def register_resolvers() -> None:
     for name, resolver in (("dom_run_token", run_token), ("dom_run_dir", run_dir)):
         if not OmegaConf.has_resolver(name):
             OmegaConf.register_new_resolver(name, resolver)
+
+
+def group_config(group: str, option: str) -> dict:
+    """``configs/<group>/<option>.yaml`` composed (its defaults list included), as a plain dict."""
+    if option not in group_options(group):
+        raise ValueError(f"no {group} config {option!r}; choose from {group_options(group)}")
+    with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(EXPERIMENT, overrides=[f"{group}={option}"])
+    return OmegaConf.to_container(cfg[group], resolve=True)
 
 
 def group_options(group: str) -> list[str]:

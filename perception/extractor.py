@@ -26,6 +26,8 @@ class KeypointExtractor(abc.ABC):
 
     num_keypoints: int
     input_key: str = "point_cloud"
+    untrained: bool = False
+    """True for a learned extractor still at its random initial weights (its keypoints mean nothing)."""
 
     def __call__(self, points: Points) -> Points:
         """Keypoints ``(K, 3)`` of a point set ``(N, 3)``, or ``(B, K, 3)`` of ``(B, N, 3)``; metres."""

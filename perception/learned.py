@@ -76,6 +76,7 @@ class LearnedExtractor(KeypointExtractor):
         self.net = self.net_class(**self.config).to(device)
         self.num_keypoints = self.net.num_keypoints
         self.dataset_hash: str | None = None
+        self.untrained = weights is None
         if weights is not None:
             checkpoint = _read_checkpoint(weights, self.plugin_name)
             if checkpoint["config"] != self.config:

@@ -122,6 +122,7 @@ def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config
             if out_of_time:
                 break
     extractor.net.eval()
+    extractor.untrained = False
     extractor.save(run_dir / "extractor.pt", dataset_hash=dataset_hash)
     return history
 

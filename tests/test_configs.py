@@ -14,7 +14,7 @@ from omegaconf import OmegaConf
 import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the sponge tasks)
 import perception
-from dom_tasks.config import CONFIG_DIR, EXPERIMENT, GROUPS, group_options, register_resolvers
+from dom_tasks.config import CONFIG_DIR, EXPERIMENT, GROUPS, group_config, group_options, register_resolvers
 
 register_resolvers()
 COMBINATIONS = list(itertools.product(*(group_options(g) for g in GROUPS)))
@@ -54,6 +54,14 @@ def test_unknown_option_lists_the_valid_ones(compose_experiment):
     assert "Available options in 'controller'" in str(err.value)
     for option in group_options("controller"):
         assert option in str(err.value)
+
+
+def test_group_config_composes_one_option_with_its_defaults_list():
+    compact = group_config("perception", "keygrid_compact")
+    assert compact["name"] == "keygrid" and [level["centroids"] for level in compact["levels"]] == [512, 128, 32, 8]
+    assert isinstance(compact["levels"], list)  # plain containers, not OmegaConf nodes
+    with pytest.raises(ValueError, match="no perception config 'nope'; choose from"):
+        group_config("perception", "nope")
 
 
 def test_unknown_key_is_rejected(compose_experiment):

@@ -116,6 +116,17 @@ def test_oracle_returns_the_material_points_it_is_given():
         oracle(points[:31])
 
 
+def test_only_a_learned_extractor_without_weights_is_untrained(tmp_path):
+    assert not perception.make("oracle").untrained
+    small = {"name": "pointnet2", "num_keypoints": 4, "levels": [{"centroids": 8, "radii": [0.5], "samples": [4],
+                                                                  "mlps": [[8]]}], "propagation": [[8]], "head": [8],
+             "decoder": [[8]], "reconstruction_mlp": [8]}
+    fresh = perception.make(small)
+    assert fresh.untrained
+    fresh.save(tmp_path / "x.pt")
+    assert not perception.make({**small, "weights": str(tmp_path / "x.pt")}).untrained
+
+
 def test_untrained_extractor_has_nothing_to_save(tmp_path):
     with pytest.raises(TypeError, match="no trained state"):
         perception.make("oracle").save(tmp_path / "x.pt")

@@ -13,21 +13,13 @@ import json
 
 import numpy as np
 import torch
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
 import perception
-from dom_tasks.config import CONFIG_DIR
+from dom_tasks.config import group_config
 from perception.metrics import inference_latency
 
-CONFIGS = ("keygrid", "pointnet2", "skeleton_merger", "keygrid_compact", "pointnet2_compact", "skeleton_merger_compact")
-
-
-def perception_config(name: str) -> dict:
-    """``configs/perception/<name>.yaml`` composed (its defaults list included), as a plain dict."""
-    with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
-        cfg = compose("train_perception", overrides=[f"perception={name}", "dataset=-"])
-    return OmegaConf.to_container(cfg.perception)
+CONFIGS = ("keygrid", "pointnet2", "skeleton_merger", "keygrid_compact", "pointnet2_compact", "skeleton_merger_compact",
+           "keygrid_fast")
 
 
 def main() -> None:
@@ -45,7 +37,7 @@ def main() -> None:
     results = []
     print(f"{'config':<26s} {'wall ms':>8s} {'cpu ms':>8s} {'params':>10s}   ({args.device}, {args.threads} thread(s))")
     for name in args.configs:
-        config = perception_config(name)
+        config = group_config("perception", name)
         extractor = perception.make({**config, "device": args.device})
         wall_ms, cpu_ms = inference_latency(extractor, cloud, args.repeats)
         params = sum(p.numel() for p in extractor.net.parameters())

@@ -4,8 +4,9 @@
         --extractor keygrid=runs/train/.../extractor.pt --extractor pointnet2=runs/train/.../extractor.pt ...
 
 Each ``--extractor`` is ``LABEL=CHECKPOINT`` (a :meth:`LearnedExtractor.save` file; the plugin is read from it) or
-``LABEL=untrained:PLUGIN``. Writes ``table.md``, ``results.json`` and ``keypoints.png`` (the paper's Fig. 6) into
-a new directory under ``--out`` and prints the table. Latency is the median wall ms per 2048-point cloud on the
+``LABEL=untrained:CONFIG`` (a ``configs/perception/`` option at its initial weights, e.g.
+``untrained:keygrid_fast``). Writes ``table.md``, ``results.json`` and ``keypoints.png`` (the paper's Fig. 6)
+into a new directory under ``--out`` and prints the table. Latency is the median wall ms per 2048-point cloud on the
 CPU with ``--threads`` torch threads.
 """
 
@@ -19,6 +20,7 @@ from pathlib import Path
 import torch
 
 import perception
+from dom_tasks.config import group_config
 from perception.comparison import compare, keypoint_figure, report_table
 from perception.dataset import CloudDataset, file_hash
 from perception.learned import LearnedExtractor
@@ -27,9 +29,13 @@ from perception.learned import LearnedExtractor
 def load_extractor(spec: str):
     label, sep, source = spec.partition("=")
     if not sep or not label:
-        raise SystemExit(f"--extractor needs LABEL=CHECKPOINT or LABEL=untrained:PLUGIN, got {spec!r}")
+        raise SystemExit(f"--extractor needs LABEL=CHECKPOINT or LABEL=untrained:CONFIG, got {spec!r}")
     if source.startswith("untrained:"):
-        return label, perception.make(source.removeprefix("untrained:"))
+        try:
+            config = group_config("perception", source.removeprefix("untrained:"))
+        except ValueError as error:
+            raise SystemExit(f"--extractor {label}: {error}") from None
+        return label, perception.make({**config, "weights": None})
     if not Path(source).is_file():
         raise SystemExit(f"--extractor {label}: no checkpoint at {source}")
     return label, LearnedExtractor.load(source)

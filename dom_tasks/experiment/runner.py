@@ -38,11 +38,11 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
     (their ``metrics.json``) are kept and skipped; a trial that raises is recorded in ``error.txt`` and the
     others go on.
     """
-    if "weights" in cfg["perception"] and cfg["perception"]["weights"] is None:
+    extractor = perception.make(cfg["perception"])
+    if extractor.untrained:
         raise ValueError(f"perception={cfg['perception']['name']} has no trained weights: pass "
                          "perception.weights=<extractor.pt> (models/perception/ holds the committed ones; "
                          "tools/train_perception.py makes more)")
-    extractor = perception.make(cfg["perception"])
     run_dir.mkdir(parents=True, exist_ok=True)
     _check_same_experiment(cfg, run_dir / "experiment.yaml")
     task_cfg = cfg["task"]

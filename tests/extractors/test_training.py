@@ -12,12 +12,14 @@ from perception.training import TrainConfig, train
 
 def test_small_keygrid_overfits_a_few_deformed_boxes(build_small, boxes, tmp_path):
     extractor = build_small("keygrid")
+    assert extractor.untrained
     clouds = boxes(4, seed=11)
     history = train(extractor, clouds, TrainConfig(steps=40, batch_size=4, lr=3e-3, log_every=1, progress=False),
                     tmp_path)
     first, last = np.mean([h["loss"] for h in history[:3]]), np.mean([h["loss"] for h in history[-3:]])
     print(f"keygrid loss over 40 steps: {first:.4f} -> {last:.4f}")
     assert last < 0.6 * first
+    assert not extractor.untrained
     assert history[-1]["reconstruction"] < history[0]["reconstruction"]
     assert history[-1]["keypoints"] < history[0]["keypoints"]
 
