@@ -1,0 +1,13 @@
+# Key-Grid with the fast encoder (configs/perception_sizes/fast.yaml) and a narrow decoder: the same
+# architecture and loss as `keygrid`, sized for the 25 ms CPU budget. Train with
+#   python tools/train_perception.py perception=keygrid_fast dataset=data/<task>/train.npz
+defaults:
+  - /perception_sizes/fast@_here_
+  - _self_
+name: keygrid
+num_keypoints: 32
+weights: null  # a checkpoint from tools/train_perception.py (<run dir>/extractor.pt); null = untrained
+device: cpu
+edge_mlp: [128, 128]
+decoder: [[64, 64], [64, 64], [64, 32, 32]]
+reconstruction_mlp: [32, 32, 16]
