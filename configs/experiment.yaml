@@ -10,7 +10,9 @@ seed: 0                 # trial i uses seed + i
 trials: 5
 duration_s: ${task.duration_s}  # longest trial, s
 hold_s: 2.0             # a trial ends once the task has succeeded, with the error settled, this long, s
-calibration_samples: 100  # random motions near the start, for controllers that need a Jacobian
+calibration:  # random motions near the start, for controllers that need a Jacobian
+  samples: 100  # motions (the paper: 100)
+  hold_steps: 1  # control periods each random velocity is held: longer motions rise above keypoint jitter
 resume: null            # a run directory to resume: finished trials are kept, the others run
 
 hydra:

@@ -44,7 +44,7 @@ def experiment(controller, trials=2):
                  "env_kwargs": {"obs_mode": "state", "sim_backend": "physx_cpu", "render_backend": "none"}},
         "perception": {"name": "oracle", "num_keypoints": 32},
         "controller": controller, "seed": 0, "trials": trials, "duration_s": 6.0, "hold_s": 1.0,
-        "calibration_samples": 20,
+        "calibration": {"samples": 20, "hold_steps": 1},
     }
 
 

@@ -107,15 +107,17 @@ def test_saturation_keeps_direction_and_limit():
     assert not scaled and np.array_equal(same, np.full(12, 0.01))
 
 
-def linear_plant_data(j_true, seed=0):
+def linear_plant_data(j_true, seed=0, hold_steps=1, noise_m=0.0):
+    """Calibration of ``p = J q`` (features read with Gaussian noise of ``noise_m`` m per coordinate)."""
     p0 = np.zeros(j_true.shape[0])
     state = {"q": np.zeros(12)}
+    rng = np.random.default_rng(seed + 1000)
 
     def step(q_dot):
         state["q"] = state["q"] + 0.1 * q_dot
-        return state["q"], p0 + j_true @ state["q"]
+        return state["q"], p0 + j_true @ state["q"] + noise_m * rng.standard_normal(p0.shape)
 
-    return collect_calibration(step, np.zeros(12), p0, dt=0.1, seed=seed)
+    return collect_calibration(step, np.zeros(12), p0, dt=0.1, hold_steps=hold_steps, seed=seed)
 
 
 def test_calibration_records_measured_pairs_within_the_speed_limit():
@@ -127,6 +129,20 @@ def test_calibration_records_measured_pairs_within_the_speed_limit():
     np.testing.assert_allclose(data.q[1:], data.q[:-1] + data.dq[:-1])
     with pytest.raises(ValueError, match=r"\(S, 3n\)"):
         CalibrationData(q=data.q, p=data.p[:, :4], dq=data.dq, dp=data.dp[:, :4])
+
+
+def test_longer_calibration_motions_fit_a_better_jacobian_under_keypoint_jitter():
+    j_true = np.random.default_rng(4).standard_normal((18, 12)) * 0.3  # m/rad: ~1 mm of feature per 3 mrad
+    held = linear_plant_data(j_true, hold_steps=5)
+    assert np.abs(held.dq).max() > 2 * 0.03 * 0.1  # motions of several periods
+    np.testing.assert_allclose(held.dp, held.dq @ j_true.T, atol=1e-12)
+    errors = {}
+    for hold in (1, 5):
+        data = linear_plant_data(j_true, hold_steps=hold, noise_m=0.002)
+        net = RBFJacobian.fit(data, num_centres=5, width=1.0, ridge=1e-6)
+        errors[hold] = np.linalg.norm(net.jacobian(net.features(np.zeros(30))) - j_true) / np.linalg.norm(j_true)
+    print(f"relative Jacobian error with 2 mm jitter: hold 1 {errors[1]:.2f}, hold 5 {errors[5]:.2f}")
+    assert errors[5] < 0.5 * errors[1]
 
 
 def test_rbf_fit_recovers_a_constant_jacobian_and_eq_21_by_hand():

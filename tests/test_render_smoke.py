@@ -35,7 +35,7 @@ def test_camera_frame_shows_a_scene(renderer, tmp_path):
 def test_main_entry_point_runs_end_to_end(renderer, tmp_path):
     run_dir = tmp_path / "run"
     out = subprocess.run(
-        [sys.executable, str(ROOT / "tools" / "run.py"), "trials=1", "duration_s=1.0", "calibration_samples=12",
+        [sys.executable, str(ROOT / "tools" / "run.py"), "trials=1", "duration_s=1.0", "calibration.samples=12",
          f"hydra.run.dir={run_dir}"],
         capture_output=True, text=True, cwd=ROOT, timeout=300,
     )

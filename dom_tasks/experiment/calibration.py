@@ -8,9 +8,11 @@ from control_plugins.calibration import CalibrationData, collect_calibration
 from dom_tasks.experiment.features import FeatureReader
 
 
-def calibrate(env, reader: FeatureReader, num_samples: int = 100, seed: int = 0) -> CalibrationData:
+def calibrate(env, reader: FeatureReader, num_samples: int = 100, hold_steps: int = 1,
+              seed: int = 0) -> CalibrationData:
     """Drive ``env`` (already reset; ``reader.select_roi`` done) through ``num_samples`` random motions
-    near its current configuration and return the (q, p) samples and their finite differences.
+    near its current configuration, each held ``hold_steps`` control periods, and return the (q, p) samples
+    and their finite differences.
 
     Leaves the env wherever the motions ended: reset it before the trial proper.
     """
@@ -24,4 +26,4 @@ def calibrate(env, reader: FeatureReader, num_samples: int = 100, seed: int = 0)
     q0, p0 = info["q"][0].numpy().astype(np.float64), reader.features(obs, info)
     speed = task.options["joint_speed_clip"]
     return collect_calibration(step, q0, p0, dt=task.control_timestep, num_samples=num_samples, speed=speed,
-                               seed=seed)
+                               hold_steps=hold_steps, seed=seed)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,8 +40,10 @@ class TrialLog:
 
 
 def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, duration_s: float, hold_s: float,
-              calibration_samples: int, progress: bool = True) -> dict[str, np.ndarray]:
+              calibration: Mapping[str, int], progress: bool = True) -> dict[str, np.ndarray]:
     """Run one closed-loop episode; returns the :class:`TrialLog` arrays.
+
+    ``calibration`` holds :func:`calibrate`'s ``samples`` and ``hold_steps`` (used if the controller needs it).
 
     The episode ends after ``duration_s`` s, or once the task has succeeded for ``hold_s`` s in a row with
     the feature error settled (its norm varying by less than :data:`SETTLED_M` over that time).
@@ -49,7 +52,7 @@ def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, dur
     obs, info = env.reset(seed=seed)
     reader.select_roi(obs, info)
     if controller.needs_calibration:
-        controller.calibrate(calibrate(env, reader, calibration_samples, seed=seed))
+        controller.calibrate(calibrate(env, reader, calibration["samples"], calibration["hold_steps"], seed=seed))
         obs, info = env.reset(seed=seed)
         reader.select_roi(obs, info)
     targets = [reader.target_features(info, stage) for stage in range(len(task.targets))]
