@@ -13,6 +13,7 @@ hold_s: 2.0             # a trial ends once the task has succeeded, with the err
 calibration:  # random motions near the start, for controllers that need a Jacobian
   samples: 100  # motions (the paper: 100)
   hold_steps: 1  # control periods each random velocity is held: longer motions rise above keypoint jitter
+cloud_resamples: 1  # learned keypoints averaged over this many random 2048-point subsets of each camera cloud
 resume: null            # a run directory to resume: finished trials are kept, the others run
 
 hydra:

@@ -10,7 +10,7 @@ from scipy.spatial import cKDTree
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 from control_plugins.motion_data import MotionSequences
 from dom_tasks.collection import CollectionConfig, RandomWaypoints, SetSpec, SmoothSinusoids, collect, prepare_cloud
-from dom_tasks.collection.clouds import inlier_mask, voxel_thin
+from dom_tasks.collection.clouds import clean_cloud, inlier_mask, resampled_clouds, voxel_thin
 from dom_tasks.collection.episodes import record_episode
 from perception.dataset import CloudDataset, file_hash
 
@@ -181,6 +181,21 @@ def test_prepare_cloud_drops_isolated_points_and_keeps_a_spread_subset():
         prepare_cloud(cloud, 5000)
     with pytest.raises(ValueError, match="finite"):
         prepare_cloud(np.full((10, 3), np.nan), 5)
+
+
+def test_resampled_clouds_are_distinct_subsets_of_the_cleaned_cloud():
+    rng = np.random.default_rng(1)
+    cloud = np.vstack([rng.uniform([0, 0, 0], [0.1, 0.05, 0.01], (6000, 3)), [[0.5, 0.5, 0.5]]]).astype(np.float32)
+    cleaned = clean_cloud(cloud, 300)
+    subsets = resampled_clouds(cloud, 300, 4, np.random.default_rng(2))
+    assert subsets.shape == (4, 300, 3) and subsets.dtype == np.float32
+    assert cKDTree(cleaned).query(subsets.reshape(-1, 3))[0].max() == 0  # only cleaned points, outlier gone
+    assert all(len(np.unique(s, axis=0)) == 300 for s in subsets)  # without replacement
+    assert not np.array_equal(np.sort(subsets[0], axis=0), np.sort(subsets[1], axis=0))
+    with pytest.raises(ValueError, match="count"):
+        resampled_clouds(cloud, 300, 0, rng)
+    with pytest.raises(ValueError, match="fewer than"):
+        resampled_clouds(cloud, 10_000, 2, rng)
 
 
 def test_random_waypoints_stay_in_the_box_within_the_speed_limit():

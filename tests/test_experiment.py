@@ -1,6 +1,7 @@
 """The experiment runner: metrics on known logs, a short closed-loop run, resume, crash isolation."""
 
 import json
+from types import SimpleNamespace
 
 import gymnasium as gym
 import numpy as np
@@ -8,6 +9,7 @@ import pytest
 import torch
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
+from dom_tasks.collection.clouds import clean_cloud
 from dom_tasks.experiment import FeatureReader, run_experiment
 from dom_tasks.experiment.metrics import summarize, trial_metrics
 from perception import KeypointExtractor
@@ -44,7 +46,7 @@ def experiment(controller, trials=2):
                  "env_kwargs": {"obs_mode": "state", "sim_backend": "physx_cpu", "render_backend": "none"}},
         "perception": {"name": "oracle", "num_keypoints": 32},
         "controller": controller, "seed": 0, "trials": trials, "duration_s": 6.0, "hold_s": 1.0,
-        "calibration": {"samples": 20, "hold_steps": 1},
+        "calibration": {"samples": 20, "hold_steps": 1}, "cloud_resamples": 1,
     }
 
 
@@ -106,3 +108,27 @@ def test_point_cloud_features_come_from_the_prepared_camera_cloud_near_the_roi()
         assert np.abs(p_star - p).max() > 0.005, "the target cloud is the opened sponge, not the start"
     finally:
         env.close()
+
+
+class CloudCentroid(KeypointExtractor):
+    """Every keypoint at the cloud's centroid: what a network's subset sensitivity looks like, in closed form."""
+
+    num_keypoints = 6
+
+    def extract_batch(self, cloud):
+        return cloud.mean(dim=1, keepdim=True).expand(-1, self.num_keypoints, -1)
+
+
+def test_averaging_over_resampled_clouds_shrinks_the_sampling_noise_like_one_over_sqrt_count():
+    rng = np.random.default_rng(3)
+    cloud = rng.uniform([0, 0, 0], [0.1, 0.06, 0.01], (8000, 3)).astype(np.float32)
+    env = SimpleNamespace(unwrapped=SimpleNamespace(sponge_cloud=lambda obs: cloud))
+    centre = clean_cloud(cloud, 256).mean(axis=0)
+    spread = {}
+    for count in (2, 32):
+        reader = FeatureReader(CloudCentroid(), env, num_points=256, resamples=count, seed=count)
+        errors = [reader.keypoints(None, {})[0] - centre for _ in range(30)]
+        spread[count] = np.linalg.norm(errors, axis=1).mean()
+    assert spread[32] < 0.4 * spread[2]  # 1/sqrt(16) = 0.25 expected
+    with pytest.raises(ValueError, match="resamples"):
+        FeatureReader(CloudCentroid(), env, resamples=0)

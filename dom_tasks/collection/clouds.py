@@ -24,13 +24,36 @@ def prepare_cloud(cloud: np.ndarray, num_points: int, voxel: float = 0.0015, rad
                   min_neighbours: int = 4) -> np.ndarray:
     """``(num_points, 3)`` float32: ``cloud (M, 3)`` (metres) thinned to ``voxel`` m cubes, cleared of radius
     outliers, farthest-point sampled from its first point (deterministic)."""
+    inliers = clean_cloud(cloud, num_points, voxel, radius, min_neighbours)
+    index = farthest_point_sample(torch.from_numpy(inliers)[None], num_points)[0].numpy()
+    return inliers[index]
+
+
+def resampled_clouds(cloud: np.ndarray, num_points: int, count: int, rng: np.random.Generator,
+                     voxel: float = 0.0015, radius: float = 0.005, min_neighbours: int = 4) -> np.ndarray:
+    """``(count, num_points, 3)`` float32: ``count`` independent random ``num_points``-subsets of ``cloud (M, 3)``
+    (metres) after the thinning and outlier removal of :func:`prepare_cloud`.
+
+    For averaging a network's output over the choice of points: which ~2048 of the ~9000 cleaned points a
+    network sees moves learned keypoints by ~2 mm, and averaging over ``count`` subsets shrinks that by
+    ~``sqrt(count)``. Random subsets cost nothing next to farthest-point sampling (~90 ms per subset here).
+    """
+    if count < 1:
+        raise ValueError(f"count must be >= 1, got {count}")
+    inliers = clean_cloud(cloud, num_points, voxel, radius, min_neighbours)
+    return np.stack([inliers[rng.choice(len(inliers), num_points, replace=False)] for _ in range(count)])
+
+
+def clean_cloud(cloud: np.ndarray, num_points: int, voxel: float = 0.0015, radius: float = 0.005,
+                min_neighbours: int = 4) -> np.ndarray:
+    """``(M', 3)`` float32: ``cloud (M, 3)`` thinned to ``voxel`` m cubes and cleared of radius outliers; raises
+    ``ValueError`` if fewer than ``num_points`` points are left."""
     thinned = voxel_thin(cloud, voxel)
     inliers = thinned[inlier_mask(thinned, radius, min_neighbours)]
     if len(inliers) < num_points:
         raise ValueError(f"cloud has {len(inliers)} points left of {len(cloud)} after voxel thinning and outlier "
                          f"removal, fewer than {num_points}: use a smaller voxel")
-    index = farthest_point_sample(torch.from_numpy(inliers)[None], num_points)[0].numpy()
-    return inliers[index]
+    return inliers
 
 
 def voxel_thin(cloud: np.ndarray, voxel: float) -> np.ndarray:

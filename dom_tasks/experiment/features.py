@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from dom_tasks.collection.clouds import prepare_cloud
+from dom_tasks.collection.clouds import prepare_cloud, resampled_clouds
 from perception import KeypointExtractor
 
 
@@ -25,17 +25,38 @@ class FeatureReader:
         env: the task env (``env.unwrapped`` is a :class:`~dom_tasks.tasks.sponge_env.SpongeTaskEnv`).
         num_points: camera clouds are prepared as the training data were (voxel thinning, outlier removal,
             farthest point sampling to this many points; the paper: 2048).
+        resamples: with more than 1, the keypoints of a camera cloud are the mean over this many random
+            ``num_points``-subsets of it (:func:`~dom_tasks.collection.clouds.resampled_clouds`), one batch.
+        seed: seeds those subsets.
     """
 
-    def __init__(self, extractor: KeypointExtractor, env, num_points: int = 2048):
+    def __init__(self, extractor: KeypointExtractor, env, num_points: int = 2048, resamples: int = 1,
+                 seed: int = 0):
+        if resamples < 1:
+            raise ValueError(f"resamples must be >= 1, got {resamples}")
         self.extractor = extractor
         self.task = env.unwrapped
         self.num_points = num_points
+        self.resamples = resamples
+        self.rng = np.random.default_rng(seed)
         self.roi: np.ndarray | None = None
 
     def keypoints(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
         """All keypoints ``(K, 3)`` m of the current observation."""
-        return self.extractor(self._input(obs, info))
+        if self.extractor.input_key == "material_points":
+            return self.extractor(info["material_points"][0].numpy())
+        if self.extractor.input_key != "point_cloud":
+            raise ValueError(f"unknown extractor input_key {self.extractor.input_key!r}")
+        cloud = self.task.sponge_cloud(obs)
+        if len(cloud) == 0:
+            raise ValueError("the camera sees no sponge point: empty point cloud")
+        return self.cloud_keypoints(cloud)
+
+    def cloud_keypoints(self, cloud: np.ndarray) -> np.ndarray:
+        """Keypoints ``(K, 3)`` m of a camera cloud ``(M, 3)`` m (prepared, or averaged over resamples)."""
+        if self.resamples == 1:
+            return self.extractor(prepare_cloud(cloud, self.num_points))
+        return self.extractor(resampled_clouds(cloud, self.num_points, self.resamples, self.rng)).mean(axis=0)
 
     def select_roi(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
         """Choose the ROI keypoints from a start observation; returns their indices ``(n,)``."""
@@ -58,20 +79,11 @@ class FeatureReader:
         if key not in info:
             raise ValueError(f"the reset info has no {key!r}: {type(self.extractor).__name__} needs it "
                              "(target clouds need a rendering env with obs_mode='pointcloud')")
-        target = info[key][0][stage].numpy() if oracle else prepare_cloud(info[key][stage], self.num_points)
-        return self._roi(self.extractor(np.asarray(target, dtype=np.float32)))
+        if oracle:
+            return self._roi(self.extractor(info[key][0][stage].numpy()))
+        return self._roi(self.cloud_keypoints(np.asarray(info[key][stage], dtype=np.float32)))
 
     def _roi(self, keypoints: np.ndarray) -> np.ndarray:
         if self.roi is None:
             raise RuntimeError("select_roi() must run at the episode start first")
         return keypoints[self.roi].reshape(-1).astype(np.float64)
-
-    def _input(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
-        if self.extractor.input_key == "material_points":
-            return info["material_points"][0].numpy()
-        if self.extractor.input_key == "point_cloud":
-            cloud = self.task.sponge_cloud(obs)
-            if len(cloud) == 0:
-                raise ValueError("the camera sees no sponge point: empty point cloud")
-            return prepare_cloud(cloud, self.num_points)
-        raise ValueError(f"unknown extractor input_key {self.extractor.input_key!r}")

@@ -34,9 +34,9 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
     """Run ``cfg["trials"]`` trials (seeds ``cfg["seed"] + i``) into ``run_dir``; returns the summary.
 
     ``cfg`` is the resolved experiment config (task, perception, controller groups plus ``seed``,
-    ``trials``, ``duration_s``, ``hold_s``, ``calibration`` with ``samples`` and ``hold_steps``). Finished
-    trials found in ``run_dir`` (their ``metrics.json``) are kept and skipped; a trial that raises is recorded
-    in ``error.txt`` and the others go on.
+    ``trials``, ``duration_s``, ``hold_s``, ``calibration`` with ``samples`` and ``hold_steps``,
+    ``cloud_resamples``). Finished trials found in ``run_dir`` (their ``metrics.json``) are kept and skipped; a
+    trial that raises is recorded in ``error.txt`` and the others go on.
     """
     extractor = perception.make(cfg["perception"])
     if extractor.untrained:
@@ -60,7 +60,8 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
             trial_dir.mkdir(exist_ok=True)
             (trial_dir / "error.txt").unlink(missing_ok=True)
             try:
-                log = run_trial(env, FeatureReader(extractor, env), control_plugins.make(cfg["controller"]),
+                reader = FeatureReader(extractor, env, resamples=cfg["cloud_resamples"], seed=seed)
+                log = run_trial(env, reader, control_plugins.make(cfg["controller"]),
                                 seed, cfg["duration_s"], cfg["hold_s"], cfg["calibration"], progress)
             except Exception:  # a crash in one trial is recorded; the rest go on
                 (trial_dir / "error.txt").write_text(traceback.format_exc())
