@@ -11,6 +11,7 @@ import torch
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 from dom_tasks.collection.clouds import clean_cloud
 from dom_tasks.experiment import FeatureReader, run_experiment
+from dom_tasks.experiment.features import sampling_spread
 from dom_tasks.experiment.metrics import summarize, trial_metrics
 from perception import KeypointExtractor
 from perception.ops import farthest_point_sample
@@ -132,3 +133,13 @@ def test_averaging_over_resampled_clouds_shrinks_the_sampling_noise_like_one_ove
     assert spread[32] < 0.4 * spread[2]  # 1/sqrt(16) = 0.25 expected
     with pytest.raises(ValueError, match="resamples"):
         FeatureReader(CloudCentroid(), env, resamples=0)
+
+
+def test_sampling_spread_measures_the_subset_noise_and_its_reduction():
+    cloud = np.random.default_rng(4).uniform([0, 0, 0], [0.1, 0.06, 0.01], (8000, 3)).astype(np.float32)
+    env = SimpleNamespace(unwrapped=SimpleNamespace(sponge_cloud=lambda obs: cloud))
+    single, _ = sampling_spread(FeatureReader(CloudCentroid(), env, num_points=256, seed=1), cloud, repeats=6)
+    many, wall_ms = sampling_spread(FeatureReader(CloudCentroid(), env, num_points=256, resamples=32), cloud, 6)
+    assert single > 0 and 0 < many < single and wall_ms > 0
+    with pytest.raises(ValueError, match="repeats"):
+        sampling_spread(FeatureReader(CloudCentroid(), env), cloud, repeats=1)
