@@ -5,6 +5,9 @@ defaults:
   - perception: keygrid
   - _self_
 
+perception:
+  weights: null  # train from random weights (a checkpoint here fine-tunes it)
+
 dataset: ???  # path to <name>.npz (with <name>.json beside it)
 seed: 0  # seeds the initial weights and the batch order
 train:  # perception.training.TrainConfig

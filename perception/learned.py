@@ -78,6 +78,9 @@ class LearnedExtractor(KeypointExtractor):
         self.dataset_hash: str | None = None
         self.untrained = weights is None
         if weights is not None:
+            if not Path(weights).is_file():
+                raise FileNotFoundError(f"{self.plugin_name}: no checkpoint at {weights} (tools/train_perception.py "
+                                        "writes one; models/perception/ holds the committed ones)")
             checkpoint = _read_checkpoint(weights, self.plugin_name)
             if checkpoint["config"] != self.config:
                 raise ValueError(f"{weights}: trained with config {checkpoint['config']}, asked for {self.config}")

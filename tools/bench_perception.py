@@ -38,7 +38,7 @@ def main() -> None:
     print(f"{'config':<26s} {'wall ms':>8s} {'cpu ms':>8s} {'params':>10s}   ({args.device}, {args.threads} thread(s))")
     for name in args.configs:
         config = group_config("perception", name)
-        extractor = perception.make({**config, "device": args.device})
+        extractor = perception.make({**config, "device": args.device, "weights": None})
         wall_ms, cpu_ms = inference_latency(extractor, cloud, args.repeats)
         params = sum(p.numel() for p in extractor.net.parameters())
         results.append({"config": name, "wall_ms": wall_ms, "cpu_ms": cpu_ms, "params": params,

@@ -80,6 +80,8 @@ def test_loading_checks_the_plugin_and_the_config(tmp_path, build_small):
         type(build_small("pointnet2")).load(tmp_path / "model.pt")
     with pytest.raises(ValueError, match="trained with config"):
         build_small("keygrid", nu=0.02, weights=str(tmp_path / "model.pt"))
+    with pytest.raises(FileNotFoundError, match="no checkpoint at .*missing.pt"):
+        build_small("keygrid", weights=str(tmp_path / "missing.pt"))
 
 
 def test_default_configs_build_the_paper_sized_networks():
