@@ -6,7 +6,7 @@ defaults:
   - _self_
 name: keygrid
 num_keypoints: 32
-weights: null  # a checkpoint from tools/train_perception.py (<run dir>/extractor.pt); null = untrained
+weights: models/perception/keygrid_fast_${task.name}.pt  # the committed model of the task (README); null = untrained
 device: cpu
 edge_mlp: [128, 128]
 decoder: [[64, 64], [64, 64], [64, 32, 32]]
