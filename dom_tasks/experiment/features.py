@@ -7,12 +7,10 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-import torch
 from scipy.optimize import linear_sum_assignment
 
-from dom_tasks.collection.clouds import clean_cloud, prepare_cloud, resampled_clouds
+from dom_tasks.collection.clouds import prepare_cloud, resampled_clouds
 from perception import KeypointExtractor
-from perception.ops import farthest_point_sample
 
 
 class FeatureReader:
@@ -95,21 +93,17 @@ class FeatureReader:
 def sampling_spread(reader: FeatureReader, cloud: np.ndarray, repeats: int = 8) -> tuple[float, float]:
     """How much ``reader``'s keypoints of one camera ``cloud (M, 3)`` m depend on the points chosen from it.
 
-    Returns ``(spread_mm, wall_ms)``: the mean over keypoints and axes of the standard deviation across
-    ``repeats`` independent readings (each a fresh draw of ``reader.resamples`` subsets; with ``resamples=1``
-    a farthest-point sample from a random start), and the median wall time of one reading.
+    Each of ``repeats`` readings gives :meth:`FeatureReader.cloud_keypoints` the cloud in a fresh random order,
+    which changes the points that voxel thinning keeps and where farthest-point sampling starts (and, with
+    ``reader.resamples > 1``, draws fresh subsets). Returns ``(spread_mm, wall_ms)``: the standard deviation
+    across readings, mean over keypoints and axes, and the median wall time of one reading.
     """
     if repeats < 2:
         raise ValueError(f"repeats must be >= 2, got {repeats}")
     readings, times = [], []
     for _ in range(repeats):
+        shuffled = cloud[reader.rng.permutation(len(cloud))]
         start = time.perf_counter()
-        if reader.resamples == 1:
-            inliers = clean_cloud(cloud, reader.num_points)
-            first = int(reader.rng.integers(len(inliers)))
-            index = farthest_point_sample(torch.from_numpy(inliers)[None], reader.num_points, first)[0].numpy()
-            readings.append(reader.extractor(inliers[index]))
-        else:
-            readings.append(reader.cloud_keypoints(cloud))
+        readings.append(reader.cloud_keypoints(shuffled))
         times.append(time.perf_counter() - start)
     return 1e3 * float(np.std(readings, axis=0).mean()), 1e3 * float(np.median(times))
