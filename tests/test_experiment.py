@@ -21,6 +21,7 @@ def synthetic_log(norm, stage=None, dt=0.1):
     steps = len(norm)
     return {"t": np.arange(steps) * dt, "error_norm": np.asarray(norm), "true_error_norm": np.asarray(norm),
             "stage": np.zeros(steps, int) if stage is None else np.asarray(stage), "success": np.ones(steps, bool),
+            "perceived_success": np.zeros(steps, bool),
             "violations": np.zeros(steps, int)}
 
 
@@ -60,6 +61,9 @@ def test_short_ppc_run_writes_logs_metrics_figures_and_resumes(tmp_path):
     assert log["p"].shape[1] == 18 and log["q_dot"].shape[1] == 12
     assert np.abs(log["q_dot"]).max() <= 0.03 + 1e-9
     assert log["error_norm"][-1] < log["error_norm"][0], "PPC reduces the Task A error within 6 s"
+    # the oracle's perceived features are the ground truth: the paper's protocol agrees with the env at every step
+    assert log["success"].any()
+    np.testing.assert_array_equal(log["perceived_success"], log["success"])
     for name in ("error_norm.png", "trajectories.png", "axis_errors.png"):
         assert (trial / name).stat().st_size > 1000
     assert "mean +- std" in (tmp_path / "summary.md").read_text()

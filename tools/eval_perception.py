@@ -6,8 +6,8 @@
 Each ``--extractor`` is ``LABEL=CHECKPOINT`` (a :meth:`LearnedExtractor.save` file; the plugin is read from it) or
 ``LABEL=untrained:CONFIG`` (a ``configs/perception/`` option at its initial weights, e.g.
 ``untrained:keygrid_fast``). Writes ``table.md``, ``results.json`` and ``keypoints.png`` (the paper's Fig. 6)
-into a new directory under ``--out`` and prints the table. Latency is the median wall ms per 2048-point cloud on the
-CPU with ``--threads`` torch threads.
+into a new directory under ``--out`` and prints the table. Latency is the median wall ms per 2048-point cloud on
+``--device`` (default the CPU, with ``--threads`` torch threads).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from perception.dataset import CloudDataset, file_hash
 from perception.learned import LearnedExtractor
 
 
-def load_extractor(spec: str):
+def load_extractor(spec: str, device: str):
     label, sep, source = spec.partition("=")
     if not sep or not label:
         raise SystemExit(f"--extractor needs LABEL=CHECKPOINT or LABEL=untrained:CONFIG, got {spec!r}")
@@ -35,10 +35,10 @@ def load_extractor(spec: str):
             config = group_config("perception", source.removeprefix("untrained:"))
         except ValueError as error:
             raise SystemExit(f"--extractor {label}: {error}") from None
-        return label, perception.make({**config, "weights": None})
+        return label, perception.make({**config, "weights": None, "device": device})
     if not Path(source).is_file():
         raise SystemExit(f"--extractor {label}: no checkpoint at {source}")
-    return label, LearnedExtractor.load(source)
+    return label, LearnedExtractor.load(source, device=device)
 
 
 def main() -> None:
@@ -47,10 +47,11 @@ def main() -> None:
     parser.add_argument("--extractor", action="append", required=True, metavar="LABEL=CHECKPOINT")
     parser.add_argument("--out", default="runs/eval_perception", help="parent of the new result directory")
     parser.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    parser.add_argument("--device", default="cpu", help="where the networks run (cpu, cuda)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     dataset = CloudDataset.load(args.data)
-    extractors = dict(load_extractor(spec) for spec in args.extractor)
+    extractors = dict(load_extractor(spec, args.device) for spec in args.extractor)
     for label, extractor in extractors.items():
         trained_on = getattr(extractor, "dataset_hash", None)
         print(f"{label}: {type(extractor).__name__}, trained on dataset {trained_on or 'none (untrained)'}")
@@ -60,7 +61,8 @@ def main() -> None:
     table = report_table(rows)
     (out / "table.md").write_text(table)
     (out / "results.json").write_text(json.dumps({"data": args.data, "data_hash": file_hash(args.data),
-                                                  "threads": args.threads, "rows": rows}, indent=2))
+                                                  "threads": args.threads, "device": args.device,
+                                                  "rows": rows}, indent=2))
     figure = keypoint_figure(extractors, dataset, out / "keypoints.png")
     print(table)
     print(f"wrote {out / 'table.md'}, {out / 'results.json'}, {figure}")

@@ -15,7 +15,9 @@ def trial_metrics(log: dict[str, np.ndarray], threshold: float) -> dict[str, flo
     * ``true_steady_state_error_cm``: the same for the ground-truth ROI error (what the env scores).
     * ``convergence_time_s``: the first time after which the error norm stays below ``threshold`` m until
       the end, in the final stage (NaN if it never does).
-    * ``success``: the task's success at the end of the trial; ``bound_violations``: total count.
+    * ``success``: the task's success at the end of the trial; ``perceived_success``: the same by the paper's
+      protocol (perceived features, see :class:`~dom_tasks.experiment.trial.TrialLog`); ``bound_violations``:
+      total count.
     """
     t, norm = log["t"], log["error_norm"]
     dt = t[1] - t[0] if len(t) > 1 else 0.1
@@ -30,6 +32,7 @@ def trial_metrics(log: dict[str, np.ndarray], threshold: float) -> dict[str, flo
         "true_steady_state_error_cm": float(log["true_error_norm"][-window:].mean() * 100),
         "convergence_time_s": float(t[converged_at]) if converged_at < len(t) else float("nan"),
         "success": bool(log["success"][-1]),
+        "perceived_success": bool(log["perceived_success"][-1]),
         "final_stage": int(log["stage"][-1]),
         "bound_violations": int(log["violations"].sum()),
     }
@@ -45,5 +48,6 @@ def summarize(metrics: list[dict]) -> dict[str, dict[str, float]]:
         finite = values[np.isfinite(values)]
         summary[key] = {"mean": float(finite.mean()) if len(finite) else float("nan"),
                         "std": float(finite.std()) if len(finite) else float("nan"), "n": int(len(finite))}
-    summary["success_rate"] = {"mean": float(np.mean([m["success"] for m in metrics])), "n": len(metrics)}
+    for key in ("success", "perceived_success"):
+        summary[f"{key}_rate"] = {"mean": float(np.mean([m.get(key, False) for m in metrics])), "n": len(metrics)}
     return summary

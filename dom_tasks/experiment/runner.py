@@ -84,14 +84,15 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
 
 def summary_table(cfg: Mapping[str, Any], summary: dict) -> str:
     """A Markdown table of the trials and their mean +- std."""
-    rows = ["| seed | steady-state error (cm) | true error (cm) | convergence (s) | success | violations |",
-            "| --- | --- | --- | --- | --- | --- |"]
+    rows = ["| seed | steady-state error (cm) | true error (cm) | convergence (s) | success | success, paper protocol "
+            "| violations |", "| --- | --- | --- | --- | --- | --- | --- |"]
     for r in summary["trials"]:
         if r.get("failed"):
-            rows.append(f"| {r['seed']} | crashed (see error.txt) | | | no | |")
+            rows.append(f"| {r['seed']} | crashed (see error.txt) | | | no | no | |")
             continue
         rows.append(f"| {r['seed']} | {r['steady_state_error_cm']:.2f} | {r['true_steady_state_error_cm']:.2f} | "
-                    f"{r['convergence_time_s']:.1f} | {'yes' if r['success'] else 'no'} | {r['bound_violations']} |")
+                    f"{r['convergence_time_s']:.1f} | {_yes(r['success'])} | {_yes(r.get('perceived_success'))} | "
+                    f"{r['bound_violations']} |")
     s = summary["summary"]
     if s:
         error, true, time = (s[k] for k in ("steady_state_error_cm", "true_steady_state_error_cm",
@@ -99,10 +100,17 @@ def summary_table(cfg: Mapping[str, Any], summary: dict) -> str:
         rows.append(f"| mean +- std | {error['mean']:.2f} +- {error['std']:.2f} "
                     f"| {true['mean']:.2f} +- {true['std']:.2f} "
                     f"| {time['mean']:.1f} +- {time['std']:.1f} (n={time['n']}) "
-                    f"| {100 * s['success_rate']['mean']:.0f} % | {s['bound_violations']['mean']:.1f} |")
+                    f"| {100 * s['success_rate']['mean']:.0f} % | {100 * s['perceived_success_rate']['mean']:.0f} % "
+                    f"| {s['bound_violations']['mean']:.1f} |")
     head = (f"{cfg['task']['name']} / {cfg['perception']['name']} / {cfg['controller']['name']}: "
             f"{len(summary['trials'])} trials, {summary['failed']} crashed\n\n")
-    return head + "\n".join(rows) + "\n"
+    foot = ("\nsuccess: ground-truth ROI error below the threshold and the task's check (Task A: marker seen); "
+            "paper protocol: the perceived feature error instead of the ground truth.\n")
+    return head + "\n".join(rows) + "\n" + foot
+
+
+def _yes(flag: bool | None) -> str:
+    return "yes" if flag else "no"
 
 
 def _check_same_experiment(cfg: Mapping[str, Any], path: Path) -> None:

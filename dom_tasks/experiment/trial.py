@@ -16,7 +16,7 @@ SETTLED_M = 1e-3
 """m: a trial may end early only once its error norm varies by less than this over ``hold_s``."""
 
 LOG_KEYS = ("t", "q", "q_dot", "p", "p_star", "e", "error_norm", "true_error_norm", "bound", "stage",
-            "violations", "success")
+            "violations", "success", "perceived_success")
 
 
 @dataclass
@@ -26,7 +26,10 @@ class TrialLog:
     ``t (T,)`` s since the episode start; ``q, q_dot (T, 12)`` rad, rad/s; ``p, p_star, e (T, 3n)`` m;
     ``error_norm (T,)`` m (perceived features); ``true_error_norm (T,)`` m (ground-truth ROI, from the
     env); ``bound (T, 3n)`` m (the controller's upper bound, NaN if it has none); ``stage (T,)``;
-    ``violations (T,)`` bound components violated; ``success (T,)`` the env's task success.
+    ``violations (T,)`` bound components violated; ``success (T,)`` the env's task success (ground-truth ROI
+    error below the task's threshold, plus the task's own check: Task A's marker seen); ``perceived_success (T,)``
+    the paper's protocol, which has no ground truth: the *perceived* feature error below the threshold in the
+    last stage, plus the same task check.
     """
 
     columns: dict[str, list] = field(default_factory=lambda: {key: [] for key in LOG_KEYS})
@@ -57,6 +60,7 @@ def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, dur
         reader.select_roi(obs, info)
     targets = [reader.target_features(info, stage) for stage in range(len(task.targets))]
     dt = task.control_timestep
+    threshold, last_stage = task.task_spec.success_threshold, len(task.targets) - 1
     stage, stage_start, held = 0, 0, 0  # stage_start: the step index the current stage began at
     controller.reset({"stage": stage})
     log = TrialLog()
@@ -69,10 +73,12 @@ def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, dur
         q_dot = controller.act(control)
         diagnostics = getattr(controller, "last_info", {})
         bound = diagnostics.get("bound", np.full(p.shape, np.nan))
+        error_norm = float(np.linalg.norm(control.error))
         log.append(t=t, q=control.q, q_dot=q_dot, p=p, p_star=control.p_star, e=control.error,
-                   error_norm=float(np.linalg.norm(control.error)), true_error_norm=float(info["error_norm"][0]),
+                   error_norm=error_norm, true_error_norm=float(info["error_norm"][0]),
                    bound=bound, stage=stage, violations=int(diagnostics.get("bound_violation", 0)),
-                   success=bool(info["success"][0]))
+                   success=bool(info["success"][0]),
+                   perceived_success=stage == last_stage and error_norm < threshold and task.task_success(True))
         obs, _, _, _, info = env.step(q_dot)
         if int(info["stage"][0]) != stage:
             stage, stage_start = int(info["stage"][0]), step + 1
