@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import secrets
+from collections.abc import Sequence
 from functools import cache
 from pathlib import Path
 
@@ -36,12 +37,13 @@ def register_resolvers() -> None:
             OmegaConf.register_new_resolver(name, resolver)
 
 
-def group_config(group: str, option: str) -> dict:
-    """``configs/<group>/<option>.yaml`` composed (its defaults list included), as a plain dict."""
+def group_config(group: str, option: str, overrides: Sequence[str] = ()) -> dict:
+    """``configs/<group>/<option>.yaml`` composed (its defaults list included), as a plain dict; ``overrides``
+    (e.g. ``["task=square_grab"]``) set the rest of the experiment its interpolations read."""
     if option not in group_options(group):
         raise ValueError(f"no {group} config {option!r}; choose from {group_options(group)}")
     with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
-        cfg = compose(EXPERIMENT, overrides=[f"{group}={option}"])
+        cfg = compose(EXPERIMENT, overrides=[f"{group}={option}", *overrides])
     return OmegaConf.to_container(cfg[group], resolve=True)
 
 
