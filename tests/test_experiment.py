@@ -48,7 +48,7 @@ def experiment(controller, trials=2):
                  "env_kwargs": {"obs_mode": "state", "sim_backend": "physx_cpu", "render_backend": "none"}},
         "perception": {"name": "oracle", "num_keypoints": 32},
         "controller": controller, "seed": 0, "trials": trials, "duration_s": 6.0, "hold_s": 1.0,
-        "calibration": {"samples": 20, "hold_steps": 1}, "cloud_resamples": 1,
+        "calibration": {"samples": 20, "hold_steps": 1}, "cloud_resamples": 1, "target_resamples": 1,
     }
 
 
@@ -135,8 +135,14 @@ def test_averaging_over_resampled_clouds_shrinks_the_sampling_noise_like_one_ove
         errors = [reader.keypoints(None, {})[0] - centre for _ in range(30)]
         spread[count] = np.linalg.norm(errors, axis=1).mean()
     assert spread[32] < 0.4 * spread[2]  # 1/sqrt(16) = 0.25 expected
-    with pytest.raises(ValueError, match="resamples"):
-        FeatureReader(CloudCentroid(), env, resamples=0)
+    # the target cloud is read once per episode, with its own count; per-step readings keep theirs
+    reader = FeatureReader(CloudCentroid(), env, num_points=256, resamples=1, target_resamples=32, seed=5)
+    reader.roi = np.arange(6)
+    targets = [reader.target_features({"target_clouds": [cloud]}, 0)[:3] - centre for _ in range(30)]
+    assert np.linalg.norm(targets, axis=1).mean() < 0.4 * spread[2] * np.sqrt(2)  # spread at 1 is ~sqrt 2 x at 2
+    for bad in ({"resamples": 0}, {"target_resamples": 0}):
+        with pytest.raises(ValueError, match="resamples"):
+            FeatureReader(CloudCentroid(), env, **bad)
 
 
 def test_sampling_spread_measures_the_subset_noise_and_its_reduction():

@@ -28,17 +28,20 @@ class FeatureReader:
             farthest point sampling to this many points; the paper: 2048).
         resamples: with more than 1, the keypoints of a camera cloud are the mean over this many random
             ``num_points``-subsets of it (:func:`~dom_tasks.collection.clouds.resampled_clouds`), one batch.
+        target_resamples: the same for the target clouds, read once per episode: their reading noise is a
+            bias that the closed loop cannot average out.
         seed: seeds those subsets.
     """
 
     def __init__(self, extractor: KeypointExtractor, env, num_points: int = 2048, resamples: int = 1,
-                 seed: int = 0):
-        if resamples < 1:
-            raise ValueError(f"resamples must be >= 1, got {resamples}")
+                 target_resamples: int = 1, seed: int = 0):
+        if min(resamples, target_resamples) < 1:
+            raise ValueError(f"resamples and target_resamples must be >= 1, got {resamples}, {target_resamples}")
         self.extractor = extractor
         self.task = env.unwrapped
         self.num_points = num_points
         self.resamples = resamples
+        self.target_resamples = target_resamples
         self.rng = np.random.default_rng(seed)
         self.roi: np.ndarray | None = None
 
@@ -53,11 +56,13 @@ class FeatureReader:
             raise ValueError("the camera sees no sponge point: empty point cloud")
         return self.cloud_keypoints(cloud)
 
-    def cloud_keypoints(self, cloud: np.ndarray) -> np.ndarray:
-        """Keypoints ``(K, 3)`` m of a camera cloud ``(M, 3)`` m (prepared, or averaged over resamples)."""
-        if self.resamples == 1:
+    def cloud_keypoints(self, cloud: np.ndarray, resamples: int | None = None) -> np.ndarray:
+        """Keypoints ``(K, 3)`` m of a camera cloud ``(M, 3)`` m: of the prepared cloud, or the mean over
+        ``resamples`` (default ``self.resamples``) random subsets."""
+        resamples = self.resamples if resamples is None else resamples
+        if resamples == 1:
             return self.extractor(prepare_cloud(cloud, self.num_points))
-        return self.extractor(resampled_clouds(cloud, self.num_points, self.resamples, self.rng)).mean(axis=0)
+        return self.extractor(resampled_clouds(cloud, self.num_points, resamples, self.rng)).mean(axis=0)
 
     def select_roi(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
         """Choose the ROI keypoints from a start observation; returns their indices ``(n,)``."""
@@ -82,7 +87,7 @@ class FeatureReader:
                              "(target clouds need a rendering env with obs_mode='pointcloud')")
         if oracle:
             return self._roi(self.extractor(info[key][0][stage].numpy()))
-        return self._roi(self.cloud_keypoints(np.asarray(info[key][stage], dtype=np.float32)))
+        return self._roi(self.cloud_keypoints(np.asarray(info[key][stage], dtype=np.float32), self.target_resamples))
 
     def _roi(self, keypoints: np.ndarray) -> np.ndarray:
         if self.roi is None:

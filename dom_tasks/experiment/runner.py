@@ -35,8 +35,8 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
 
     ``cfg`` is the resolved experiment config (task, perception, controller groups plus ``seed``,
     ``trials``, ``duration_s``, ``hold_s``, ``calibration`` with ``samples`` and ``hold_steps``,
-    ``cloud_resamples``). Finished trials found in ``run_dir`` (their ``metrics.json``) are kept and skipped; a
-    trial that raises is recorded in ``error.txt`` and the others go on.
+    ``cloud_resamples``, ``target_resamples``). Finished trials found in ``run_dir`` (their ``metrics.json``) are
+    kept and skipped; a trial that raises is recorded in ``error.txt`` and the others go on.
     """
     extractor = perception.make(cfg["perception"])
     if extractor.untrained:
@@ -60,7 +60,8 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
             trial_dir.mkdir(exist_ok=True)
             (trial_dir / "error.txt").unlink(missing_ok=True)
             try:
-                reader = FeatureReader(extractor, env, resamples=cfg["cloud_resamples"], seed=seed)
+                reader = FeatureReader(extractor, env, resamples=cfg["cloud_resamples"],
+                                       target_resamples=cfg["target_resamples"], seed=seed)
                 log = run_trial(env, reader, control_plugins.make(cfg["controller"]),
                                 seed, cfg["duration_s"], cfg["hold_s"], cfg["calibration"], progress)
             except Exception:  # a crash in one trial is recorded; the rest go on
