@@ -183,7 +183,7 @@ def test_prepare_cloud_drops_isolated_points_and_keeps_a_spread_subset():
         prepare_cloud(np.full((10, 3), np.nan), 5)
 
 
-def test_resampled_clouds_are_distinct_subsets_of_the_cleaned_cloud():
+def test_resampled_clouds_are_distinct_evenly_spread_subsets_of_the_cleaned_cloud():
     rng = np.random.default_rng(1)
     cloud = np.vstack([rng.uniform([0, 0, 0], [0.1, 0.05, 0.01], (6000, 3)), [[0.5, 0.5, 0.5]]]).astype(np.float32)
     cleaned = clean_cloud(cloud, 300)
@@ -192,6 +192,11 @@ def test_resampled_clouds_are_distinct_subsets_of_the_cleaned_cloud():
     assert cKDTree(cleaned).query(subsets.reshape(-1, 3))[0].max() == 0  # only cleaned points, outlier gone
     assert all(len(np.unique(s, axis=0)) == 300 for s in subsets)  # without replacement
     assert not np.array_equal(np.sort(subsets[0], axis=0), np.sort(subsets[1], axis=0))
+    # each covers the sponge as evenly as the training clouds' farthest-point subset does; a random one does not
+    coverage = [cKDTree(points).query(cleaned)[0].max() for points in subsets]
+    fps_coverage = cKDTree(prepare_cloud(cloud, 300)).query(cleaned)[0].max()
+    random_coverage = cKDTree(cleaned[rng.choice(len(cleaned), 300, replace=False)]).query(cleaned)[0].max()
+    assert max(coverage) < 1.2 * fps_coverage < 0.8 * random_coverage
     with pytest.raises(ValueError, match="count"):
         resampled_clouds(cloud, 300, 0, rng)
     with pytest.raises(ValueError, match="fewer than"):

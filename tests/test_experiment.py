@@ -9,7 +9,6 @@ import pytest
 import torch
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
-from dom_tasks.collection.clouds import clean_cloud
 from dom_tasks.experiment import FeatureReader, run_experiment
 from dom_tasks.experiment.features import sampling_spread
 from dom_tasks.experiment.metrics import summarize, trial_metrics
@@ -128,18 +127,18 @@ def test_averaging_over_resampled_clouds_shrinks_the_sampling_noise_like_one_ove
     rng = np.random.default_rng(3)
     cloud = rng.uniform([0, 0, 0], [0.1, 0.06, 0.01], (8000, 3)).astype(np.float32)
     env = SimpleNamespace(unwrapped=SimpleNamespace(sponge_cloud=lambda obs: cloud))
-    centre = clean_cloud(cloud, 256).mean(axis=0)
-    spread = {}
+    readings = {}
     for count in (2, 32):
         reader = FeatureReader(CloudCentroid(), env, num_points=256, resamples=count, seed=count)
-        errors = [reader.keypoints(None, {})[0] - centre for _ in range(30)]
-        spread[count] = np.linalg.norm(errors, axis=1).mean()
+        readings[count] = np.array([reader.keypoints(None, {})[0] for _ in range(30)])
+    spread = {count: np.linalg.norm(r - r.mean(axis=0), axis=1).mean() for count, r in readings.items()}
     assert spread[32] < 0.4 * spread[2]  # 1/sqrt(16) = 0.25 expected
+    assert np.linalg.norm(readings[32].mean(axis=0) - readings[2].mean(axis=0)) < spread[2]  # no shift
     # the target cloud is read once per episode, with its own count; per-step readings keep theirs
     reader = FeatureReader(CloudCentroid(), env, num_points=256, resamples=1, target_resamples=32, seed=5)
     reader.roi = np.arange(6)
-    targets = [reader.target_features({"target_clouds": [cloud]}, 0)[:3] - centre for _ in range(30)]
-    assert np.linalg.norm(targets, axis=1).mean() < 0.4 * spread[2] * np.sqrt(2)  # spread at 1 is ~sqrt 2 x at 2
+    targets = np.array([reader.target_features({"target_clouds": [cloud]}, 0)[:3] for _ in range(30)])
+    assert np.linalg.norm(targets - targets.mean(axis=0), axis=1).mean() < 0.4 * spread[2]
     for bad in ({"resamples": 0}, {"target_resamples": 0}):
         with pytest.raises(ValueError, match="resamples"):
             FeatureReader(CloudCentroid(), env, **bad)

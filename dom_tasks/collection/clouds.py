@@ -31,17 +31,20 @@ def prepare_cloud(cloud: np.ndarray, num_points: int, voxel: float = 0.0015, rad
 
 def resampled_clouds(cloud: np.ndarray, num_points: int, count: int, rng: np.random.Generator,
                      voxel: float = 0.0015, radius: float = 0.005, min_neighbours: int = 4) -> np.ndarray:
-    """``(count, num_points, 3)`` float32: ``count`` independent random ``num_points``-subsets of ``cloud (M, 3)``
-    (metres) after the thinning and outlier removal of :func:`prepare_cloud`.
+    """``(count, num_points, 3)`` float32: ``count`` farthest-point subsets of ``cloud (M, 3)`` (metres), prepared
+    as :func:`prepare_cloud` does but each started at a different random point.
 
     For averaging a network's output over the choice of points: which ~2048 of the ~9000 cleaned points a
-    network sees moves learned keypoints by ~2 mm, and averaging over ``count`` subsets shrinks that by
-    ~``sqrt(count)``. Random subsets cost nothing next to farthest-point sampling (~90 ms per subset here).
+    network sees moves learned keypoints by ~2 mm. The subsets keep the even coverage of farthest-point
+    sampling that the training clouds have (random subsets would not, and shift the keypoints); they cost
+    ~90 ms each here (one batch).
     """
     if count < 1:
         raise ValueError(f"count must be >= 1, got {count}")
     inliers = clean_cloud(cloud, num_points, voxel, radius, min_neighbours)
-    return np.stack([inliers[rng.choice(len(inliers), num_points, replace=False)] for _ in range(count)])
+    starts = torch.from_numpy(rng.choice(len(inliers), count, replace=count > len(inliers)))
+    copies = torch.from_numpy(inliers)[None].expand(count, -1, -1).contiguous()
+    return inliers[farthest_point_sample(copies, num_points, starts).numpy()]
 
 
 def clean_cloud(cloud: np.ndarray, num_points: int, voxel: float = 0.0015, radius: float = 0.005,
