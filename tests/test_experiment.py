@@ -12,6 +12,7 @@ import dom_tasks.envs  # noqa: F401  (registers the tasks)
 from dom_tasks.experiment import FeatureReader, run_experiment
 from dom_tasks.experiment.features import sampling_spread
 from dom_tasks.experiment.metrics import summarize, trial_metrics
+from dom_tasks.experiment.runner import rescore
 from perception import KeypointExtractor
 from perception.ops import farthest_point_sample
 
@@ -30,6 +31,11 @@ def test_convergence_time_is_when_the_error_enters_and_stays_in_the_band():
     assert metrics["convergence_time_s"] == pytest.approx(0.4)
     assert metrics["steady_state_error_cm"] == pytest.approx(0.5)
     assert metrics["duration_s"] == pytest.approx(3.5)
+    assert not metrics["perceived_success"]
+    flickering = {**synthetic_log(norm), "perceived_success": np.arange(len(norm)) % 2 == 0}  # half the steps
+    assert trial_metrics(flickering, threshold=0.015)["perceived_success"]
+    flickering["perceived_success"][-20:] = np.arange(20) % 3 == 0  # a third of the last 2 s
+    assert not trial_metrics(flickering, threshold=0.015)["perceived_success"]
 
 
 def test_convergence_counts_only_the_final_stage_and_never_is_nan():
@@ -70,6 +76,9 @@ def test_short_ppc_run_writes_logs_metrics_figures_and_resumes(tmp_path):
     resumed = run_experiment(cfg, tmp_path, progress=False)  # finished trials are kept, not rerun
     assert (trial / "metrics.json").stat().st_mtime_ns == stamp
     assert resumed["trials"] == summary["trials"]
+    rescored, table = rescore(tmp_path)  # the logs alone give the same metrics
+    without_figures = [{k: v for k, v in trial.items() if k != "figures"} for trial in summary["trials"]]
+    assert json.dumps(rescored["trials"]) == json.dumps(without_figures) and "mean +- std" in table
     with pytest.raises(ValueError, match="holds a different experiment"):
         run_experiment(experiment({"name": "hold"}), tmp_path, progress=False)
 

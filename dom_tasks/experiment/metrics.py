@@ -16,8 +16,9 @@ def trial_metrics(log: dict[str, np.ndarray], threshold: float) -> dict[str, flo
     * ``convergence_time_s``: the first time after which the error norm stays below ``threshold`` m until
       the end, in the final stage (NaN if it never does).
     * ``success``: the task's success at the end of the trial; ``perceived_success``: the same by the paper's
-      protocol (perceived features, see :class:`~dom_tasks.experiment.trial.TrialLog`); ``bound_violations``:
-      total count.
+      protocol (perceived features, see :class:`~dom_tasks.experiment.trial.TrialLog`) on at least half the
+      steps of the last :data:`STEADY_WINDOW_S` (a noisy perceived error crosses the threshold back and forth,
+      so one step would be a coin toss); ``bound_violations``: total count.
     """
     t, norm = log["t"], log["error_norm"]
     dt = t[1] - t[0] if len(t) > 1 else 0.1
@@ -32,7 +33,7 @@ def trial_metrics(log: dict[str, np.ndarray], threshold: float) -> dict[str, flo
         "true_steady_state_error_cm": float(log["true_error_norm"][-window:].mean() * 100),
         "convergence_time_s": float(t[converged_at]) if converged_at < len(t) else float("nan"),
         "success": bool(log["success"][-1]),
-        "perceived_success": bool(log["perceived_success"][-1]),
+        "perceived_success": bool(np.mean(log["perceived_success"][-window:]) >= 0.5),
         "final_stage": int(log["stage"][-1]),
         "bound_violations": int(log["violations"].sum()),
     }

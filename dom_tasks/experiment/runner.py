@@ -19,6 +19,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import yaml
+from mani_skill.utils.registration import REGISTERED_ENVS
 from tqdm import tqdm
 
 import control_plugins
@@ -81,6 +82,26 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     (run_dir / "summary.md").write_text(summary_table(cfg, summary))
     return summary
+
+
+def rescore(run_dir: Path) -> tuple[dict, str]:
+    """Recompute every finished trial's metrics of ``run_dir`` from its ``log.npz`` with the current
+    :func:`trial_metrics` (after a metric's definition changed); returns the summary and its table. Writes
+    nothing: the run's own files stay as they were scored."""
+    path = run_dir / "experiment.yaml"
+    if not path.is_file():
+        raise FileNotFoundError(f"{run_dir} is not a run directory (no experiment.yaml)")
+    cfg = yaml.safe_load(path.read_text())
+    threshold = REGISTERED_ENVS[cfg["task"]["env_id"]].cls.task_spec.success_threshold
+    results = []
+    for log_path in sorted(run_dir.glob("trial_*_seed*/log.npz")):
+        seed = int(log_path.parent.name.rpartition("_seed")[2])
+        log = dict(np.load(log_path))
+        if "perceived_success" not in log:
+            raise ValueError(f"{log_path} predates the paper-protocol success (no perceived_success column)")
+        results.append({"seed": seed, **trial_metrics(log, threshold)})
+    summary = {"trials": results, "summary": summarize(results), "failed": 0}
+    return summary, summary_table(cfg, summary)
 
 
 def summary_table(cfg: Mapping[str, Any], summary: dict) -> str:
