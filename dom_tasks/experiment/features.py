@@ -26,8 +26,9 @@ class FeatureReader:
         env: the task env (``env.unwrapped`` is a :class:`~dom_tasks.tasks.sponge_env.SpongeTaskEnv`).
         num_points: camera clouds are prepared as the training data were (voxel thinning, outlier removal,
             farthest point sampling to this many points; the paper: 2048).
-        resamples: with more than 1, the keypoints of a camera cloud are the mean over this many random
-            ``num_points``-subsets of it (:func:`~dom_tasks.collection.clouds.resampled_clouds`), one batch.
+        resamples: with more than 1, the keypoints of a camera cloud are the mean over this many
+            ``num_points``-point farthest-point subsets of it from random starts
+            (:func:`~dom_tasks.collection.clouds.resampled_clouds`), one batch.
         target_resamples: the same for the target clouds, read once per episode: their reading noise is a
             bias that the closed loop cannot average out.
         seed: seeds those subsets.
@@ -58,7 +59,7 @@ class FeatureReader:
 
     def cloud_keypoints(self, cloud: np.ndarray, resamples: int | None = None) -> np.ndarray:
         """Keypoints ``(K, 3)`` m of a camera cloud ``(M, 3)`` m: of the prepared cloud, or the mean over
-        ``resamples`` (default ``self.resamples``) random subsets."""
+        ``resamples`` (default ``self.resamples``) subsets from random starts."""
         resamples = self.resamples if resamples is None else resamples
         if resamples == 1:
             return self.extractor(prepare_cloud(cloud, self.num_points))

@@ -127,7 +127,8 @@ def summary_table(cfg: Mapping[str, Any], summary: dict) -> str:
     head = (f"{cfg['task']['name']} / {cfg['perception']['name']} / {cfg['controller']['name']}: "
             f"{len(summary['trials'])} trials, {summary['failed']} crashed\n\n")
     foot = ("\nsuccess: ground-truth ROI error below the threshold and the task's check (Task A: marker seen); "
-            "paper protocol: the perceived feature error instead of the ground truth.\n")
+            "paper protocol: the perceived feature error instead of the ground truth, on at least half of the last "
+            "2 s.\n")
     return head + "\n".join(rows) + "\n" + foot
 
 
