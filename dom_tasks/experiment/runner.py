@@ -27,7 +27,7 @@ import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
 from dom_tasks.experiment.features import FeatureReader
 from dom_tasks.experiment.figures import trial_figures
-from dom_tasks.experiment.metrics import summarize, trial_metrics
+from dom_tasks.experiment.metrics import STEADY_WINDOW_S, summarize, trial_metrics
 from dom_tasks.experiment.trial import run_trial
 
 
@@ -128,7 +128,7 @@ def summary_table(cfg: Mapping[str, Any], summary: dict) -> str:
             f"{len(summary['trials'])} trials, {summary['failed']} crashed\n\n")
     foot = ("\nsuccess: ground-truth ROI error below the threshold and the task's check (Task A: marker seen); "
             "paper protocol: the perceived feature error instead of the ground truth, on at least half of the last "
-            "2 s.\n")
+            f"{STEADY_WINDOW_S:g} s.\n")
     return head + "\n".join(rows) + "\n" + foot
 
 
