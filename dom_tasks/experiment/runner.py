@@ -86,8 +86,9 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
 
 def rescore(run_dir: Path) -> tuple[dict, str]:
     """Recompute every finished trial's metrics of ``run_dir`` from its ``log.npz`` with the current
-    :func:`trial_metrics` (after a metric's definition changed); returns the summary and its table. Writes
-    nothing: the run's own files stay as they were scored."""
+    :func:`trial_metrics` (after a metric's definition changed); returns the summary and its table (crashed
+    trials, those with an ``error.txt``, are counted). Writes nothing: the run's own files stay as they were
+    scored."""
     path = run_dir / "experiment.yaml"
     if not path.is_file():
         raise FileNotFoundError(f"{run_dir} is not a run directory (no experiment.yaml)")
@@ -100,7 +101,8 @@ def rescore(run_dir: Path) -> tuple[dict, str]:
         if "perceived_success" not in log:
             raise ValueError(f"{log_path} predates the paper-protocol success (no perceived_success column)")
         results.append({"seed": seed, **trial_metrics(log, threshold)})
-    summary = {"trials": results, "summary": summarize(results), "failed": 0}
+    failed = sum(1 for error in run_dir.glob("trial_*_seed*/error.txt"))
+    summary = {"trials": results, "summary": summarize(results), "failed": failed}
     return summary, summary_table(cfg, summary)
 
 

@@ -78,7 +78,7 @@ def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, dur
                    error_norm=error_norm, true_error_norm=float(info["error_norm"][0]),
                    bound=bound, stage=stage, violations=int(diagnostics.get("bound_violation", 0)),
                    success=bool(info["success"][0]),
-                   perceived_success=stage == last_stage and error_norm < threshold and task.task_success(True))
+                   perceived_success=stage == last_stage and error_norm < threshold and _task_check(task, info))
         obs, _, _, _, info = env.step(q_dot)
         if int(info["stage"][0]) != stage:
             stage, stage_start = int(info["stage"][0]), step + 1
@@ -88,3 +88,11 @@ def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, dur
         if held * dt >= hold_s and max(recent) - min(recent) < SETTLED_M:
             break
     return log.arrays()
+
+
+def _task_check(task, info) -> bool:
+    """The task's own success check (Task A: the marker seen) on the current state. The env already ran it
+    when the ground-truth error was below the threshold: reuse that instead of rendering the camera again."""
+    if bool(info["stage_success"][0]):
+        return bool(info["success"][0])
+    return task.task_success(True)
