@@ -13,7 +13,8 @@ All functions take batched point sets ``(B, N, 3)`` (any consistent unit) and wo
 
 Farthest-point sampling and the nearest-neighbour search run on CUDA as torch operations and on the CPU as
 compiled Warp kernels (:mod:`perception.cpu_kernels`: a loop of torch calls costs ~50 us of overhead per
-chosen point, and a dense distance matrix plus ``topk`` dominated the encoders' CPU time).
+chosen point, and a dense distance matrix plus ``topk`` dominated the encoders' CPU time). Warp is imported
+when a CPU search first runs, so CUDA-only perception (training on a GPU machine) does not need it.
 """
 
 from __future__ import annotations
@@ -21,8 +22,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import torch
-
-from perception.cpu_kernels import farthest_point_sample_cpu, knn_cpu
 
 
 def square_distances(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -56,6 +55,8 @@ def farthest_point_sample(points: torch.Tensor, num_samples: int, start: int | t
     if not bool(((start >= 0) & (start < n)).all()):
         raise ValueError(f"farthest_point_sample: start must be in [0, {n}), got {start.tolist()}")
     if points.device.type == "cpu":
+        from perception.cpu_kernels import farthest_point_sample_cpu
+
         return farthest_point_sample_cpu(points, num_samples, start)
     chosen = torch.empty(batch, num_samples, dtype=torch.long, device=points.device)
     nearest = torch.full((batch, n), float("inf"), dtype=points.dtype, device=points.device)
@@ -99,6 +100,8 @@ def knn(points: torch.Tensor, queries: torch.Tensor, k: int) -> tuple[torch.Tens
     _check_points(points, "points")
     _check_points(queries, "queries")
     if points.device.type == "cpu" and not (points.requires_grad or queries.requires_grad):
+        from perception.cpu_kernels import knn_cpu
+
         return knn_cpu(points, queries, k)
     d2, index = square_distances(queries, points).topk(k, dim=-1, largest=False, sorted=True)
     return d2, index
