@@ -8,11 +8,14 @@ import numpy as np
 import pytest
 import torch
 
+import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
+import perception
 from dom_tasks.experiment import FeatureReader, run_experiment
 from dom_tasks.experiment.features import sampling_spread
 from dom_tasks.experiment.metrics import summarize, trial_metrics
 from dom_tasks.experiment.runner import rescore
+from dom_tasks.experiment.trial import run_trial
 from perception import KeypointExtractor
 from perception.ops import farthest_point_sample
 
@@ -54,6 +57,7 @@ def experiment(controller, trials=2):
         "perception": {"name": "oracle", "num_keypoints": 32},
         "controller": controller, "seed": 0, "trials": trials, "duration_s": 6.0, "hold_s": 1.0,
         "calibration": {"samples": 20, "hold_steps": 1}, "cloud_resamples": 1, "target_resamples": 1,
+        "stage_switch": "perceived",
     }
 
 
@@ -95,6 +99,58 @@ def test_a_crashing_trial_is_recorded_and_the_others_run(tmp_path):
     assert summary["failed"] == 2
     assert "no_such_option" in (tmp_path / "trial_001_seed1" / "error.txt").read_text()
     assert json.loads((tmp_path / "summary.json").read_text())["failed"] == 2
+
+
+class OffsetReader(FeatureReader):
+    """The oracle's features shifted by a constant ``offset`` m: a perception whose error differs from the truth."""
+
+    def __init__(self, env, offset: float):
+        super().__init__(perception.make({"name": "oracle", "num_keypoints": 32}), env)
+        self.offset = offset
+
+    def features(self, obs, info):
+        return super().features(obs, info) + self.offset
+
+
+@pytest.mark.parametrize("offset, switches", [(0.0, True), (0.05, False)])
+def test_stages_end_on_the_perceived_error_not_on_the_ground_truth(offset, switches):
+    """Task B with its targets at the start (target_scale 0): the ground-truth error is 0 from the first step,
+    so only the perceived error decides; a 5 cm perception bias keeps the trial in stage 0."""
+    env = gym.make("DOM-SquareGrab-v1", obs_mode="state", sim_backend="physx_cpu", render_backend="none",
+                   target_scale=0.0, stage_switch="external")
+    try:
+        log = run_trial(env, OffsetReader(env, offset), control_plugins.make({"name": "hold"}), seed=0,
+                        duration_s=0.4, hold_s=10.0, calibration={}, progress=False)
+        assert log["true_error_norm"].max() < 1e-6
+        assert (log["stage"][-1] == 1) == switches
+        if switches:  # the perceived error at step 0 ends stage 0; the env reports stage 1 from the next step
+            np.testing.assert_array_equal(log["stage"], [0, 1, 1, 1])
+        with pytest.raises(ValueError, match="stage_switch='ground_truth'"):
+            run_trial(env, OffsetReader(env, offset), control_plugins.make({"name": "hold"}), seed=0,
+                      duration_s=0.1, hold_s=1.0, calibration={}, progress=False, stage_switch="ground_truth")
+    finally:
+        env.close()
+
+
+def test_the_env_switches_stages_itself_only_on_the_ground_truth_option():
+    for switch, stage_after in (("ground_truth", 1), ("external", 0)):
+        env = gym.make("DOM-SquareGrab-v1", obs_mode="state", sim_backend="physx_cpu", render_backend="none",
+                       target_scale=0.0, stage_switch=switch)
+        try:
+            env.reset(seed=0)
+            _, _, _, _, info = env.step(np.zeros(12))
+            assert int(info["stage"][0]) == stage_after
+            if switch == "external":
+                env.unwrapped.advance_stage()
+                _, _, _, _, info = env.step(np.zeros(12))
+                assert int(info["stage"][0]) == 1 and bool(info["stage_success"][0])
+            with pytest.raises(ValueError, match="last stage"):
+                env.unwrapped.advance_stage()
+        finally:
+            env.close()
+    with pytest.raises(ValueError, match="stage_switch must be one of"):
+        gym.make("DOM-SquareGrab-v1", obs_mode="state", sim_backend="physx_cpu", render_backend="none",
+                 stage_switch="perceived")
 
 
 class SampledKeypoints(KeypointExtractor):

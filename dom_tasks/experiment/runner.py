@@ -28,7 +28,7 @@ import perception
 from dom_tasks.experiment.features import FeatureReader
 from dom_tasks.experiment.figures import trial_figures
 from dom_tasks.experiment.metrics import STEADY_WINDOW_S, summarize, trial_metrics
-from dom_tasks.experiment.trial import run_trial
+from dom_tasks.experiment.trial import env_stage_switch, run_trial
 
 
 def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True) -> dict:
@@ -36,8 +36,8 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
 
     ``cfg`` is the resolved experiment config (task, perception, controller groups plus ``seed``,
     ``trials``, ``duration_s``, ``hold_s``, ``calibration`` with ``samples`` and ``hold_steps``,
-    ``cloud_resamples``, ``target_resamples``). Finished trials found in ``run_dir`` (their ``metrics.json``) are
-    kept and skipped; a trial that raises is recorded in ``error.txt`` and the others go on.
+    ``cloud_resamples``, ``target_resamples``, ``stage_switch``). Finished trials found in ``run_dir`` (their
+    ``metrics.json``) are kept and skipped; a trial that raises is recorded in ``error.txt`` and the others go on.
     """
     extractor = perception.make(cfg["perception"])
     if extractor.untrained:
@@ -47,7 +47,7 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
     run_dir.mkdir(parents=True, exist_ok=True)
     _check_same_experiment(cfg, run_dir / "experiment.yaml")
     task_cfg = cfg["task"]
-    env = gym.make(task_cfg["env_id"], **task_cfg["env_kwargs"])
+    env = gym.make(task_cfg["env_id"], **task_cfg["env_kwargs"], stage_switch=env_stage_switch(cfg["stage_switch"]))
     threshold = env.unwrapped.task_spec.success_threshold
     results = []
     try:
@@ -64,7 +64,8 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
                 reader = FeatureReader(extractor, env, resamples=cfg["cloud_resamples"],
                                        target_resamples=cfg["target_resamples"], seed=seed)
                 log = run_trial(env, reader, control_plugins.make(cfg["controller"]),
-                                seed, cfg["duration_s"], cfg["hold_s"], cfg["calibration"], progress)
+                                seed, cfg["duration_s"], cfg["hold_s"], cfg["calibration"], progress,
+                                cfg["stage_switch"])
             except Exception:  # a crash in one trial is recorded; the rest go on
                 (trial_dir / "error.txt").write_text(traceback.format_exc())
                 results.append({"seed": seed, "failed": True, "success": False})

@@ -42,16 +42,34 @@ class TrialLog:
         return {key: np.asarray(values) for key, values in self.columns.items()}
 
 
+_ENV_STAGE_SWITCH = {"perceived": "external", "ground_truth": "ground_truth"}
+
+
+def env_stage_switch(stage_switch: str) -> str:
+    """The env's ``stage_switch`` option that a trial's ``stage_switch`` needs (ValueError if unknown)."""
+    if stage_switch not in _ENV_STAGE_SWITCH:
+        raise ValueError(f"stage_switch must be one of {tuple(_ENV_STAGE_SWITCH)}, got {stage_switch!r}")
+    return _ENV_STAGE_SWITCH[stage_switch]
+
+
 def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, duration_s: float, hold_s: float,
-              calibration: Mapping[str, int], progress: bool = True) -> dict[str, np.ndarray]:
+              calibration: Mapping[str, int], progress: bool = True,
+              stage_switch: str = "perceived") -> dict[str, np.ndarray]:
     """Run one closed-loop episode; returns the :class:`TrialLog` arrays.
 
     ``calibration`` holds :func:`calibrate`'s ``samples`` and ``hold_steps`` (used if the controller needs it).
+    ``stage_switch``: ``"perceived"`` ends a stage once the perceived feature error is below the task's
+    threshold (the paper's protocol; the env must be made with ``stage_switch="external"``), ``"ground_truth"``
+    leaves it to the env's ground-truth ROI error (the env's default ``stage_switch``).
 
     The episode ends after ``duration_s`` s, or once the task has succeeded for ``hold_s`` s in a row with
     the feature error settled (its norm varying by less than :data:`SETTLED_M` over that time).
     """
     task = env.unwrapped
+    expected = env_stage_switch(stage_switch)
+    if task.options["stage_switch"] != expected:
+        raise ValueError(f"stage_switch={stage_switch!r} needs the env made with stage_switch={expected!r}, "
+                         f"not {task.options['stage_switch']!r}")
     obs, info = env.reset(seed=seed)
     reader.select_roi(obs, info)
     if controller.needs_calibration:
@@ -79,6 +97,8 @@ def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, dur
                    bound=bound, stage=stage, violations=int(diagnostics.get("bound_violation", 0)),
                    success=bool(info["success"][0]),
                    perceived_success=stage == last_stage and error_norm < threshold and _task_check(task, info))
+        if stage_switch == "perceived" and stage < last_stage and error_norm < threshold:
+            task.advance_stage()
         obs, _, _, _, info = env.step(q_dot)
         if int(info["stage"][0]) != stage:
             stage, stage_start = int(info["stage"][0]), step + 1

@@ -63,6 +63,9 @@ class SpongeTaskEnv(BaseEnv):
         fem_device: Warp device of the sponge ("cpu" or "cuda:0").
         youngs_modulus (Pa), poisson_ratio, density (kg/m^3): the sponge's material.
         target_scale: multiplies the task's target offsets (0 gives the start as target).
+        stage_switch: ``"ground_truth"`` (the env moves to the next stage once the ground-truth ROI error is
+            below ``success_threshold``) or ``"external"`` (only :meth:`advance_stage` does: an experiment that
+            switches on its perceived features, as a real system without ground truth must).
     """
 
     SUPPORTED_ROBOTS: ClassVar = [("ur3", "ur3")]
@@ -72,7 +75,8 @@ class SpongeTaskEnv(BaseEnv):
     TARGET_ATTEMPTS: ClassVar[int] = 10
     TASK_OPTIONS: ClassVar = dict(joint_speed_clip=0.03, control_freq=10, camera_width=320, camera_height=240,
                                   fem_device="cpu", youngs_modulus=50e3, poisson_ratio=0.3, density=40.0,
-                                  target_scale=1.0)
+                                  target_scale=1.0, stage_switch="ground_truth")
+    STAGE_SWITCHES: ClassVar = ("ground_truth", "external")
 
     def __init__(self, *args, robot_uids=("ur3", "ur3"), **kwargs):
         base_options = set(inspect.signature(BaseEnv.__init__).parameters) - {"self", "args", "kwargs"}
@@ -83,6 +87,8 @@ class SpongeTaskEnv(BaseEnv):
                 f"{sorted(self.TASK_OPTIONS)}; ManiSkill options: {sorted(base_options)}"
             )
         options = {k: kwargs.pop(k, default) for k, default in self.TASK_OPTIONS.items()}
+        if options["stage_switch"] not in self.STAGE_SWITCHES:
+            raise ValueError(f"stage_switch must be one of {self.STAGE_SWITCHES}, got {options['stage_switch']!r}")
         self.options = options
         arm = UR3.with_joint_speed_clip(options["joint_speed_clip"])
         self.SUPPORTED_ROBOTS = [(arm, arm)]
@@ -261,8 +267,16 @@ class SpongeTaskEnv(BaseEnv):
             self.sponge_render.update(self.sponge_sim.surface_vertices()[0])
         self.step_timings = {"physx": physx_done - self._control_start, "fem": fem_done - physx_done,
                              "render_mesh": time.perf_counter() - fem_done}
-        if self.stage + 1 < len(self.targets) and self._error()[1] < self.task_spec.success_threshold:
+        if (self.options["stage_switch"] == "ground_truth" and self.stage + 1 < len(self.targets)
+                and self._error()[1] < self.task_spec.success_threshold):
             self.stage += 1
+
+    def advance_stage(self) -> None:
+        """Move to the next stage now (what ``stage_switch="external"`` leaves to the caller); ValueError in
+        the last stage. The next step's ``info`` reports the new stage and its errors."""
+        if self.stage + 1 >= len(self.targets):
+            raise ValueError(f"advance_stage: already in the last stage ({self.stage} of {len(self.targets)})")
+        self.stage += 1
 
     # ------------------------------------------------------------------ evaluation
     def material_points(self) -> np.ndarray:
