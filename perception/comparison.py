@@ -57,6 +57,7 @@ def keypoint_figure(extractors: Mapping[str, KeypointExtractor], dataset: CloudD
     fig, axes = plt.subplots(frames, len(extractors), figsize=(3.2 * len(extractors), 2.4 * frames),
                              squeeze=False, sharex=True, sharey=True)
     for column, (name, extractor) in enumerate(extractors.items()):
+        extractor.start_sequence(dataset.clouds[span.start])
         keypoints = np.asarray(extractor(dataset.clouds[picks]))  # (frames, K, 3)
         for row, frame in enumerate(picks):
             ax = axes[row, column]

@@ -51,6 +51,11 @@ class KeypointExtractor(abc.ABC):
     def extract_batch(self, cloud: torch.Tensor) -> torch.Tensor:
         """Keypoints ``(B, K, 3)`` from a validated float32 cloud ``(B, N, 3)``, metres."""
 
+    def start_sequence(self, cloud: Points) -> None:
+        """Hook: a sequence (an episode, an evaluation sequence) begins with ``cloud (N, 3)`` m. Extractors that
+        track keypoints take their reference here; stateless ones need nothing."""
+        return None
+
     def save(self, path: str | Path) -> None:
         """Write trained state to ``path``. Extractors without trained state have nothing to save."""
         raise TypeError(f"{type(self).__name__} has no trained state to save")

@@ -102,6 +102,7 @@ def evaluate(extractor: KeypointExtractor, dataset: CloudDataset, thresholds: Se
     per_sequence = []
     for frames in dataset.sequences():
         clouds, material = dataset.clouds[frames], dataset.material_points[frames]
+        extractor.start_sequence(clouds[0])
         keypoints = np.asarray(extractor(clouds), dtype=np.float64)
         scores = {
             "drift_mm": 1e3 * float(material_space_drift(keypoints, material, dataset.rest_material_points).mean()),

@@ -4,9 +4,10 @@
         --extractor keygrid=runs/train/.../extractor.pt --extractor pointnet2=runs/train/.../extractor.pt ...
 
 Each ``--extractor`` is ``LABEL=CHECKPOINT`` (a :meth:`LearnedExtractor.save` file; the plugin is read from it) or
-``LABEL=untrained:CONFIG`` (a ``configs/perception/`` option at its initial weights, e.g.
-``untrained:keygrid_fast``). Writes ``table.md``, ``results.json`` and ``keypoints.png`` (the paper's Fig. 6)
-into a new directory under ``--out`` and prints the table. Latency is the median wall ms per 2048-point cloud on
+``LABEL=config:CONFIG`` (a ``configs/perception/`` option without weights: a learned one at its initial weights,
+e.g. ``config:keygrid_fast``, or a learning-free one such as ``config:fpfh``). Writes ``table.md``,
+``results.json`` and ``keypoints.png`` (the paper's Fig. 6) into a new directory under ``--out`` and prints the
+table. Latency is the median wall ms per 2048-point cloud on
 ``--device`` (default the CPU, with ``--threads`` torch threads).
 """
 
@@ -29,13 +30,14 @@ from perception.learned import LearnedExtractor
 def load_extractor(spec: str, device: str):
     label, sep, source = spec.partition("=")
     if not sep or not label:
-        raise SystemExit(f"--extractor needs LABEL=CHECKPOINT or LABEL=untrained:CONFIG, got {spec!r}")
-    if source.startswith("untrained:"):
+        raise SystemExit(f"--extractor needs LABEL=CHECKPOINT or LABEL=config:CONFIG, got {spec!r}")
+    if source.startswith("config:"):
         try:
-            config = group_config("perception", source.removeprefix("untrained:"))
+            config = group_config("perception", source.removeprefix("config:"))
         except ValueError as error:
             raise SystemExit(f"--extractor {label}: {error}") from None
-        return label, perception.make({**config, "weights": None, "device": device})
+        learned = {"weights": None, "device": device}  # only for the options a plugin has
+        return label, perception.make({**config, **{k: v for k, v in learned.items() if k in config}})
     if not Path(source).is_file():
         raise SystemExit(f"--extractor {label}: no checkpoint at {source}")
     return label, LearnedExtractor.load(source, device=device)
@@ -44,7 +46,7 @@ def load_extractor(spec: str, device: str):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", required=True, help="evaluation set .npz (tools/collect.py: data/<task>/eval.npz)")
-    parser.add_argument("--extractor", action="append", required=True, metavar="LABEL=CHECKPOINT")
+    parser.add_argument("--extractor", action="append", required=True, metavar="LABEL=CHECKPOINT|LABEL=config:CONFIG")
     parser.add_argument("--out", default="runs/eval_perception", help="parent of the new result directory")
     parser.add_argument("--threads", type=int, default=2, help="torch CPU threads")
     parser.add_argument("--device", default="cpu", help="where the networks run (cpu, cuda)")

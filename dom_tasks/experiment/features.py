@@ -52,10 +52,13 @@ class FeatureReader:
             return self.extractor(info["material_points"][0].numpy())
         if self.extractor.input_key != "point_cloud":
             raise ValueError(f"unknown extractor input_key {self.extractor.input_key!r}")
+        return self.cloud_keypoints(self._camera_cloud(obs))
+
+    def _camera_cloud(self, obs: Any) -> np.ndarray:
         cloud = self.task.sponge_cloud(obs)
         if len(cloud) == 0:
             raise ValueError("the camera sees no sponge point: empty point cloud")
-        return self.cloud_keypoints(cloud)
+        return cloud
 
     def cloud_keypoints(self, cloud: np.ndarray, resamples: int | None = None) -> np.ndarray:
         """Keypoints ``(K, 3)`` m of a camera cloud ``(M, 3)`` m: of the prepared cloud, or the mean over
@@ -66,7 +69,10 @@ class FeatureReader:
         return self.extractor(resampled_clouds(cloud, self.num_points, resamples, self.rng)).mean(axis=0)
 
     def select_roi(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
-        """Choose the ROI keypoints from a start observation; returns their indices ``(n,)``."""
+        """Choose the ROI keypoints from a start observation; returns their indices ``(n,)``. A tracking
+        extractor's sequence starts here (:meth:`~perception.KeypointExtractor.start_sequence`)."""
+        if self.extractor.input_key == "point_cloud":
+            self.extractor.start_sequence(prepare_cloud(self._camera_cloud(obs), self.num_points))
         keypoints = self.keypoints(obs, info)
         roi_points = info["features"][0].numpy().reshape(-1, 3)
         if len(keypoints) < len(roi_points):
