@@ -11,7 +11,7 @@ The paper's descriptor baseline. Per cloud ``(N, 3)`` m:
 
 Keypoints are *tracked*, not detected per frame: :meth:`FPFHExtractor.start_sequence` takes the sequence's
 first cloud as the template, picks its ``K`` keypoints (the ``salient_fraction`` of points whose descriptor is
-farthest from the cloud's mean descriptor, spread out by farthest point sampling) and keeps their
+farthest from any other point's, i.e. the least ambiguous to match, spread out by farthest point sampling) and keeps their
 descriptors; on every cloud, keypoint ``k`` is the point whose FPFH is nearest (Euclidean) to template
 descriptor ``k``. Nothing ties a match to the material, so on a smooth sponge the paper's observation (no
 spatial correspondence) is what the metrics should show. Without a template the first cloud seen is one.
@@ -44,8 +44,8 @@ class FPFHExtractor(KeypointExtractor):
         normal_neighbours: points in each normal's principal-axis fit.
         radius: m, the neighbourhood of the histograms (Open3D's tutorial: 5 point spacings).
         max_neighbours: at most this many neighbours within ``radius``.
-        salient_fraction: the share of template points, by descriptor distinctiveness, the keypoints are
-            chosen from.
+        salient_fraction: the share of template points, by descriptor distinctiveness (distance to the nearest
+            other descriptor), the keypoints are chosen from.
     """
 
     def __init__(self, num_keypoints: int = 32, normal_neighbours: int = 16, radius: float = 0.015,
@@ -69,7 +69,7 @@ class FPFHExtractor(KeypointExtractor):
             raise ValueError(f"fpfh: a template needs (N, 3) points with N >= {self.num_keypoints} and "
                              f">= {self.normal_neighbours}, got {points.shape}")
         descriptors = self.descriptors(points)
-        distinct = np.linalg.norm(descriptors - descriptors.mean(axis=0), axis=1)
+        distinct = cKDTree(descriptors).query(descriptors, k=2)[0][:, 1]  # to the nearest other descriptor
         candidates = max(self.num_keypoints, int(round(self.salient_fraction * len(points))))
         salient = np.argsort(-distinct, kind="stable")[:candidates]
         spread = torch.from_numpy(points[salient])[None]

@@ -56,7 +56,9 @@ def main() -> None:
     extractors = dict(load_extractor(spec, args.device) for spec in args.extractor)
     for label, extractor in extractors.items():
         trained_on = getattr(extractor, "dataset_hash", None)
-        print(f"{label}: {type(extractor).__name__}, trained on dataset {trained_on or 'none (untrained)'}")
+        origin = (f"trained on dataset {trained_on}" if trained_on else "untrained" if extractor.untrained
+                  else "learning-free")
+        print(f"{label}: {type(extractor).__name__}, {origin}")
     out = Path(args.out) / f"{time.strftime('%Y-%m-%d_%H-%M-%S')}_{Path(args.data).parent.name}_{Path(args.data).stem}"
     out.mkdir(parents=True, exist_ok=False)
     rows = compare(extractors, dataset)

@@ -71,7 +71,7 @@ def test_keypoints_follow_a_rigidly_moved_and_reshuffled_cloud():
     order = np.random.default_rng(1).permutation(len(cloud))
     moved = (cloud @ rotation.T + shift)[order]
     np.testing.assert_allclose(extractor(moved), first @ rotation.T + shift, atol=1e-6)
-    assert len({tuple(k) for k in np.round(first, 6)}) > 24, "the template's keypoints are spread, not one point"
+    assert len({tuple(k) for k in np.round(first, 6)}) == 32, "unambiguous template points match themselves"
     batch = extractor(np.stack([cloud, moved]))
     np.testing.assert_allclose(batch[0], first, atol=1e-6)
 
