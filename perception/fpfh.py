@@ -11,8 +11,8 @@ The paper's descriptor baseline. Per cloud ``(N, 3)`` m:
 
 Keypoints are *tracked*, not detected per frame: :meth:`FPFHExtractor.start_sequence` takes the sequence's
 first cloud as the template, picks its ``K`` keypoints (the ``salient_fraction`` of points whose descriptor is
-farthest from any other point's, i.e. the least ambiguous to match, spread out by farthest point sampling) and keeps their
-descriptors; on every cloud, keypoint ``k`` is the point whose FPFH is nearest (Euclidean) to template
+farthest from any other point's, i.e. the least ambiguous to match, spread out by farthest point sampling) and
+keeps their descriptors; on every cloud, keypoint ``k`` is the point whose FPFH is nearest (Euclidean) to template
 descriptor ``k``. Nothing ties a match to the material, so on a smooth sponge the paper's observation (no
 spatial correspondence) is what the metrics should show. Without a template the first cloud seen is one.
 """
