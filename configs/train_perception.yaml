@@ -10,7 +10,7 @@ perception:
 
 dataset: ???  # path to <name>.npz (with <name>.json beside it)
 seed: 0  # seeds the initial weights and the batch order
-train:  # perception.training.TrainConfig
+train:  # perception.common.training.TrainConfig
   steps: 2000
   batch_size: 8
   optimiser: adam

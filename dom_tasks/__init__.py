@@ -1,13 +1,13 @@
-"""dom_tasks: ManiSkill3 sponge tasks, the dual-UR3 agent and the Warp soft-body engine.
+"""dom_tasks: the bottom layer: ManiSkill3 sponge tasks, the dual-UR3 agent, the scene and the Warp soft body.
 
-Importing this package only configures the process (the Vulkan driver, see :mod:`dom_tasks.vulkan`, and
-no asset-download prompts); import it before ``sapien`` or ``mani_skill`` for that to take effect.
+* ``tasks/``: the three sponge tasks (``import dom_tasks.envs`` registers them with ManiSkill and gymnasium);
+* ``agents/``: the UR3 agent and the two-arm helpers;
+* ``scene/``: the top camera, the ArUco marker, the sponge's render mesh;
+* ``softbody/``: the quasi-static FEM (model, state, solver);
+* ``common/``: leaf helpers every layer may import (plugin registry, point-cloud operations, joint count).
+
+Importing this package (or ``dom_tasks.common``, ``dom_tasks.softbody``) configures nothing and loads no
+sapien; the subpackages that import sapien (``agents``, ``scene``, ``tasks``) first call
+:func:`dom_tasks.vulkan.configure_process` (the Vulkan driver, no asset-download prompts). Code here never
+imports the plugin families or the experiment layer.
 """
-
-import os
-
-from dom_tasks.vulkan import configure_vulkan
-
-VULKAN_DRIVER = configure_vulkan()
-# Nothing can be downloaded at run time: a missing ManiSkill asset must fail, not prompt.
-os.environ.setdefault("MS_SKIP_ASSET_DOWNLOAD_PROMPT", "1")

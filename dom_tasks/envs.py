@@ -1,6 +1,9 @@
 """Importing this module registers dom's tasks with ManiSkill (and gymnasium), like ``mani_skill.envs``."""
 
-import dom_tasks  # noqa: F401  (configures Vulkan before sapien is imported)
-from dom_tasks.tasks import letter_shape, slit_open, square_grab  # noqa: F401
+from mani_skill.utils.registration import REGISTERED_ENVS
 
-TASK_IDS = ("DOM-SlitOpen-v1", "DOM-SquareGrab-v1", "DOM-LetterShape-v1")
+from dom_tasks.tasks import letter_shape, slit_open, square_grab  # noqa: F401  (each registers its task)
+from dom_tasks.tasks.sponge_env import SpongeTaskEnv
+
+TASK_IDS = tuple(uid for uid, spec in REGISTERED_ENVS.items() if issubclass(spec.cls, SpongeTaskEnv))
+"""The ids of dom's tasks, in registration order (read from ManiSkill's registry, not typed out)."""

@@ -42,6 +42,17 @@ def configure_vulkan() -> str:
     return _choice
 
 
+def configure_process() -> str:
+    """Prepare this process for sapien / mani_skill: :func:`configure_vulkan`, and no asset-download prompts
+    (nothing can be downloaded at run time: a missing ManiSkill asset must fail, not prompt).
+
+    Called by the ``__init__`` of each dom_tasks subpackage that imports sapien (``agents``, ``scene``,
+    ``tasks``), so it runs before sapien is first imported through dom. Returns the driver choice.
+    """
+    os.environ.setdefault("MS_SKIP_ASSET_DOWNLOAD_PROMPT", "1")
+    return configure_vulkan()
+
+
 def probe_renderer() -> str:
     """Create a SAPIEN render device and return its name; raises ``RuntimeError`` if none is usable."""
     configure_vulkan()

@@ -1,7 +1,22 @@
-"""perception: keypoint extractors as plugins (see :class:`perception.extractor.KeypointExtractor`)."""
+"""perception: keypoint extractors as plugins, one subpackage each, over :mod:`perception.common`.
 
-from perception import fpfh, keygrid, oracle, pointnet2_keypoints, skeleton_merger  # noqa: F401  (register the built-ins)
-from perception.extractor import KeypointExtractor
+=====================  ==========================================  ==============================
+subpackage             method                                      config (``perception=...``)
+=====================  ==========================================  ==============================
+``keygrid/``           Key-Grid, the paper's perception            keygrid, keygrid_compact, keygrid_fast
+``pointnet2/``         Key-Grid without its grid heatmap           pointnet2, pointnet2_compact, pointnet2_fast
+``skeleton_merger/``   Skeleton Merger                             skeleton_merger, ..._compact, ..._fast
+``fpfh/``              FPFH descriptors, tracked (learning-free)   fpfh
+``oracle/``            ground-truth material points                oracle
+=====================  ==========================================  ==============================
+
+A plugin imports :mod:`perception.common`, :mod:`perception.registry` and :mod:`dom_tasks.common` only; it
+never imports another plugin, the controllers, the env or the experiment layer. Importing this package loads
+neither sapien, mani_skill nor Warp's kernels.
+"""
+
+from perception import fpfh, keygrid, oracle, pointnet2, skeleton_merger  # noqa: F401  (register the built-ins)
+from perception.common.extractor import KeypointExtractor
 from perception.registry import EXTRACTORS, available, make, register
 
 __all__ = ["EXTRACTORS", "KeypointExtractor", "available", "make", "register"]

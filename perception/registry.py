@@ -1,7 +1,7 @@
 """The perception plugin family: keypoint extractors, third-party ones via entry-point group ``dom.perception``."""
 
-from dom_tasks.registry import Registry
-from perception.extractor import KeypointExtractor
+from dom_tasks.common.registry import Registry
+from perception.common.extractor import KeypointExtractor
 
 EXTRACTORS: Registry[KeypointExtractor] = Registry("perception", entry_point_group="dom.perception")
 register = EXTRACTORS.register

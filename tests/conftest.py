@@ -1,11 +1,14 @@
-"""Shared test setup: configure Vulkan (``import dom_tasks``) before anything imports sapien; the analytic
-plant of the controller tests and its calibration (control period 0.1 s)."""
+"""Shared test setup: configure Vulkan before anything imports sapien; the analytic plant of the controller
+tests (:mod:`plants`) and its calibration (control period 0.1 s)."""
 
-import pytest
+from dom_tasks.vulkan import configure_process
 
-import dom_tasks  # noqa: F401
-from control_plugins.analytic_plant import DualArmStripPlant
-from control_plugins.calibration import collect_calibration
+configure_process()  # before any test module imports sapien
+
+import pytest  # noqa: E402
+from plants import DualArmStripPlant  # noqa: E402
+
+from control_plugins.common.calibration import collect_calibration  # noqa: E402
 
 PLANT_DT = 0.1
 

@@ -8,11 +8,18 @@ import pytest
 from scipy.spatial import cKDTree
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
-from control_plugins.motion_data import MotionSequences
-from dom_tasks.collection import CollectionConfig, RandomWaypoints, SetSpec, SmoothSinusoids, collect, prepare_cloud
-from dom_tasks.collection.clouds import clean_cloud, inlier_mask, resampled_clouds, voxel_thin
-from dom_tasks.collection.episodes import record_episode
-from perception.dataset import CloudDataset, file_hash
+from control_plugins.gdoom.motion_data import MotionSequences
+from dom_experiments.collection import (
+    CollectionConfig,
+    RandomWaypoints,
+    SetSpec,
+    SmoothSinusoids,
+    collect,
+    prepare_cloud,
+)
+from dom_experiments.collection.clouds import clean_cloud, inlier_mask, resampled_clouds, voxel_thin
+from dom_experiments.collection.episodes import record_episode
+from perception.common.dataset import CloudDataset, file_hash
 
 TASK = "DOM-SlitOpen-v1"
 CAMERA = dict(obs_mode="pointcloud", sim_backend="physx_cpu", render_backend="sapien_cpu")

@@ -14,7 +14,7 @@ from omegaconf import OmegaConf
 import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the sponge tasks)
 import perception
-from dom_tasks.config import CONFIG_DIR, EXPERIMENT, GROUPS, group_config, group_options, register_resolvers
+from dom_experiments.config import CONFIG_DIR, EXPERIMENT, GROUPS, group_config, group_options, register_resolvers
 
 register_resolvers()
 COMBINATIONS = list(itertools.product(*(group_options(g) for g in GROUPS)))
@@ -73,7 +73,7 @@ def test_run_directories_differ_between_runs_started_together():
     """Two processes composing at the same moment get different run directories (nothing is overwritten)."""
     code = (
         "from hydra import compose, initialize_config_dir\n"
-        "from dom_tasks.config import CONFIG_DIR, EXPERIMENT, register_resolvers\n"
+        "from dom_experiments.config import CONFIG_DIR, EXPERIMENT, register_resolvers\n"
         "register_resolvers()\n"
         "with initialize_config_dir(str(CONFIG_DIR), version_base='1.3'):\n"
         "    print(compose(EXPERIMENT, return_hydra_config=True).hydra.run.dir)\n"

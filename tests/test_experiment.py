@@ -11,13 +11,13 @@ import torch
 import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
-from dom_tasks.experiment import FeatureReader, run_experiment
-from dom_tasks.experiment.features import sampling_spread
-from dom_tasks.experiment.metrics import summarize, trial_metrics
-from dom_tasks.experiment.runner import rescore
-from dom_tasks.experiment.trial import run_trial
+from dom_experiments import FeatureReader, run_experiment
+from dom_experiments.features import sampling_spread
+from dom_experiments.metrics import summarize, trial_metrics
+from dom_experiments.runner import rescore
+from dom_experiments.trial import run_trial
+from dom_tasks.common.point_ops import farthest_point_sample
 from perception import KeypointExtractor
-from perception.ops import farthest_point_sample
 
 
 def synthetic_log(norm, stage=None, dt=0.1):

@@ -8,17 +8,17 @@ import torch
 from hydra import compose, initialize_config_dir
 from mani_skill.utils.registration import REGISTERED_ENVS
 from omegaconf import OmegaConf
+from plants import DualArmStripPlant, rollout
 
 import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the sponge tasks)
-from control_plugins.analytic_plant import DualArmStripPlant, rollout
-from control_plugins.bounded_command import box_damped_least_squares
+from control_plugins.common.bounded_command import box_damped_least_squares
 from control_plugins.gdoom import GDOOMController
-from control_plugins.graph_dynamics import KeypointGraphDynamics
-from control_plugins.graph_training import TrainingConfig, one_step_errors, train_graph_dynamics
-from control_plugins.motion_data import MotionSequences, plant_motion_sequences
-from control_plugins.sampling_mpc import MPPIPlanner
-from dom_tasks.config import CONFIG_DIR, EXPERIMENT, group_options, register_resolvers
+from control_plugins.gdoom.dynamics import KeypointGraphDynamics
+from control_plugins.gdoom.motion_data import MotionSequences, plant_motion_sequences
+from control_plugins.gdoom.planner import MPPIPlanner
+from control_plugins.gdoom.training import TrainingConfig, one_step_errors, train_graph_dynamics
+from dom_experiments.config import CONFIG_DIR, EXPERIMENT, group_options, register_resolvers
 
 DT = 0.1
 LIMIT = 0.03

@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from control_plugins.calibration import CalibrationData, collect_calibration
-from control_plugins.command import damped_pinv, saturate_speed
-from control_plugins.controller import ControlObservation
-from control_plugins.performance import TABLE_I, AxisBounds, Bounds, performance, performance_rate
+from control_plugins.common.calibration import CalibrationData, collect_calibration
+from control_plugins.common.command import damped_pinv, saturate_speed
+from control_plugins.common.controller import ControlObservation
+from control_plugins.common.rbf_jacobian import RBFJacobian
 from control_plugins.ppc import PPCController
-from control_plugins.rbf_jacobian import RBFJacobian
-from control_plugins.transformed_error import (
+from control_plugins.ppc.performance import TABLE_I, AxisBounds, Bounds, performance, performance_rate
+from control_plugins.ppc.transformed_error import (
     clip_into_bounds,
     eta_gain,
     transformed_error,

@@ -1,4 +1,4 @@
-"""PPC on a plant whose answer is known: p = f(q) of two UR3s holding a strip (control_plugins.analytic_plant).
+"""PPC on a plant whose answer is known: p = f(q) of two UR3s holding a strip (plants).
 
 Targets are reachable (``p* = f(q*)``) and ``q*`` is at most 0.1 rad per joint from the start, so the
 0.03 rad/s speed limit can close the gap in about 3.3 s, while Task A's bounds take ~11 s to shrink to
@@ -9,12 +9,12 @@ import copy
 
 import numpy as np
 import pytest
+from plants import rollout
 
-from control_plugins.analytic_plant import rollout
-from control_plugins.performance import performance
+from control_plugins.common.rbf_jacobian import RBFJacobian
 from control_plugins.pinv_p import PseudoInversePController
 from control_plugins.ppc import CompositePPCController, PPCController
-from control_plugins.rbf_jacobian import RBFJacobian
+from control_plugins.ppc.performance import performance
 
 DT = 0.1
 STEPS = 600  # 60 s

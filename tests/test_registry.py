@@ -6,7 +6,7 @@ import textwrap
 
 import pytest
 
-from dom_tasks.registry import Registry, RegistryError
+from dom_tasks.common.registry import Registry, RegistryError
 
 
 class Widget:

@@ -13,12 +13,12 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 import control_plugins
 from control_plugins import ControlObservation
-from control_plugins.rl_checkpoint import PolicyMetadata, load_checkpoint, save_checkpoint
+from control_plugins.rl.checkpoint import PolicyMetadata, load_checkpoint, save_checkpoint
+from dom_experiments.config import CONFIG_DIR, register_resolvers
+from dom_experiments.rl_training.curves import read_curves
+from dom_experiments.rl_training.env import make_feature_env
+from dom_experiments.rl_training.training import train_policy
 from dom_tasks.agents import flat_qpos
-from dom_tasks.config import CONFIG_DIR, register_resolvers
-from dom_tasks.rl.curves import read_curves
-from dom_tasks.rl.env import make_feature_env
-from dom_tasks.rl.training import train_policy
 
 register_resolvers()
 STATE = dict(obs_mode="state", sim_backend="physx_cpu", render_backend="none")

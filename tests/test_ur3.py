@@ -1,7 +1,6 @@
 """The UR3 agent against references: ROS ur_description's default kinematics, an independent numpy DH
 forward kinematics, the UR3 (CB3) data sheet (limits, masses) and the paper's 0.03 rad/s joint-speed clip."""
 
-import dom_tasks  # noqa: F401  (configures the renderer before sapien is imported)
 
 # isort: split
 import gymnasium as gym

@@ -2,7 +2,7 @@
 
     .venv/bin/python tools/bench_controller.py [--steps 2000] [--mpc-steps 200] [--gdoom-checkpoint MODEL.pt]
 
-Each controller is calibrated (100 random motions) on :class:`control_plugins.analytic_plant.DualArmStripPlant`
+Each controller is calibrated (100 random motions) on :class:`plants.DualArmStripPlant`
 (n = 6 keypoints, 18 features, 12 joints) and run closed loop toward a reachable target; the table gives
 the median and 90th-percentile wall time of ``act`` in microseconds (the plant's own cost excluded).
 ``gdoom`` plans through a learned model: without ``--gdoom-checkpoint`` one is trained first on the
@@ -13,6 +13,7 @@ uses ``--threads`` CPU threads (default 1).
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -21,11 +22,13 @@ import numpy as np
 import torch
 
 import control_plugins
-from control_plugins.analytic_plant import DualArmStripPlant
-from control_plugins.calibration import collect_calibration
-from control_plugins.controller import ControlObservation
-from control_plugins.graph_training import TrainingConfig, train_graph_dynamics
-from control_plugins.motion_data import plant_motion_sequences
+from control_plugins.common.calibration import collect_calibration
+from control_plugins.common.controller import ControlObservation
+from control_plugins.gdoom.motion_data import plant_motion_sequences
+from control_plugins.gdoom.training import TrainingConfig, train_graph_dynamics
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the analytic plant lives with the tests
+from plants import DualArmStripPlant  # noqa: E402
 
 DT = 0.1
 

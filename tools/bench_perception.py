@@ -15,8 +15,8 @@ import numpy as np
 import torch
 
 import perception
-from dom_tasks.config import group_config
-from perception.metrics import inference_latency
+from dom_experiments.config import group_config
+from perception.common.metrics import inference_latency
 
 CONFIGS = ("keygrid", "pointnet2", "skeleton_merger", "keygrid_compact", "pointnet2_compact", "skeleton_merger_compact",
            "keygrid_fast")

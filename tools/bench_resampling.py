@@ -17,9 +17,9 @@ import numpy as np
 import torch
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
-from dom_tasks.config import group_config
-from dom_tasks.experiment.features import FeatureReader, sampling_spread
-from perception.learned import LearnedExtractor
+from dom_experiments.config import group_config
+from dom_experiments.features import FeatureReader, sampling_spread
+from perception.common.learned import LearnedExtractor
 
 
 def main() -> None:

@@ -1,9 +1,9 @@
 """Collect a task's perception datasets and G-DOOM motion data: ``python tools/collect.py task=slit_open``.
 
 Configured by ``configs/collect.yaml`` (Hydra; ``task=slit_open|square_grab|letter_shape``, ``sets.train.*``,
-``sets.eval.*``, ``num_points``, ...). Writes ``train``/``eval`` datasets (``perception.dataset`` format) and
+``sets.eval.*``, ``num_points``, ...). Writes ``train``/``eval`` datasets (``perception.common.dataset`` format) and
 their ``*_motions.npz`` (``MotionSequences``) into ``out_dir`` (default ``data/<task>/``); see
-:mod:`dom_tasks.collection.datasets`. Rerunning an interrupted collection resumes it. Prints, per set, the wall
+:mod:`dom_experiments.collection.datasets`. Rerunning an interrupted collection resumes it. Prints, per set, the wall
 time per new frame (the collection's cost on this machine).
 """
 
@@ -15,8 +15,8 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from dom_tasks.collection import CollectionConfig, SetSpec, collect
-from dom_tasks.config import CONFIG_DIR, register_resolvers
+from dom_experiments.collection import CollectionConfig, SetSpec, collect
+from dom_experiments.config import CONFIG_DIR, register_resolvers
 
 register_resolvers()
 

@@ -3,11 +3,11 @@
     .venv/bin/python tools/eval_gdoom.py models/gdoom/slit_open.pt --motions data/slit_open/eval_motions.npz \
         --runs runs/<date>/<time>_slit_open_oracle_gdoom_<token>
 
-``--motions``: :class:`control_plugins.motion_data.MotionSequences` files (``tools/collect.py``). ``--runs``: run
+``--motions``: :class:`control_plugins.gdoom.motion_data.MotionSequences` files (``tools/collect.py``). ``--runs``: run
 directories of ``tools/run.py``; each trial's ``log.npz`` (``q``, ``q_dot``, ``p`` per control step) is one
 episode, so the error is measured on the closed-loop motion the controller itself produced. Prints, per source,
 the RMS per-keypoint error (mm) of the next displacement
-(:func:`control_plugins.graph_training.one_step_errors`) and the RMS displacement per step.
+(:func:`control_plugins.gdoom.training.one_step_errors`) and the RMS displacement per step.
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from control_plugins.graph_dynamics import KeypointGraphDynamics
-from control_plugins.graph_training import one_step_errors
-from control_plugins.motion_data import MotionSequences
+from control_plugins.gdoom.dynamics import KeypointGraphDynamics
+from control_plugins.gdoom.motion_data import MotionSequences
+from control_plugins.gdoom.training import one_step_errors
 
 
 def run_episodes(run_dir: Path, dt: float) -> list[MotionSequences]:

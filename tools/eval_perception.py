@@ -21,10 +21,10 @@ from pathlib import Path
 import torch
 
 import perception
-from dom_tasks.config import group_config
-from perception.comparison import compare, keypoint_figure, report_table
-from perception.dataset import CloudDataset, file_hash
-from perception.learned import LearnedExtractor
+from dom_experiments.config import group_config
+from perception.common.comparison import compare, keypoint_figure, report_table
+from perception.common.dataset import CloudDataset, file_hash
+from perception.common.learned import LearnedExtractor
 
 
 def load_extractor(spec: str, device: str):

@@ -14,8 +14,8 @@ from omegaconf import DictConfig, OmegaConf
 
 import control_plugins
 import perception
-from dom_tasks.config import CONFIG_DIR, EXPERIMENT, register_resolvers
-from dom_tasks.experiment import run_experiment
+from dom_experiments import run_experiment
+from dom_experiments.config import CONFIG_DIR, EXPERIMENT, register_resolvers
 
 register_resolvers()
 

@@ -5,7 +5,7 @@
         --out models/gdoom/slit_open.pt                                      # the model controller=gdoom loads
     .venv/bin/python tools/train_gdoom.py --analytic-plant 40 --out MODEL.pt   # episodes from the test plant
 
-``DATA.npz`` is a :class:`control_plugins.motion_data.MotionSequences` file (``tools/collect.py``). The held-out
+``DATA.npz`` is a :class:`control_plugins.gdoom.motion_data.MotionSequences` file (``tools/collect.py``). The held-out
 episodes are those of ``--eval`` (another such file, e.g. the task's ``eval_motions.npz``), else the last
 ``--held-out`` fraction of DATA's, kept out of training; the one-step error on them is printed next to the
 constant-velocity guess's. ``tools/run.py task=<task> controller=gdoom`` loads ``models/gdoom/<task>.pt``;
@@ -15,13 +15,17 @@ constant-velocity guess's. ``tools/run.py task=<task> controller=gdoom`` loads `
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import torch
 
-from control_plugins.analytic_plant import DualArmStripPlant
-from control_plugins.graph_training import TrainingConfig, one_step_errors, train_graph_dynamics
-from control_plugins.motion_data import MotionSequences, plant_motion_sequences
+from control_plugins.gdoom.motion_data import MotionSequences, plant_motion_sequences
+from control_plugins.gdoom.training import TrainingConfig, one_step_errors, train_graph_dynamics
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the analytic plant lives with the tests
+from plants import DualArmStripPlant  # noqa: E402
 
 
 def main() -> None:

@@ -1,7 +1,7 @@
 """Train a learned keypoint extractor on a dataset file: ``python tools/train_perception.py dataset=PATH.npz``.
 
 Configured by ``configs/train_perception.yaml`` (Hydra; ``perception=keygrid|pointnet2|skeleton_merger``,
-``train.*`` for :class:`perception.training.TrainConfig`). Writes ``checkpoint.pt``, ``log.csv`` and the trained
+``train.*`` for :class:`perception.common.training.TrainConfig`). Writes ``checkpoint.pt``, ``log.csv`` and the trained
 ``extractor.pt`` into the run directory; rerunning with ``hydra.run.dir=<run directory>`` resumes.
 """
 
@@ -15,10 +15,10 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 import perception
-from dom_tasks.config import CONFIG_DIR, register_resolvers
-from perception.dataset import CloudDataset, file_hash
-from perception.learned import LearnedExtractor
-from perception.training import TrainConfig, train
+from dom_experiments.config import CONFIG_DIR, register_resolvers
+from perception.common.dataset import CloudDataset, file_hash
+from perception.common.learned import LearnedExtractor
+from perception.common.training import TrainConfig, train
 
 register_resolvers()
 

@@ -2,8 +2,8 @@
 
 Configured by ``configs/train_rl.yaml`` (Hydra). Each run gets a new directory under runs/train_rl/ with
 checkpoints, ``best/`` and ``final/`` policies, TensorBoard logs and ``learning_curve.png`` (see
-:mod:`dom_tasks.rl.training`); ``resume=<run dir>`` continues from its latest checkpoint. Prints the training
-speed in environment steps per second (all envs together, evaluation time included).
+:mod:`dom_experiments.rl_training.training`); ``resume=<run dir>`` continues from its latest checkpoint. Prints
+the training speed in environment steps per second (all envs together, evaluation time included).
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from control_plugins.rl_checkpoint import load_metadata
-from dom_tasks.config import CONFIG_DIR, register_resolvers
-from dom_tasks.rl.training import latest_checkpoint, train_policy
+from control_plugins.rl.checkpoint import load_metadata
+from dom_experiments.config import CONFIG_DIR, register_resolvers
+from dom_experiments.rl_training.training import latest_checkpoint, train_policy
 
 register_resolvers()
 

@@ -1,12 +1,15 @@
 """The UR3 agent (registered with ManiSkill as ``"ur3"``) and the two-arm helpers the sponge tasks use.
 
-Importing this package registers the agent; import :mod:`dom_tasks` first (it configures the renderer).
+Importing this package configures the renderer (:func:`dom_tasks.vulkan.configure_process`) and registers the agent.
 
 - :mod:`dom_tasks.agents.ur3_model`: DH table, limits, masses, clamp, generated URDF.
 - :mod:`dom_tasks.agents.ur3`: the ManiSkill agent (``pd_joint_vel`` clipped at 0.03 rad/s, ``pd_joint_pos``).
 - :mod:`dom_tasks.agents.dual_arm`: two facing arms, ``reset_arms`` and the flat 12-D action/state view.
 """
 
+from dom_tasks.vulkan import configure_process
+
+configure_process()  # before sapien is imported
 from dom_tasks.agents.dual_arm import (
     ARM_NAMES,
     DUAL_ARM_DOF,

@@ -33,13 +33,13 @@ from mani_skill.utils.structs.types import SimConfig
 
 from dom_tasks.agents import READY_QPOS, UR3, DualArmLayout, action_dict, flat_qpos, reset_arms, tcp_poses
 from dom_tasks.agents.ur3 import READY_TCP_POSITION
+from dom_tasks.common.point_ops import farthest_point_sample, outermost_point
 from dom_tasks.scene.camera import CAMERA_UID, capture_object_cloud, select_points, top_camera_config
 from dom_tasks.scene.sponge_render import SpongeRenderMesh
 from dom_tasks.softbody import NeoHookeanMaterial, SoftBodySim, TablePlane
 from dom_tasks.tasks.placement import place_between_clamps
 from dom_tasks.tasks.spec import SpongeTaskSpec
 from dom_tasks.tasks.targets import ArmIK, offset_pose
-from perception.ops import farthest_point_sample, outermost_point
 
 TABLE_HALF_SIZE = (0.6, 0.4, 0.02)
 """m: the table top is at z = 0, where the arms' bases stand."""

@@ -3,9 +3,9 @@ points scores zero drift and full PCK, a frozen one drifts; the table and figure
 
 import numpy as np
 
-from perception.comparison import COLUMNS, compare, keypoint_figure, report_table
-from perception.dataset import CloudDataset
-from perception.extractor import KeypointExtractor
+from perception.common.comparison import COLUMNS, compare, keypoint_figure, report_table
+from perception.common.dataset import CloudDataset
+from perception.common.extractor import KeypointExtractor
 
 
 class FixedPoints(KeypointExtractor):

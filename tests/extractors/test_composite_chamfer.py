@@ -3,7 +3,7 @@
 import numpy as np
 import torch
 
-from perception.composite_chamfer import composite_chamfer
+from perception.skeleton_merger.composite_chamfer import composite_chamfer
 
 
 def reference(cloud, parts, activations, penalty):

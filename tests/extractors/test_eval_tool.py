@@ -6,7 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from perception.dataset import CloudDataset
+from perception.common.dataset import CloudDataset
 
 ROOT = Path(__file__).resolve().parents[2]
 

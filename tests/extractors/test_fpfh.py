@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 import perception
-from perception.dataset import CloudDataset
+from perception.common.dataset import CloudDataset
+from perception.common.metrics import evaluate
 from perception.fpfh import FPFHExtractor, pair_features
-from perception.metrics import evaluate
 
 
 def rotation_z(angle: float) -> np.ndarray:

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from perception.grid_heatmap import GridHeatmap, edge_index, segment_square_distances
+from perception.common.edges import edge_index
+from perception.keygrid.grid_heatmap import GridHeatmap, segment_square_distances
 
 
 def point_segment_d2(p, a, b):

@@ -7,7 +7,7 @@ import torch
 from scipy.spatial import Delaunay
 
 import perception
-from perception.learned import LearnedExtractor, normalise
+from perception.common.learned import LearnedExtractor, normalise
 
 PLUGINS = ["keygrid", "pointnet2", "skeleton_merger"]
 

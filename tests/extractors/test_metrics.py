@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import perception
-from perception.dataset import CloudDataset, file_hash
-from perception.metrics import (
+from perception.common.dataset import CloudDataset, file_hash
+from perception.common.metrics import (
     coverage,
     distance_to_material,
     evaluate,

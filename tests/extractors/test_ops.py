@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from perception.ops import (
+from dom_tasks.common.point_ops import (
     ball_query,
     chamfer_distance,
     farthest_point_sample,
@@ -14,7 +14,7 @@ from perception.ops import (
     outermost_point,
     square_distances,
 )
-from perception.pointnet2 import SharedMLP
+from perception.common.pointnet2_backbone import SharedMLP
 
 RNG = np.random.default_rng(3)
 A = RNG.normal(size=(2, 40, 3)).astype(np.float32)

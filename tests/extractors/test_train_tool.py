@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from perception.dataset import CloudDataset, file_hash
-from perception.learned import LearnedExtractor
+from perception.common.dataset import CloudDataset, file_hash
+from perception.common.learned import LearnedExtractor
 
 ROOT = Path(__file__).resolve().parents[2]
 SMALL = [

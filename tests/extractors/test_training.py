@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from perception.learned import LearnedExtractor
-from perception.training import TrainConfig, train
+from perception.common.learned import LearnedExtractor
+from perception.common.training import TrainConfig, train
 
 
 def test_small_keygrid_overfits_a_few_deformed_boxes(build_small, boxes, tmp_path):

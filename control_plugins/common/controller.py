@@ -1,0 +1,100 @@
+"""The controller interface every control plugin implements.
+
+A controller sees features, never the simulator: each control step it receives a
+:class:`ControlObservation` and returns joint velocities ``q_dot`` of shape ``(12,)`` in rad/s (two 6-DoF
+arms, left arm first). Shapes and values are checked here, once, for every plugin.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from control_plugins.common.calibration import CalibrationData
+
+NUM_JOINTS = 12
+
+
+def _vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
+    array = np.asarray(value, dtype=np.float64)
+    if array.ndim != 1 or (size is not None and array.shape[0] != size):
+        want = f"({size},)" if size is not None else "(3n,)"
+        raise ValueError(f"{name} must have shape {want}, got {array.shape}")
+    if not np.isfinite(array).all():
+        raise ValueError(f"{name} contains NaN or inf: {array}")
+    return array
+
+
+@dataclass(frozen=True)
+class ControlObservation:
+    """What a controller sees at one control step.
+
+    Attributes:
+        t: time since the current stage started, s.
+        dt: control period, s (> 0).
+        q: joint positions ``(12,)``, rad.
+        p: current features ``(3n,)``, metres (n keypoints, xyz each).
+        p_star: target features ``(3n,)``, metres.
+        stage: task stage index, 0-based.
+    """
+
+    t: float
+    dt: float
+    q: np.ndarray
+    p: np.ndarray
+    p_star: np.ndarray
+    stage: int = 0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.t) and self.t >= 0):
+            raise ValueError(f"t must be finite and >= 0 s, got {self.t}")
+        if not (np.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"dt must be finite and > 0 s, got {self.dt}")
+        object.__setattr__(self, "q", _vector("q", self.q, NUM_JOINTS))
+        p = _vector("p", self.p)
+        if p.shape[0] == 0 or p.shape[0] % 3:
+            raise ValueError(f"p must have shape (3n,) with n >= 1, got {p.shape}")
+        object.__setattr__(self, "p", p)
+        object.__setattr__(self, "p_star", _vector("p_star", self.p_star, p.shape[0]))
+
+    @property
+    def error(self) -> np.ndarray:
+        """Feature error ``e = p - p_star`` ``(3n,)``, metres."""
+        return self.p - self.p_star
+
+
+class Controller(abc.ABC):
+    """Base class: :meth:`act` checks the command that :meth:`compute` returns.
+
+    A controller that estimates a Jacobian sets ``needs_calibration = True``; the runner then records
+    random motions near the start (:func:`control_plugins.common.calibration.collect_calibration`) and calls
+    :meth:`calibrate` once per trial, before the first :meth:`reset`.
+    """
+
+    needs_calibration: bool = False
+
+    def calibrate(self, data: CalibrationData) -> None:  # noqa: B027  (optional hook, no-op by default)
+        """Learn from calibration motions near the start; controllers without ``needs_calibration`` ignore it."""
+
+    def reset(self, info: Mapping[str, Any]) -> None:  # noqa: B027  (optional hook, no-op by default)
+        """Called at each episode start and each stage switch with the env's info mapping."""
+
+    def act(self, obs: ControlObservation) -> np.ndarray:
+        """Joint velocities ``(12,)``, rad/s, for this step."""
+        if not isinstance(obs, ControlObservation):
+            raise TypeError(f"act() takes a ControlObservation, got {type(obs).__name__}")
+        q_dot = np.asarray(self.compute(obs), dtype=np.float64)
+        if q_dot.shape != (NUM_JOINTS,):
+            raise RuntimeError(f"{type(self).__name__} returned q_dot {q_dot.shape}, expected ({NUM_JOINTS},)")
+        if not np.isfinite(q_dot).all():
+            raise RuntimeError(f"{type(self).__name__} returned a non-finite q_dot: {q_dot}")
+        return q_dot
+
+    @abc.abstractmethod
+    def compute(self, obs: ControlObservation) -> np.ndarray:
+        """The command ``(12,)`` in rad/s for a validated observation."""

@@ -1,0 +1,99 @@
+"""One recorded episode of a sponge task: reset, ``steps`` commanded motions, the camera cloud after each.
+
+An episode whose FEM fails to converge at some step is discarded and restarted with a fresh motion draw (its
+attempt number enters the seed); :attr:`EpisodeRecord.restarts` counts the discarded attempts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dom_experiments.collection.clouds import prepare_cloud
+from dom_experiments.collection.motions import make_motion
+
+
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """``T`` control steps of one episode (``P`` FEM nodes, ``n`` ROI material points).
+
+    Attributes:
+        clouds: ``(T, N, 3)`` float32, m: the prepared sponge cloud after each step.
+        nodes: ``(T, P, 3)`` float32, m: all FEM node positions after each step.
+        q: ``(T + 1, 12)`` rad: joint positions at the start and after each step.
+        q_dot: ``(T, 12)`` rad/s: the commanded joint velocities.
+        p: ``(T + 1, 3n)`` m: the ROI material points (the oracle's features), like ``q``.
+        restarts: attempts discarded because the FEM did not converge.
+    """
+
+    clouds: np.ndarray
+    nodes: np.ndarray
+    q: np.ndarray
+    q_dot: np.ndarray
+    p: np.ndarray
+    restarts: int
+
+    def save(self, path: Path) -> None:
+        """Write ``path`` (``.npz``) atomically: a killed write leaves no partial file under that name."""
+        temporary = path.with_name(path.stem + ".tmp.npz")
+        np.savez(temporary, **{f.name: getattr(self, f.name) for f in fields(self)})
+        temporary.replace(path)
+
+    @classmethod
+    def load(cls, path: Path) -> EpisodeRecord:
+        """Read a file written by :meth:`save`."""
+        with np.load(path) as data:
+            arrays = {f.name: data[f.name] for f in fields(cls)}
+        return cls(**{**arrays, "restarts": int(arrays["restarts"])})
+
+
+def record_episode(env, motion: dict[str, Any], steps: int, seed: tuple[int, ...], cloud_options: dict[str, Any],
+                   max_restarts: int = 5, on_step=None) -> EpisodeRecord:
+    """Run one episode of ``steps`` motions on ``env`` (a sponge task with ``obs_mode="pointcloud"``).
+
+    Args:
+        env: the task env; it is reset here (``seed[-1]`` seeds the reset).
+        motion: config of :func:`dom_experiments.collection.motions.make_motion`.
+        steps: control steps ``T``.
+        seed: entropy of the episode's motion; the attempt number is appended to it.
+        cloud_options: keyword arguments of :func:`dom_experiments.collection.clouds.prepare_cloud`.
+        max_restarts: attempts beyond the first before giving up (``RuntimeError``).
+        on_step: called after each recorded step (e.g. a progress bar's ``update``), and with ``-k`` when an
+            attempt of ``k`` recorded steps is discarded.
+    """
+    task = env.unwrapped
+    speed, dt = task.options["joint_speed_clip"], task.control_timestep
+    for attempt in range(max_restarts + 1):
+        rng = np.random.default_rng([*seed, attempt])
+        obs, info = env.reset(seed=int(seed[-1]))
+        q, p = _state(info)
+        command = make_motion(motion, rng, q, dt, speed)
+        qs, ps, commands, clouds, nodes = [q], [p], [], [], []
+        for step in range(steps):
+            q_dot = command(step, q)
+            obs, _, _, _, info = env.step(q_dot)
+            if not bool(info["fem_converged"][0]):
+                break
+            q, p = _state(info)
+            qs.append(q)
+            ps.append(p)
+            commands.append(q_dot)
+            clouds.append(prepare_cloud(task.sponge_cloud(obs), **cloud_options))
+            nodes.append(task.sponge_sim.positions[0].astype(np.float32))
+            if on_step is not None:
+                on_step(1)
+        else:
+            return EpisodeRecord(clouds=np.stack(clouds), nodes=np.stack(nodes), q=np.stack(qs),
+                                 q_dot=np.stack(commands), p=np.stack(ps), restarts=attempt)
+        if on_step is not None:
+            on_step(-len(commands))
+    raise RuntimeError(f"the FEM did not converge in {max_restarts + 1} attempts of episode seed {seed}: "
+                       f"{task.fem_status}")
+
+
+def _state(info: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Joint positions (12,) rad and ROI features (3n,) m from an info dict."""
+    return info["q"][0].numpy().astype(np.float64), info["features"][0].numpy().astype(np.float64)

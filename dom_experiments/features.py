@@ -1,0 +1,121 @@
+"""From observations to controller features: a perception plugin plus the task's region of interest."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from dom_experiments.collection.clouds import prepare_cloud, resampled_clouds
+from perception import KeypointExtractor
+
+
+class FeatureReader:
+    """Extracts keypoints with ``extractor`` and keeps the ``n`` of them in the task's ROI as features.
+
+    The ROI is a region of the sponge fixed by the task: at the start of an episode, the ``n`` keypoints
+    matched one-to-one (minimum total distance) to the ROI's material points are chosen and kept for the
+    episode. For the oracle they are exactly the ROI's material points.
+
+    Args:
+        extractor: any perception plugin; its ``input_key`` says what it reads (the sponge's camera
+            cloud ``"point_cloud"`` or the privileged ``"material_points"``).
+        env: the task env (``env.unwrapped`` is a :class:`~dom_tasks.tasks.sponge_env.SpongeTaskEnv`).
+        num_points: camera clouds are prepared as the training data were (voxel thinning, outlier removal,
+            farthest point sampling to this many points; the paper: 2048).
+        resamples: with more than 1, the keypoints of a camera cloud are the mean over this many
+            ``num_points``-point farthest-point subsets of it from random starts
+            (:func:`~dom_experiments.collection.clouds.resampled_clouds`), one batch.
+        target_resamples: the same for the target clouds, read once per episode: their reading noise is a
+            bias that the closed loop cannot average out.
+        seed: seeds those subsets.
+    """
+
+    def __init__(self, extractor: KeypointExtractor, env, num_points: int = 2048, resamples: int = 1,
+                 target_resamples: int = 1, seed: int = 0):
+        if min(resamples, target_resamples) < 1:
+            raise ValueError(f"resamples and target_resamples must be >= 1, got {resamples}, {target_resamples}")
+        self.extractor = extractor
+        self.task = env.unwrapped
+        self.num_points = num_points
+        self.resamples = resamples
+        self.target_resamples = target_resamples
+        self.rng = np.random.default_rng(seed)
+        self.roi: np.ndarray | None = None
+
+    def keypoints(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
+        """All keypoints ``(K, 3)`` m of the current observation."""
+        if self.extractor.input_key == "material_points":
+            return self.extractor(info["material_points"][0].numpy())
+        if self.extractor.input_key != "point_cloud":
+            raise ValueError(f"unknown extractor input_key {self.extractor.input_key!r}")
+        return self.cloud_keypoints(self._camera_cloud(obs))
+
+    def _camera_cloud(self, obs: Any) -> np.ndarray:
+        cloud = self.task.sponge_cloud(obs)
+        if len(cloud) == 0:
+            raise ValueError("the camera sees no sponge point: empty point cloud")
+        return cloud
+
+    def cloud_keypoints(self, cloud: np.ndarray, resamples: int | None = None) -> np.ndarray:
+        """Keypoints ``(K, 3)`` m of a camera cloud ``(M, 3)`` m: of the prepared cloud, or the mean over
+        ``resamples`` (default ``self.resamples``) subsets from random starts."""
+        resamples = self.resamples if resamples is None else resamples
+        if resamples == 1:
+            return self.extractor(prepare_cloud(cloud, self.num_points))
+        return self.extractor(resampled_clouds(cloud, self.num_points, resamples, self.rng)).mean(axis=0)
+
+    def select_roi(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
+        """Choose the ROI keypoints from a start observation; returns their indices ``(n,)``. A tracking
+        extractor's sequence starts here (:meth:`~perception.KeypointExtractor.start_sequence`)."""
+        if self.extractor.input_key == "point_cloud":
+            self.extractor.start_sequence(prepare_cloud(self._camera_cloud(obs), self.num_points))
+        keypoints = self.keypoints(obs, info)
+        roi_points = info["features"][0].numpy().reshape(-1, 3)
+        if len(keypoints) < len(roi_points):
+            raise ValueError(f"{len(keypoints)} keypoints cannot cover {len(roi_points)} ROI points")
+        cost = np.linalg.norm(roi_points[:, None] - keypoints[None], axis=-1)
+        _, self.roi = linear_sum_assignment(cost)
+        return self.roi
+
+    def features(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
+        """Current features ``p`` ``(3n,)`` m."""
+        return self._roi(self.keypoints(obs, info))
+
+    def target_features(self, info: Mapping[str, Any], stage: int) -> np.ndarray:
+        """Target features ``p*`` ``(3n,)`` m of ``stage``, extracted from the reset info's target data."""
+        oracle = self.extractor.input_key == "material_points"
+        key = "target_material_points" if oracle else "target_clouds"
+        if key not in info:
+            raise ValueError(f"the reset info has no {key!r}: {type(self.extractor).__name__} needs it "
+                             "(target clouds need a rendering env with obs_mode='pointcloud')")
+        if oracle:
+            return self._roi(self.extractor(info[key][0][stage].numpy()))
+        return self._roi(self.cloud_keypoints(np.asarray(info[key][stage], dtype=np.float32), self.target_resamples))
+
+    def _roi(self, keypoints: np.ndarray) -> np.ndarray:
+        if self.roi is None:
+            raise RuntimeError("select_roi() must run at the episode start first")
+        return keypoints[self.roi].reshape(-1).astype(np.float64)
+
+
+def sampling_spread(reader: FeatureReader, cloud: np.ndarray, repeats: int = 8) -> tuple[float, float]:
+    """How much ``reader``'s keypoints of one camera ``cloud (M, 3)`` m depend on the points chosen from it.
+
+    Each of ``repeats`` readings gives :meth:`FeatureReader.cloud_keypoints` the cloud in a fresh random order,
+    which changes the points that voxel thinning keeps and where farthest-point sampling starts (and, with
+    ``reader.resamples > 1``, draws fresh subsets). Returns ``(spread_mm, wall_ms)``: the standard deviation
+    across readings, mean over keypoints and axes, and the median wall time of one reading.
+    """
+    if repeats < 2:
+        raise ValueError(f"repeats must be >= 2, got {repeats}")
+    readings, times = [], []
+    for _ in range(repeats):
+        shuffled = cloud[reader.rng.permutation(len(cloud))]
+        start = time.perf_counter()
+        readings.append(reader.cloud_keypoints(shuffled))
+        times.append(time.perf_counter() - start)
+    return 1e3 * float(np.std(readings, axis=0).mean()), 1e3 * float(np.median(times))

@@ -1,0 +1,54 @@
+"""Trial metrics: steady-state error, convergence time, success; and their summary over trials."""
+
+from __future__ import annotations
+
+import numpy as np
+
+STEADY_WINDOW_S = 2.0
+"""s: the steady-state error is the mean error norm over the last this-many seconds of a trial."""
+
+
+def trial_metrics(log: dict[str, np.ndarray], threshold: float) -> dict[str, float | bool | int]:
+    """Metrics of one trial log (see :class:`~dom_experiments.trial.TrialLog`).
+
+    * ``steady_state_error_cm``: mean perceived-feature error norm over the last :data:`STEADY_WINDOW_S`.
+    * ``true_steady_state_error_cm``: the same for the ground-truth ROI error (what the env scores).
+    * ``convergence_time_s``: the first time after which the error norm stays below ``threshold`` m until
+      the end, in the final stage (NaN if it never does).
+    * ``success``: the task's success at the end of the trial; ``perceived_success``: the same by the paper's
+      protocol (perceived features, see :class:`~dom_experiments.trial.TrialLog`) on at least half the
+      steps of the last :data:`STEADY_WINDOW_S` (a noisy perceived error crosses the threshold back and forth,
+      so one step would be a coin toss); ``bound_violations``: total count.
+    """
+    t, norm = log["t"], log["error_norm"]
+    dt = t[1] - t[0] if len(t) > 1 else 0.1
+    window = max(1, int(round(STEADY_WINDOW_S / dt)))
+    final_stage = log["stage"] == log["stage"][-1]
+    above = np.flatnonzero((norm >= threshold) | ~final_stage)
+    converged_at = 0 if len(above) == 0 else above[-1] + 1
+    return {
+        "steps": int(len(t)),
+        "duration_s": float(t[-1] + dt),
+        "steady_state_error_cm": float(norm[-window:].mean() * 100),
+        "true_steady_state_error_cm": float(log["true_error_norm"][-window:].mean() * 100),
+        "convergence_time_s": float(t[converged_at]) if converged_at < len(t) else float("nan"),
+        "success": bool(log["success"][-1]),
+        "perceived_success": bool(np.mean(log["perceived_success"][-window:]) >= 0.5),
+        "final_stage": int(log["stage"][-1]),
+        "bound_violations": int(log["violations"].sum()),
+    }
+
+
+def summarize(metrics: list[dict]) -> dict[str, dict[str, float]]:
+    """Mean and std of each numeric metric over trials (NaNs ignored), and the success rate; {} if none."""
+    if not metrics:
+        return {}
+    summary: dict[str, dict[str, float]] = {}
+    for key in ("steady_state_error_cm", "true_steady_state_error_cm", "convergence_time_s", "bound_violations"):
+        values = np.array([m[key] for m in metrics], dtype=float)
+        finite = values[np.isfinite(values)]
+        summary[key] = {"mean": float(finite.mean()) if len(finite) else float("nan"),
+                        "std": float(finite.std()) if len(finite) else float("nan"), "n": int(len(finite))}
+    for key in ("success", "perceived_success"):
+        summary[f"{key}_rate"] = {"mean": float(np.mean([m.get(key, False) for m in metrics])), "n": len(metrics)}
+    return summary

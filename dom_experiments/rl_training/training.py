@@ -1,0 +1,151 @@
+"""Train an SB3 policy (PPO or SAC) on a sponge task's features; resumable; what ``tools/train_rl.py`` calls.
+
+A run directory holds::
+
+    train_rl.yaml                    the resolved config (a resumed run must match, except total_timesteps)
+    checkpoints/step_<N>/            every ``checkpoint_every`` steps and at the end (see rl_checkpoint)
+    best/                            the checkpoint with the best mean evaluation return so far
+    final/                           the checkpoint at the end of training
+    sessions/<k>_from_<N>/           per launch: monitor/ (training episodes), eval/evaluations.npz
+    tensorboard/                     SB3's TensorBoard logs
+    learning_curve.png
+
+Launching :func:`train_policy` on a directory with checkpoints continues from the latest one (model,
+VecNormalize statistics, SAC's replay buffer) up to ``total_timesteps``. Environments: one ManiSkill CPU env
+per process (``SubprocVecEnv``; ``DummyVecEnv`` for one env), the evaluation env in this process.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+from stable_baselines3.common.callbacks import EvalCallback, EveryNTimesteps
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
+
+from control_plugins.rl.checkpoint import ALGORITHMS, MODEL, NORMALIZATION, REPLAY_BUFFER, PolicyMetadata
+from dom_experiments.rl_training.callbacks import SaveCheckpointCallback, save_model_checkpoint
+from dom_experiments.rl_training.curves import best_eval_return, learning_curve_figure, session_dirs
+from dom_experiments.rl_training.env import make_feature_env
+
+CONFIG = "train_rl.yaml"
+RESUMABLE_KEYS = ("total_timesteps", "progress")
+"""Config keys a resumed run may change."""
+EVAL_SEED_OFFSET = 10_000
+"""Evaluation episodes use seeds ``seed + EVAL_SEED_OFFSET + i``, apart from the training envs' seeds."""
+STEP_DIR = re.compile(r"^step_(\d+)$")
+
+
+def train_policy(cfg: Mapping[str, Any], run_dir: str | Path) -> Path:
+    """Train per ``cfg`` (the resolved ``configs/train_rl.yaml``) into ``run_dir``; returns ``final/``.
+
+    ``cfg`` keys: ``task`` and ``perception`` groups, ``algo`` (``ppo`` | ``sac``) with its SB3 keyword
+    arguments under ``cfg[algo]``, ``seed``, ``total_timesteps``, ``n_envs``, ``env_kwargs`` (override the
+    task's), ``max_episode_steps``, ``normalize`` (VecNormalize's norm_obs, norm_reward, clip_obs,
+    clip_reward), ``checkpoint_every``, ``save_replay_buffer``, ``eval`` (every, episodes, deterministic),
+    ``device``, ``verbose``.
+    """
+    run_dir = Path(run_dir)
+    algo = cfg["algo"]
+    if algo not in ALGORITHMS:
+        raise ValueError(f"algo must be one of {sorted(ALGORITHMS)}, got {algo!r}")
+    if cfg["n_envs"] < 1 or cfg["total_timesteps"] < 1:
+        raise ValueError(f"n_envs and total_timesteps must be >= 1, got {cfg['n_envs']}, {cfg['total_timesteps']}")
+    _check_same_run(cfg, run_dir)
+    resume = latest_checkpoint(run_dir)
+    start = 0 if resume is None else int(STEP_DIR.match(resume.name).group(1))
+    session = run_dir / "sessions" / f"{len(session_dirs(run_dir)):03d}_from_{start:09d}"
+    envs = _vec_env(cfg, cfg["n_envs"], cfg["seed"], session / "monitor")
+    train_env = VecNormalize.load(str(resume / NORMALIZATION), envs) if resume else \
+        VecNormalize(envs, gamma=cfg[algo].get("gamma", 0.99), **cfg["normalize"])
+    eval_env = VecNormalize(_vec_env(cfg, 1, cfg["seed"] + EVAL_SEED_OFFSET, session / "eval"),
+                            training=False, norm_reward=False, clip_obs=cfg["normalize"]["clip_obs"])
+    try:
+        tensorboard = str(run_dir / "tensorboard")
+        model = _load(cfg, resume, train_env, tensorboard) if resume else _new(cfg, train_env, tensorboard)
+        metadata = PolicyMetadata(algo=algo, num_timesteps=start, speed_limit=train_env.get_attr("speed_limit")[0],
+                                  observation_size=train_env.observation_space.shape[0],
+                                  env_id=cfg["task"]["env_id"], perception=cfg["perception"]["name"])
+        callbacks = _callbacks(cfg, run_dir, session, metadata, eval_env, model.num_timesteps)
+        remaining = cfg["total_timesteps"] - model.num_timesteps
+        if remaining > 0:
+            try:
+                model.learn(remaining, callback=callbacks, reset_num_timesteps=resume is None, tb_log_name=algo)
+            finally:  # keep what was learnt when interrupted, too
+                save_model_checkpoint(_step_dir(run_dir, model.num_timesteps), model, metadata, _replay(cfg))
+        final = save_model_checkpoint(run_dir / "final", model, metadata)
+    finally:
+        train_env.close()
+        eval_env.close()
+    learning_curve_figure(run_dir, f"{cfg['task']['name']} / {cfg['perception']['name']} / {algo.upper()}")
+    return final
+
+
+def latest_checkpoint(run_dir: str | Path) -> Path | None:
+    """The checkpoint directory with the most steps under ``run_dir/checkpoints``, or None."""
+    found = [(int(m.group(1)), p) for p in Path(run_dir, "checkpoints").glob("step_*") if (m := STEP_DIR.match(p.name))
+             and (p / MODEL).exists() and (p / NORMALIZATION).exists()]
+    return max(found)[1] if found else None
+
+
+def _vec_env(cfg: Mapping[str, Any], n_envs: int, seed: int, monitor_dir: Path) -> VecEnv:
+    env_kwargs = dict(env_id=cfg["task"]["env_id"], env_kwargs={**cfg["task"]["env_kwargs"], **cfg["env_kwargs"]},
+                      perception_cfg=cfg["perception"], max_episode_steps=cfg["max_episode_steps"])
+    monitor_dir.mkdir(parents=True, exist_ok=True)
+    return make_vec_env(make_feature_env, n_envs, seed, env_kwargs=env_kwargs, monitor_dir=str(monitor_dir),
+                        monitor_kwargs=dict(info_keywords=("is_success",)),
+                        vec_env_cls=SubprocVecEnv if n_envs > 1 else DummyVecEnv)
+
+
+def _new(cfg: Mapping[str, Any], env: VecNormalize, tensorboard: str):
+    return ALGORITHMS[cfg["algo"]]("MlpPolicy", env, seed=cfg["seed"], device=cfg["device"], verbose=cfg["verbose"],
+                                   tensorboard_log=tensorboard, **cfg[cfg["algo"]])
+
+
+def _load(cfg: Mapping[str, Any], checkpoint: Path, env: VecNormalize, tensorboard: str):
+    model = ALGORITHMS[cfg["algo"]].load(checkpoint / MODEL, env=env, device=cfg["device"], tensorboard_log=tensorboard)
+    if (checkpoint / REPLAY_BUFFER).exists():
+        model.load_replay_buffer(checkpoint / REPLAY_BUFFER)
+    print(f"resuming from {checkpoint} at {model.num_timesteps} steps")
+    return model
+
+
+def _callbacks(cfg, run_dir: Path, session: Path, metadata: PolicyMetadata, eval_env: VecNormalize,
+               start: int) -> list:
+    periodic = SaveCheckpointCallback(lambda steps: _step_dir(run_dir, steps), metadata, replay_buffer=_replay(cfg))
+    best = SaveCheckpointCallback(lambda _: run_dir / "best", metadata)
+    evaluation = EvalCallback(eval_env, n_eval_episodes=cfg["eval"]["episodes"],
+                              eval_freq=max(cfg["eval"]["every"] // cfg["n_envs"], 1), log_path=str(session / "eval"),
+                              deterministic=cfg["eval"]["deterministic"], callback_on_new_best=best,
+                              verbose=cfg["verbose"])
+    evaluation.best_mean_reward = best_eval_return(run_dir)  # a resumed run keeps its best
+    every = EveryNTimesteps(cfg["checkpoint_every"], periodic)
+    every.last_time_trigger = start  # counts from the resumed step
+    return [every, evaluation]
+
+
+def _replay(cfg: Mapping[str, Any]) -> bool:
+    """Whether checkpoints hold the replay buffer (SAC, for resuming)."""
+    return cfg["algo"] == "sac" and cfg["save_replay_buffer"]
+
+
+def _step_dir(run_dir: Path, steps: int) -> Path:
+    return run_dir / "checkpoints" / f"step_{steps:09d}"
+
+
+def _check_same_run(cfg: Mapping[str, Any], run_dir: Path) -> None:
+    """Write the config, or check that a resumed run directory was trained with the same one."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    path = run_dir / CONFIG
+    fixed = {k: v for k, v in cfg.items() if k not in RESUMABLE_KEYS}
+    if path.exists():
+        before = {k: v for k, v in yaml.safe_load(path.read_text()).items() if k not in RESUMABLE_KEYS}
+        if before != fixed:
+            changed = sorted(k for k in set(before) | set(fixed) if before.get(k) != fixed.get(k))
+            raise ValueError(f"{run_dir} was trained with another config (differs in {', '.join(changed)}); "
+                             "resume with the same overrides, or start a new run directory")
+    path.write_text(yaml.safe_dump(dict(cfg), sort_keys=True))

@@ -1,0 +1,156 @@
+"""Run an experiment: N seeded trials of one task + perception + controller; logs, metrics, figures, summary.
+
+Layout of a run directory (new per run; an existing one is only ever resumed, never overwritten)::
+
+    experiment.yaml          the resolved config
+    trial_000_seed0/         log.npz, metrics.json, error_norm.png, trajectories.png, axis_errors.png
+                             (or error.txt if the trial crashed)
+    summary.json, summary.md
+"""
+
+from __future__ import annotations
+
+import json
+import traceback
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import yaml
+from mani_skill.utils.registration import REGISTERED_ENVS
+from tqdm import tqdm
+
+import control_plugins
+import dom_tasks.envs  # noqa: F401  (registers the tasks)
+import perception
+from dom_experiments.features import FeatureReader
+from dom_experiments.figures import trial_figures
+from dom_experiments.metrics import STEADY_WINDOW_S, summarize, trial_metrics
+from dom_experiments.trial import env_stage_switch, run_trial
+
+
+def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True) -> dict:
+    """Run ``cfg["trials"]`` trials (seeds ``cfg["seed"] + i``) into ``run_dir``; returns the summary.
+
+    ``cfg`` is the resolved experiment config (task, perception, controller groups plus ``seed``,
+    ``trials``, ``duration_s``, ``hold_s``, ``calibration`` with ``samples`` and ``hold_steps``,
+    ``cloud_resamples``, ``target_resamples``, ``stage_switch``). Finished trials found in ``run_dir`` (their
+    ``metrics.json``) are kept and skipped; a trial that raises is recorded in ``error.txt`` and the others go on.
+    """
+    extractor = perception.make(cfg["perception"])
+    if extractor.untrained:
+        raise ValueError(f"perception={cfg['perception']['name']} has no trained weights: pass "
+                         "perception.weights=<extractor.pt> (models/perception/ holds the committed ones; "
+                         "tools/train_perception.py makes more)")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    _check_same_experiment(cfg, run_dir / "experiment.yaml")
+    task_cfg = cfg["task"]
+    env = gym.make(task_cfg["env_id"], **task_cfg["env_kwargs"], stage_switch=env_stage_switch(cfg["stage_switch"]))
+    threshold = env.unwrapped.task_spec.success_threshold
+    results = []
+    try:
+        for index in tqdm(range(cfg["trials"]), desc="trials", disable=not progress):
+            seed = cfg["seed"] + index
+            trial_dir = run_dir / f"trial_{index:03d}_seed{seed}"
+            done = trial_dir / "metrics.json"
+            if done.exists():
+                results.append(json.loads(done.read_text()))
+                continue
+            trial_dir.mkdir(exist_ok=True)
+            (trial_dir / "error.txt").unlink(missing_ok=True)
+            try:
+                reader = FeatureReader(extractor, env, resamples=cfg["cloud_resamples"],
+                                       target_resamples=cfg["target_resamples"], seed=seed)
+                log = run_trial(env, reader, control_plugins.make(cfg["controller"]),
+                                seed, cfg["duration_s"], cfg["hold_s"], cfg["calibration"], progress,
+                                cfg["stage_switch"])
+            except Exception:  # a crash in one trial is recorded; the rest go on
+                (trial_dir / "error.txt").write_text(traceback.format_exc())
+                results.append({"seed": seed, "failed": True, "success": False})
+                continue
+            np.savez_compressed(trial_dir / "log.npz", **log)
+            metrics = {"seed": seed, **trial_metrics(log, threshold)}
+            title = f"{task_cfg['name']} / {cfg['perception']['name']} / {cfg['controller']['name']}, seed {seed}"
+            metrics["figures"] = [str(p) for p in trial_figures(log, trial_dir, title)]
+            done.write_text(json.dumps(metrics, indent=2))
+            results.append(metrics)
+    finally:
+        env.close()
+    summary = {"trials": results, "summary": summarize([r for r in results if not r.get("failed")]),
+               "failed": sum(bool(r.get("failed")) for r in results)}
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    (run_dir / "summary.md").write_text(summary_table(cfg, summary))
+    return summary
+
+
+def rescore(run_dir: Path) -> tuple[dict, str]:
+    """Recompute every finished trial's metrics of ``run_dir`` from its ``log.npz`` with the current
+    :func:`trial_metrics` (after a metric's definition changed); returns the summary and its table (crashed
+    trials, those with an ``error.txt``, are counted). Writes nothing: the run's own files stay as they were
+    scored."""
+    path = run_dir / "experiment.yaml"
+    if not path.is_file():
+        raise FileNotFoundError(f"{run_dir} is not a run directory (no experiment.yaml)")
+    cfg = yaml.safe_load(path.read_text())
+    threshold = REGISTERED_ENVS[cfg["task"]["env_id"]].cls.task_spec.success_threshold
+    results = []
+    for log_path in sorted(run_dir.glob("trial_*_seed*/log.npz")):
+        seed = int(log_path.parent.name.rpartition("_seed")[2])
+        log = dict(np.load(log_path))
+        if "perceived_success" not in log:
+            raise ValueError(f"{log_path} predates the paper-protocol success (no perceived_success column)")
+        results.append({"seed": seed, **trial_metrics(log, threshold)})
+    failed = sum(1 for error in run_dir.glob("trial_*_seed*/error.txt"))
+    summary = {"trials": results, "summary": summarize(results), "failed": failed}
+    return summary, summary_table(cfg, summary)
+
+
+def summary_table(cfg: Mapping[str, Any], summary: dict) -> str:
+    """A Markdown table of the trials and their mean +- std."""
+    rows = ["| seed | steady-state error (cm) | true error (cm) | convergence (s) | success | success, paper protocol "
+            "| violations |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in summary["trials"]:
+        if r.get("failed"):
+            rows.append(f"| {r['seed']} | crashed (see error.txt) | | | no | no | |")
+            continue
+        rows.append(f"| {r['seed']} | {r['steady_state_error_cm']:.2f} | {r['true_steady_state_error_cm']:.2f} | "
+                    f"{r['convergence_time_s']:.1f} | {_yes(r['success'])} | {_yes(r.get('perceived_success'))} | "
+                    f"{r['bound_violations']} |")
+    s = summary["summary"]
+    if s:
+        error, true, time = (s[k] for k in ("steady_state_error_cm", "true_steady_state_error_cm",
+                                            "convergence_time_s"))
+        rows.append(f"| mean +- std | {error['mean']:.2f} +- {error['std']:.2f} "
+                    f"| {true['mean']:.2f} +- {true['std']:.2f} "
+                    f"| {time['mean']:.1f} +- {time['std']:.1f} (n={time['n']}) "
+                    f"| {100 * s['success_rate']['mean']:.0f} % | {100 * s['perceived_success_rate']['mean']:.0f} % "
+                    f"| {s['bound_violations']['mean']:.1f} |")
+    head = (f"{cfg['task']['name']} / {cfg['perception']['name']} / {cfg['controller']['name']}: "
+            f"{len(summary['trials'])} trials, {summary['failed']} crashed\n\n")
+    foot = ("\nsuccess: ground-truth ROI error below the threshold and the task's check (Task A: marker seen); "
+            "paper protocol: the perceived feature error instead of the ground truth, on at least half of the last "
+            f"{STEADY_WINDOW_S:g} s.\n")
+    return head + "\n".join(rows) + "\n" + foot
+
+
+def _yes(flag: bool | None) -> str:
+    return "yes" if flag else "no"
+
+
+def _check_same_experiment(cfg: Mapping[str, Any], path: Path) -> None:
+    """Write the config, or check that a resumed run directory holds the same experiment."""
+    text = yaml.safe_dump(_plain(cfg), sort_keys=True)
+    if path.exists() and path.read_text() != text:
+        raise ValueError(f"{path.parent} holds a different experiment (see {path}): resume it with the same "
+                         "overrides, or start a new run directory")
+    path.write_text(text)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value

@@ -1,0 +1,118 @@
+"""One trial: reset with a seed, calibrate if the controller needs it, run the closed loop, log every step."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from tqdm import tqdm
+
+from control_plugins import Controller, ControlObservation
+from dom_experiments.env_calibration import calibrate
+from dom_experiments.features import FeatureReader
+
+SETTLED_M = 1e-3
+"""m: a trial may end early only once its error norm varies by less than this over ``hold_s``."""
+
+LOG_KEYS = ("t", "q", "q_dot", "p", "p_star", "e", "error_norm", "true_error_norm", "bound", "stage",
+            "violations", "success", "perceived_success")
+
+
+@dataclass
+class TrialLog:
+    """Per-step arrays of a trial (``T`` control steps).
+
+    ``t (T,)`` s since the episode start; ``q, q_dot (T, 12)`` rad, rad/s; ``p, p_star, e (T, 3n)`` m;
+    ``error_norm (T,)`` m (perceived features); ``true_error_norm (T,)`` m (ground-truth ROI, from the
+    env); ``bound (T, 3n)`` m (the controller's upper bound, NaN if it has none); ``stage (T,)``;
+    ``violations (T,)`` bound components violated; ``success (T,)`` the env's task success (ground-truth ROI
+    error below the task's threshold, plus the task's own check: Task A's marker seen); ``perceived_success (T,)``
+    the paper's protocol, which has no ground truth: the *perceived* feature error below the threshold in the
+    last stage, plus the same task check.
+    """
+
+    columns: dict[str, list] = field(default_factory=lambda: {key: [] for key in LOG_KEYS})
+
+    def append(self, **row) -> None:
+        for key in LOG_KEYS:
+            self.columns[key].append(row[key])
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {key: np.asarray(values) for key, values in self.columns.items()}
+
+
+_ENV_STAGE_SWITCH = {"perceived": "external", "ground_truth": "ground_truth"}
+
+
+def env_stage_switch(stage_switch: str) -> str:
+    """The env's ``stage_switch`` option that a trial's ``stage_switch`` needs (ValueError if unknown)."""
+    if stage_switch not in _ENV_STAGE_SWITCH:
+        raise ValueError(f"stage_switch must be one of {tuple(_ENV_STAGE_SWITCH)}, got {stage_switch!r}")
+    return _ENV_STAGE_SWITCH[stage_switch]
+
+
+def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, duration_s: float, hold_s: float,
+              calibration: Mapping[str, int], progress: bool = True,
+              stage_switch: str = "perceived") -> dict[str, np.ndarray]:
+    """Run one closed-loop episode; returns the :class:`TrialLog` arrays.
+
+    ``calibration`` holds :func:`calibrate`'s ``samples`` and ``hold_steps`` (used if the controller needs it).
+    ``stage_switch``: ``"perceived"`` ends a stage once the perceived feature error is below the task's
+    threshold (the paper's protocol; the env must be made with ``stage_switch="external"``), ``"ground_truth"``
+    leaves it to the env's ground-truth ROI error (the env's default ``stage_switch``).
+
+    The episode ends after ``duration_s`` s, or once the task has succeeded for ``hold_s`` s in a row with
+    the feature error settled (its norm varying by less than :data:`SETTLED_M` over that time).
+    """
+    task = env.unwrapped
+    expected = env_stage_switch(stage_switch)
+    if task.options["stage_switch"] != expected:
+        raise ValueError(f"stage_switch={stage_switch!r} needs the env made with stage_switch={expected!r}, "
+                         f"not {task.options['stage_switch']!r}")
+    obs, info = env.reset(seed=seed)
+    reader.select_roi(obs, info)
+    if controller.needs_calibration:
+        controller.calibrate(calibrate(env, reader, calibration["samples"], calibration["hold_steps"], seed=seed))
+        obs, info = env.reset(seed=seed)
+        reader.select_roi(obs, info)
+    targets = [reader.target_features(info, stage) for stage in range(len(task.targets))]
+    dt = task.control_timestep
+    threshold, last_stage = task.task_spec.success_threshold, len(task.targets) - 1
+    stage, stage_start, held = 0, 0, 0  # stage_start: the step index the current stage began at
+    controller.reset({"stage": stage})
+    log = TrialLog()
+    steps = int(round(duration_s / dt))
+    for step in tqdm(range(steps), desc=f"seed {seed}", leave=False, disable=not progress):
+        t = step * dt
+        p = reader.features(obs, info)
+        control = ControlObservation(t=(step - stage_start) * dt, dt=dt, q=info["q"][0].numpy(), p=p,
+                                     p_star=targets[stage], stage=stage)
+        q_dot = controller.act(control)
+        diagnostics = getattr(controller, "last_info", {})
+        bound = diagnostics.get("bound", np.full(p.shape, np.nan))
+        error_norm = float(np.linalg.norm(control.error))
+        log.append(t=t, q=control.q, q_dot=q_dot, p=p, p_star=control.p_star, e=control.error,
+                   error_norm=error_norm, true_error_norm=float(info["error_norm"][0]),
+                   bound=bound, stage=stage, violations=int(diagnostics.get("bound_violation", 0)),
+                   success=bool(info["success"][0]),
+                   perceived_success=stage == last_stage and error_norm < threshold and _task_check(task, info))
+        if stage_switch == "perceived" and stage < last_stage and error_norm < threshold:
+            task.advance_stage()
+        obs, _, _, _, info = env.step(q_dot)
+        if int(info["stage"][0]) != stage:
+            stage, stage_start = int(info["stage"][0]), step + 1
+            controller.reset({"stage": stage})
+        held = held + 1 if bool(info["success"][0]) else 0
+        recent = log.columns["error_norm"][-max(1, int(round(hold_s / dt))):]
+        if held * dt >= hold_s and max(recent) - min(recent) < SETTLED_M:
+            break
+    return log.arrays()
+
+
+def _task_check(task, info) -> bool:
+    """The task's own success check (Task A: the marker seen) on the current state. The env already ran it
+    when the ground-truth error was below the threshold: reuse that instead of rendering the camera again."""
+    if bool(info["stage_success"][0]):
+        return bool(info["success"][0])
+    return task.task_success(True)

@@ -1,0 +1,141 @@
+"""Self-supervised training of a :class:`LearnedExtractor` on a set of point clouds: resumable, logged.
+
+:func:`train` runs ``TrainConfig.steps`` optimiser steps on shuffled mini-batches (a fresh permutation per
+epoch, drawn from ``seed`` and the epoch number, so a resumed run sees exactly the batches an uninterrupted one
+would). A run directory holds:
+
+* ``checkpoint.pt`` — network and optimiser state, step and loss history, written every ``checkpoint_every``
+  steps and at the end; :func:`train` resumes from it when it exists;
+* ``log.csv`` — step, training seconds so far (summed over resumed sessions) and loss terms every
+  ``log_every`` steps;
+* ``extractor.pt`` — the trained extractor (:meth:`LearnedExtractor.save`, with the dataset hash), at the end.
+
+With ``time_limit_s`` a session stops after that many seconds of training, checkpoints and writes
+``extractor.pt`` from the step it reached; rerunning resumes towards ``steps``.
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from perception.common.learned import LearnedExtractor
+
+OPTIMISERS = {"adam": torch.optim.Adam, "adadelta": torch.optim.Adadelta}
+
+
+@dataclass
+class TrainConfig:
+    """Training settings.
+
+    Attributes:
+        steps: optimiser steps in total (a resumed run continues up to this number).
+        batch_size: clouds per step (at least 2: the networks use BatchNorm).
+        optimiser: ``"adam"`` or ``"adadelta"`` (Key-Grid's code: Adadelta, lr 0.1).
+        lr: learning rate.
+        seed: seeds the batch order (seed torch before building the extractor for reproducible weights).
+        checkpoint_every, log_every: in steps.
+        device: ``"auto"`` (CUDA when present), ``"cpu"`` or ``"cuda"``.
+        progress: show a progress bar with the loss.
+        time_limit_s: stop this session after this many seconds of training (None: run to ``steps``).
+    """
+
+    steps: int = 2000
+    batch_size: int = 8
+    optimiser: str = "adam"
+    lr: float = 1e-3
+    seed: int = 0
+    checkpoint_every: int = 100
+    log_every: int = 10
+    device: str = "auto"
+    progress: bool = True
+    time_limit_s: float | None = None
+
+
+def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config: TrainConfig,
+          run_dir: str | Path, dataset_hash: str | None = None) -> list[dict[str, float]]:
+    """Train ``extractor`` in place on ``clouds (S, N, 3)`` (metres); returns the logged history.
+
+    Resumes from ``run_dir/checkpoint.pt`` if present (its extractor config, dataset hash and training config
+    other than ``steps``/``progress``/``device``/``time_limit_s`` must match; the weights in it replace
+    ``extractor``'s).
+    """
+    run_dir = Path(run_dir)
+    clouds = torch.as_tensor(np.asarray(clouds, dtype=np.float32))
+    if clouds.ndim != 3 or clouds.shape[-1] != 3:
+        raise ValueError(f"clouds must be (S, N, 3), got {tuple(clouds.shape)}")
+    if config.batch_size < 2:
+        raise ValueError(f"batch_size must be at least 2 (BatchNorm), got {config.batch_size}")
+    if len(clouds) < config.batch_size:
+        raise ValueError(f"{len(clouds)} clouds are fewer than one batch of {config.batch_size}")
+    if config.time_limit_s is not None and config.time_limit_s <= 0:
+        raise ValueError(f"time_limit_s must be positive (or None), got {config.time_limit_s}")
+    if config.optimiser not in OPTIMISERS:
+        raise ValueError(f"unknown optimiser {config.optimiser!r}; choose from {sorted(OPTIMISERS)}")
+    device = torch.device("cuda" if config.device == "auto" and torch.cuda.is_available()
+                          else "cpu" if config.device == "auto" else config.device)
+
+    checkpoint_path = run_dir / "checkpoint.pt"
+    session_only = ("steps", "progress", "device", "time_limit_s")
+    identity = {"plugin": extractor.plugin_name, "config": extractor.config, "dataset_hash": dataset_hash,
+                "training": {k: v for k, v in asdict(config).items() if k not in session_only}}
+    extractor.net.to(device)
+    optimiser = OPTIMISERS[config.optimiser](extractor.net.parameters(), lr=config.lr)
+    step, history, elapsed = 0, [], 0.0
+    if checkpoint_path.exists():
+        state = torch.load(checkpoint_path, map_location=device, weights_only=True)
+        if state["identity"] != identity:
+            raise ValueError(f"{checkpoint_path} belongs to a different run: {state['identity']} != {identity}")
+        extractor.net.load_state_dict(state["net"])
+        optimiser.load_state_dict(state["optimiser"])
+        step, history, elapsed = state["step"], state["history"], state["elapsed_s"]
+
+    batches_per_epoch = len(clouds) // config.batch_size
+    extractor.net.train()
+    session_start, session_elapsed = time.perf_counter(), elapsed
+    with tqdm(total=config.steps, initial=step, disable=not config.progress, desc=extractor.plugin_name) as bar:
+        while step < config.steps:
+            epoch, position = divmod(step, batches_per_epoch)
+            order = torch.randperm(len(clouds), generator=torch.Generator().manual_seed(config.seed * 100_003 + epoch))
+            batch = clouds[order[position * config.batch_size:(position + 1) * config.batch_size]].to(device)
+            losses = extractor.losses(batch)
+            if not torch.isfinite(losses["loss"]):
+                raise FloatingPointError(f"{extractor.plugin_name}: loss is {losses['loss'].item()} at step {step}")
+            optimiser.zero_grad(set_to_none=True)
+            losses["loss"].backward()
+            optimiser.step()
+            step += 1
+            elapsed = session_elapsed + time.perf_counter() - session_start
+            out_of_time = config.time_limit_s is not None and elapsed - session_elapsed >= config.time_limit_s
+            bar.update(1)
+            bar.set_postfix(loss=f"{losses['loss'].item():.4f}")
+            if step % config.log_every == 0 or step == config.steps or out_of_time:
+                history.append({"step": step, "elapsed_s": elapsed, **{k: v.item() for k, v in losses.items()}})
+            if step % config.checkpoint_every == 0 or step == config.steps or out_of_time:
+                _write_checkpoint(checkpoint_path, identity, extractor, optimiser, step, history, elapsed)
+            if out_of_time:
+                break
+    extractor.net.eval()
+    extractor.untrained = False
+    extractor.save(run_dir / "extractor.pt", dataset_hash=dataset_hash)
+    return history
+
+
+def _write_checkpoint(path: Path, identity: dict, extractor: LearnedExtractor, optimiser: torch.optim.Optimizer,
+                      step: int, history: list[dict[str, float]], elapsed_s: float) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state = {"identity": identity, "net": extractor.net.state_dict(), "optimiser": optimiser.state_dict(),
+             "step": step, "history": history, "elapsed_s": elapsed_s}
+    torch.save(state, path.with_suffix(".tmp"))
+    path.with_suffix(".tmp").replace(path)  # atomic: an interrupted write leaves the previous checkpoint
+    if history:
+        with (path.parent / "log.csv").open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(history[0]))
+            writer.writeheader()
+            writer.writerows(history)
