@@ -6,6 +6,7 @@ import numpy as np
 
 from control_plugins.common.calibration import CalibrationData, collect_calibration
 from dom_experiments.features import FeatureReader
+from dom_tasks.common.joints import NUM_JOINTS
 
 
 def calibrate(env, reader: FeatureReader, num_samples: int = 100, hold_steps: int = 1,
@@ -22,7 +23,7 @@ def calibrate(env, reader: FeatureReader, num_samples: int = 100, hold_steps: in
         obs, _, _, _, info = env.step(q_dot)
         return info["q"][0].numpy().astype(np.float64), reader.features(obs, info)
 
-    obs, _, _, _, info = env.step(np.zeros(12))  # a null step: the observation and info of the start
+    obs, _, _, _, info = env.step(np.zeros(NUM_JOINTS))  # a null step: the observation and info of the start
     q0, p0 = info["q"][0].numpy().astype(np.float64), reader.features(obs, info)
     speed = task.options["joint_speed_clip"]
     return collect_calibration(step, q0, p0, dt=task.control_timestep, num_samples=num_samples, speed=speed,

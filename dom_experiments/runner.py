@@ -29,6 +29,7 @@ from dom_experiments.features import FeatureReader
 from dom_experiments.figures import trial_figures
 from dom_experiments.metrics import STEADY_WINDOW_S, summarize, trial_metrics
 from dom_experiments.trial import env_stage_switch, run_trial
+from dom_tasks.common.plain import plain
 
 
 def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True) -> dict:
@@ -141,16 +142,8 @@ def _yes(flag: bool | None) -> str:
 
 def _check_same_experiment(cfg: Mapping[str, Any], path: Path) -> None:
     """Write the config, or check that a resumed run directory holds the same experiment."""
-    text = yaml.safe_dump(_plain(cfg), sort_keys=True)
+    text = yaml.safe_dump(plain(cfg), sort_keys=True)
     if path.exists() and path.read_text() != text:
         raise ValueError(f"{path.parent} holds a different experiment (see {path}): resume it with the same "
                          "overrides, or start a new run directory")
     path.write_text(text)
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    return value

@@ -14,10 +14,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from dom_tasks.common.joints import NUM_JOINTS
+
 if TYPE_CHECKING:
     from control_plugins.common.calibration import CalibrationData
 
-NUM_JOINTS = 12
 
 
 def _vector(name: str, value: Any, size: int | None = None) -> np.ndarray:

@@ -18,6 +18,8 @@ from collections.abc import Callable
 
 import torch
 
+from dom_tasks.common.joints import NUM_JOINTS
+
 Predictor = Callable[[torch.Tensor], torch.Tensor]
 
 
@@ -38,7 +40,7 @@ class MPPIPlanner:
 
     def __init__(
         self,
-        num_joints: int = 12,
+        num_joints: int = NUM_JOINTS,
         horizon: int = 8,
         samples: int = 256,
         noise: float = 0.015,

@@ -37,6 +37,7 @@ from tqdm import tqdm
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 from control_plugins.gdoom.motion_data import MotionSequences
 from dom_experiments.collection.episodes import EpisodeRecord, record_episode
+from dom_tasks.common.plain import plain
 from perception.common.dataset import CloudDataset
 
 
@@ -121,7 +122,7 @@ def _finished(out_dir: Path, spec: SetSpec, config: CollectionConfig) -> bool:
     meta = out_dir / f"{spec.name}.json"
     if not meta.exists():
         return False
-    if json.loads(meta.read_text())["generating_config"] != _plain(config.generating_config(spec)):
+    if json.loads(meta.read_text())["generating_config"] != plain(config.generating_config(spec)):
         raise FileExistsError(f"{meta.with_suffix('.npz')} exists with another generating config; it is never "
                               "overwritten: collect into another directory")
     return True
@@ -131,7 +132,7 @@ def _collect_set(env, config: CollectionConfig, spec: SetSpec, out_dir: Path, ep
                  progress: bool) -> dict[str, Any]:
     partial = out_dir / f"{spec.name}.partial"
     partial.mkdir(exist_ok=True)
-    generating = _plain(config.generating_config(spec))
+    generating = plain(config.generating_config(spec))
     meta = partial / "config.json"
     if meta.exists() and json.loads(meta.read_text()) != generating:
         raise ValueError(f"{partial} holds episodes of another config: collect into another directory or delete it")
@@ -178,8 +179,3 @@ def _merge(task, records: list[EpisodeRecord], spec: SetSpec, generating: dict[s
                            material_points=np.concatenate([r.nodes for r in records]), config=meta,
                            sequence=sequence, rest_material_points=task.mesh.vertices.astype(np.float32))
     dataset.save(out_dir / spec.name)
-
-
-def _plain(value: Any) -> Any:
-    """``value`` as it reads back from JSON (tuples become lists)."""
-    return json.loads(json.dumps(value))

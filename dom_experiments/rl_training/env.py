@@ -28,7 +28,7 @@ import perception
 from control_plugins.common.controller import ControlObservation
 from control_plugins.rl.features import joint_velocities, observation_size, policy_observation
 from dom_experiments.features import FeatureReader
-from dom_tasks.agents.dual_arm import DUAL_ARM_DOF
+from dom_tasks.common.joints import NUM_JOINTS
 
 INFO_KEYS = ("error_norm", "stage", "success", "fem_converged", "clipped_actions")
 
@@ -63,7 +63,7 @@ class FeatureObservationEnv(gym.Wrapper):
         self.speed_limit = float(self.task.options["joint_speed_clip"])
         size = observation_size(3 * self.task.task_spec.roi_size)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float32)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (DUAL_ARM_DOF,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (NUM_JOINTS,), np.float32)
         self.targets: list[np.ndarray] = []
         self.stage, self.stage_start = 0, 0.0
 

@@ -12,7 +12,6 @@ from dom_tasks.vulkan import configure_process
 configure_process()  # before sapien is imported
 from dom_tasks.agents.dual_arm import (
     ARM_NAMES,
-    DUAL_ARM_DOF,
     DualArmLayout,
     FlatDualArmAction,
     action_dict,
@@ -27,7 +26,6 @@ from dom_tasks.agents.ur3_model import CLAMP, JOINT_NAMES, UR3_DH
 __all__ = [
     "ARM_NAMES",
     "CLAMP",
-    "DUAL_ARM_DOF",
     "JOINT_NAMES",
     "PAPER_JOINT_SPEED_CLIP",
     "READY_QPOS",

@@ -38,10 +38,9 @@ import torch
 from mani_skill.agents.multi_agent import MultiAgent
 
 from dom_tasks.agents.ur3 import UR3
+from dom_tasks.common.joints import ARM_DOF, NUM_JOINTS
 
 ARM_NAMES = ("left", "right")
-ARM_DOF = 6
-DUAL_ARM_DOF = 2 * ARM_DOF
 
 
 @dataclass(frozen=True)
@@ -130,7 +129,7 @@ class FlatDualArmAction(gym.ActionWrapper):
 
 def _checked_flat(values, what: str) -> torch.Tensor:
     values = torch.as_tensor(values, dtype=torch.float32)
-    if values.ndim not in (1, 2) or values.shape[-1] != DUAL_ARM_DOF:
+    if values.ndim not in (1, 2) or values.shape[-1] != NUM_JOINTS:
         raise ValueError(f"{what} must have shape (12,) or (num_envs, 12), got {tuple(values.shape)}")
     if not torch.isfinite(values).all():
         raise ValueError(f"{what} contains NaN or inf: {values}")

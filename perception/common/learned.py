@@ -20,6 +20,7 @@ from typing import Any, ClassVar
 import torch
 from torch import nn
 
+from dom_tasks.common.plain import plain
 from perception.common.extractor import KeypointExtractor
 from perception.common.keypoint_encoder import KeypointEncoder
 from perception.registry import EXTRACTORS
@@ -72,7 +73,7 @@ class LearnedExtractor(KeypointExtractor):
     def __init__(self, weights: str | Path | None = None, device: str = "cpu", **config: Any):
         bound = inspect.signature(self.net_class).bind(**config)
         bound.apply_defaults()
-        self.config = _plain(dict(bound.arguments))
+        self.config = plain(dict(bound.arguments))
         self.net = self.net_class(**self.config).to(device)
         self.num_keypoints = self.net.num_keypoints
         self.dataset_hash: str | None = None
@@ -132,12 +133,3 @@ def _read_checkpoint(path: str | Path, plugin: str | None) -> dict:
     if plugin is not None and checkpoint["plugin"] != plugin:
         raise ValueError(f"{path} holds a {checkpoint['plugin']!r} extractor, not {plugin!r}")
     return checkpoint
-
-
-def _plain(value: Any) -> Any:
-    """Config values as plain lists/dicts (YAML sequences arrive as tuples or ListConfig)."""
-    if isinstance(value, dict) or hasattr(value, "items"):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)) or (hasattr(value, "__iter__") and not isinstance(value, (str, bytes))):
-        return [_plain(v) for v in value]
-    return value
