@@ -1,5 +1,18 @@
 """Warp soft-body engine: quasi-static tetrahedral FEM of sponges held by rigid grasps.
 
+The pieces, split as in NVIDIA Warp's Newton (model / state / control / solver):
+
+- :class:`SoftBodyModel` (``model.py``): what stays constant over an episode: the rest mesh, material,
+  gravity, obstacles, the grasps' node sets (:class:`~dom_tasks.softbody.grasps.GraspSet`), the Hessian's
+  sparsity pattern, ``num_envs`` and the device.
+- :class:`SoftBodyState` (``state.py``): node positions per env and grasp poses; ``copy()``,
+  ``assign(other)``, ``reset(env_ids)``.
+- :class:`SoftBodyControl` (``control.py``): the grasp pose targets of a solve.
+- :class:`QuasiStaticSolver` (``solver.py``): ``solve(state, control) -> SolveStatus``, Newton's method on
+  the total potential (:class:`~dom_tasks.softbody.potential.Potential`) with a line search
+  (``line_search.py``), sub-steps (``substeps.py``) and a warm start (``warm_start.py``).
+- :class:`SoftBodySim` (``sim.py``): the convenience facade holding one of each.
+
 Typical use::
 
     mesh = sponge_slit()
@@ -8,11 +21,20 @@ Typical use::
     right = sim.add_grasp(mesh.end_nodes(axis=0, side=+1, width=0.02), pose_right)
     status = sim.solve(poses)            # poses: (num_envs, 2, 7); status.converged, .residual, ...
     render_vertices = sim.surface_vertices()
+
+or with the pieces (here to branch a state)::
+
+    model = SoftBodyModel(mesh, num_envs=2)
+    state, solver = model.state(), QuasiStaticSolver(model)
+    model.add_grasp(ids, pose, state)
+    branch = state.copy()
+    status = solver.solve(state, SoftBodyControl(poses))
 """
 
 import warp as wp
 
 from dom_tasks.softbody.contact import StaticBox, TablePlane
+from dom_tasks.softbody.control import SoftBodyControl
 from dom_tasks.softbody.material import NeoHookeanMaterial
 from dom_tasks.softbody.mesh import TetMesh
 from dom_tasks.softbody.mesher import (
@@ -24,14 +46,18 @@ from dom_tasks.softbody.mesher import (
     square_hole,
     voxel_sponge,
 )
+from dom_tasks.softbody.model import SoftBodyModel
+from dom_tasks.softbody.potential import EnergyTerms
 from dom_tasks.softbody.settings import SolverSettings
-from dom_tasks.softbody.sim import EnergyTerms, SoftBodySim
+from dom_tasks.softbody.sim import SoftBodySim
+from dom_tasks.softbody.solver import QuasiStaticSolver
+from dom_tasks.softbody.state import SoftBodyState
 from dom_tasks.softbody.status import SolveStatus
 
 wp.config.log_level = max(wp.config.log_level, wp.LOG_WARNING)  # no kernel-module load lines in every run
 
 __all__ = [
-    "EnergyTerms", "NeoHookeanMaterial", "RemoveBox", "Slit", "SoftBodySim", "SolveStatus", "SolverSettings",
-    "StaticBox", "TablePlane", "TetMesh", "sponge_l", "sponge_slit", "sponge_square_hole", "square_hole",
-    "voxel_sponge",
+    "EnergyTerms", "NeoHookeanMaterial", "QuasiStaticSolver", "RemoveBox", "Slit", "SoftBodyControl",
+    "SoftBodyModel", "SoftBodySim", "SoftBodyState", "SolveStatus", "SolverSettings", "StaticBox", "TablePlane",
+    "TetMesh", "sponge_l", "sponge_slit", "sponge_square_hole", "square_hole", "voxel_sponge",
 ]

@@ -1,10 +1,12 @@
-"""Per-node Warp kernels of the Newton solver: gravity, grasp targets, Dirichlet rows, residual norms and
-the line-search update. Flat node arrays hold env e's node i at ``e * num_nodes + i``; ``fixed`` (N,) int32
-is 1 on grasped (kinematic) nodes, shared by all envs. Units: metres, newtons, joules.
+"""Per-node Warp kernels of the Newton solver: gravity, grasp targets, Dirichlet rows, residual norms, the
+line-search update and per-env selection (with launchers for the last two). Flat node arrays hold env e's
+node i at ``e * num_nodes + i``; ``fixed`` (N,) int32 is 1 on grasped (kinematic) nodes, shared by all envs.
+Units: metres, newtons, joules.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import warp as wp
 
 
@@ -115,3 +117,15 @@ def select_envs_kernel(source: wp.array(dtype=wp.vec3d), take: wp.array(dtype=wp
     tid = wp.tid()
     if take[tid // num_nodes] == 1:
         dest[tid] = source[tid]
+
+
+def line_step(x: wp.array, direction: wp.array, alpha: np.ndarray, num_nodes: int, out: wp.array) -> None:
+    """``out = x + alpha[env] * direction`` for flat vec3d node arrays, ``alpha`` (num_envs,) float64."""
+    alpha = wp.array(alpha, dtype=wp.float64, device=x.device)
+    wp.launch(line_step_kernel, x.shape[0], inputs=[x, direction, alpha, num_nodes, out], device=x.device)
+
+
+def select_envs(source: wp.array, take: np.ndarray, num_nodes: int, dest: wp.array) -> None:
+    """``dest = source`` on the envs where ``take`` (num_envs,) bool is set."""
+    keep = wp.array(take.astype(np.int32), dtype=wp.int32, device=source.device)
+    wp.launch(select_envs_kernel, source.shape[0], inputs=[source, keep, num_nodes, dest], device=source.device)

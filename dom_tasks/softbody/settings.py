@@ -1,4 +1,4 @@
-"""Settings of the quasi-static Newton solver of :class:`~dom_tasks.softbody.sim.SoftBodySim`."""
+"""Settings of the quasi-static Newton solver :class:`~dom_tasks.softbody.solver.QuasiStaticSolver`."""
 
 from __future__ import annotations
 
@@ -29,7 +29,8 @@ class SolverSettings:
         min_volume_ratio: a line-search trial with any tet's V / V0 at or below this is rejected.
         max_line_search_halvings: backtracking halvings before a Newton step is given up.
         contact_stiffness: penalty stiffness per surface node, N/m; None: 20 E h (E Young's modulus,
-            h the mean edge length).
+            h the mean edge length). A property of the model: :class:`~dom_tasks.softbody.sim.SoftBodySim`
+            passes it to :class:`~dom_tasks.softbody.model.SoftBodyModel`; the solver does not read it.
     """
 
     residual_tol: float = 1e-5

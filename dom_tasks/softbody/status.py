@@ -1,4 +1,4 @@
-"""The report of one :meth:`~dom_tasks.softbody.sim.SoftBodySim.solve` call."""
+"""The report of one :meth:`~dom_tasks.softbody.solver.QuasiStaticSolver.solve` call."""
 
 from __future__ import annotations
 

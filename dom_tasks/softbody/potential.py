@@ -1,0 +1,132 @@
+"""The total potential of a soft body (Stable Neo-Hookean elastic energy + gravity + contact penalties) at
+given node positions: energy terms, gradient and projected Hessian, evaluated by the Warp kernels.
+
+Positions ``x`` are flat (num_envs * N,) vec3d Warp arrays, metres, as
+:attr:`SoftBodyState.node_positions <dom_tasks.softbody.state.SoftBodyState.node_positions>`.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import warp as wp
+
+from dom_tasks.softbody import elastic_kernels as ek
+from dom_tasks.softbody import node_kernels as nk
+from dom_tasks.softbody.contact import contact_kernel
+from dom_tasks.softbody.model import SoftBodyModel
+
+
+class EnergyTerms(NamedTuple):
+    """Potential energy per env, (num_envs,) float64 joules each."""
+
+    elastic: np.ndarray
+    gravity: np.ndarray
+    contact: np.ndarray
+
+    @property
+    def total(self) -> np.ndarray:
+        return self.elastic + self.gravity + self.contact
+
+
+class Potential:
+    """Evaluates the total potential of ``model``'s states on its device.
+
+    The gradient evaluations write into these (num_envs * N,) vec3d buffers:
+
+    Attributes:
+        gradient: gradient of the total potential, N (minus the net force on each node).
+        elastic_gradient: its elastic part, N.
+        lift: after :meth:`evaluate_hessian`, ``-K d`` on the free nodes' rows, with d the prescribed step of
+            the grasped nodes (zero elsewhere), N.
+    """
+
+    def __init__(self, model: SoftBodyModel):
+        self.model = model
+        size = model.num_envs * model.num_nodes
+        self.gradient, self.elastic_gradient, self.lift, self._gravity_gradient = (
+            wp.zeros(size, dtype=wp.vec3d, device=model.device) for _ in range(4))
+
+    def energy(self, x: wp.array) -> tuple[EnergyTerms, np.ndarray]:
+        """The energy terms at ``x`` and the smallest tet volume ratio V / V0 per env (num_envs,)."""
+        m, dev = self.model, self.model.device
+        terms = tuple(wp.zeros(m.num_envs, dtype=wp.float64, device=dev) for _ in range(3))
+        min_ratio = wp.full(m.num_envs, 1e30, dtype=wp.float64, device=dev)
+        wp.launch(ek.elastic_energy_kernel, m.num_envs * m.num_tets,
+                  inputs=[x, m.tets, m.dm_inv, m.rest_volume, *m.snh_constants, m.num_tets, m.num_nodes, terms[0],
+                          min_ratio], device=dev)
+        wp.launch(nk.gravity_kernel, x.shape[0], inputs=[x, m.mass, m.gravity, m.num_nodes, self._gravity_gradient,
+                                                         self._gravity_gradient, terms[1]], device=dev)
+        self._contact(x, terms[2], self._gravity_gradient, with_hessian=False)
+        return EnergyTerms(*(t.numpy().copy() for t in terms)), min_ratio.numpy().copy()
+
+    def energy_along(self, x: wp.array, direction: wp.array, alpha: np.ndarray,
+                     out: wp.array) -> tuple[np.ndarray, np.ndarray]:
+        """Set ``out = x + alpha[env] * direction`` (``alpha`` (num_envs,)); return its total energy (J) and
+        smallest tet volume ratio, (num_envs,) each."""
+        nk.line_step(x, direction, alpha, self.model.num_nodes, out)
+        terms, min_ratio = self.energy(out)
+        return terms.total, min_ratio
+
+    def evaluate_gradient(self, x: wp.array, gradient: wp.array | None = None) -> None:
+        """The gradient at ``x`` into ``gradient`` (default :attr:`gradient`), its elastic part into
+        :attr:`elastic_gradient`."""
+        self._evaluate(x, self.gradient if gradient is None else gradient, step=None)
+
+    def evaluate_hessian(self, x: wp.array, step: wp.array) -> None:
+        """The gradient at ``x`` (as :meth:`evaluate_gradient`), the projected Hessian into the values of
+        ``model.pattern.matrix`` (grasped nodes' rows and columns identity) and :attr:`lift` of the grasped
+        nodes' prescribed ``step`` ((num_envs * N,) vec3d, m, zero on free nodes)."""
+        self._evaluate(x, self.gradient, step)
+
+    def residuals(self) -> np.ndarray:
+        """(num_envs,) relative force residual of the last gradient evaluation: |free-node gradient| divided
+        by |elastic forces| + |gravity forces| (a floor keeps it defined at an unloaded rest state)."""
+        m = self.model
+        norms = wp.zeros((m.num_envs, 3), dtype=wp.float64, device=m.device)
+        wp.launch(nk.residual_norms_kernel, self.gradient.shape[0],
+                  inputs=[self.gradient, self.elastic_gradient, m.mass, m.gravity, m.grasps.fixed, m.num_nodes,
+                          norms], device=m.device)
+        sq = norms.numpy()
+        floor = 1e-6 * m.material.youngs_modulus * m.min_edge_length ** 2
+        return np.sqrt(sq[:, 0]) / (np.sqrt(sq[:, 1]) + np.sqrt(sq[:, 2]) + floor)
+
+    def grasp_forces(self, x: wp.array) -> np.ndarray:
+        """(num_envs, G, 3) force, newtons, that the body at ``x`` exerts on each grasp frame (the sum over its
+        nodes of the potential's gradient)."""
+        m = self.model
+        self.evaluate_gradient(x)
+        gradient = self.gradient.numpy().reshape(m.num_envs, m.num_nodes, 3)
+        return np.stack([gradient[:, ids].sum(axis=1) for ids in m.grasps.node_ids], axis=1) \
+            if m.num_grasps else np.zeros((m.num_envs, 0, 3))
+
+    def _evaluate(self, x: wp.array, gradient: wp.array, step: wp.array | None) -> None:
+        m, dev, p = self.model, self.model.device, self.model.pattern
+        with_hessian = step is not None
+        self.elastic_gradient.zero_()
+        if with_hessian:
+            p.matrix.values.zero_()
+            self.lift.zero_()
+        wp.launch(ek.elastic_gradient_hessian_kernel, m.num_envs * m.num_tets,
+                  inputs=[x, m.tets, m.dm_inv, m.rest_volume, *m.snh_constants, m.num_tets, m.num_nodes,
+                          m.grasps.fixed, p.block_index, p.blocks_per_env, int(with_hessian), step,
+                          self.elastic_gradient, p.matrix.values, self.lift], device=dev)
+        sink = wp.zeros(m.num_envs, dtype=wp.float64, device=dev)
+        wp.launch(nk.gravity_kernel, x.shape[0],
+                  inputs=[x, m.mass, m.gravity, m.num_nodes, self.elastic_gradient, gradient, sink], device=dev)
+        self._contact(x, sink, gradient, with_hessian)
+        if with_hessian:
+            wp.launch(nk.fixed_diagonal_kernel, x.shape[0],
+                      inputs=[m.grasps.fixed, p.diag_index, m.num_nodes, p.blocks_per_env, p.matrix.values],
+                      device=dev)
+
+    def _contact(self, x: wp.array, energy: wp.array, gradient: wp.array, with_hessian: bool) -> None:
+        """Adds the contact penalties' energy, gradient and (with the Hessian) free-node diagonal blocks."""
+        m, p = self.model, self.model.pattern
+        if m.contacts.empty:
+            return
+        wp.launch(contact_kernel, m.num_envs * m.surface_nodes.shape[0],
+                  inputs=[x, m.surface_nodes, m.contacts.planes, m.contacts.boxes, wp.float64(m.contact_stiffness),
+                          m.num_nodes, m.grasps.fixed, p.diag_index, p.blocks_per_env, int(with_hessian), energy,
+                          gradient, p.matrix.values], device=m.device)

@@ -1,0 +1,243 @@
+"""The quasi-static solver: elastic equilibrium of a model's state with its grasps at the control's poses.
+
+:class:`QuasiStaticSolver` minimises the total potential (see :mod:`dom_tasks.softbody.potential`) over the
+free nodes with Newton's method, all envs at once; grasped nodes are kinematic and follow their frames
+rigidly. Per-step work is Warp kernels plus one sparse linear solve per Newton step.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, fields
+from typing import NamedTuple
+
+import numpy as np
+import warp as wp
+
+from dom_tasks.softbody import node_kernels as nk
+from dom_tasks.softbody.control import SoftBodyControl
+from dom_tasks.softbody.line_search import line_search
+from dom_tasks.softbody.linear_solvers import make_linear_solver
+from dom_tasks.softbody.model import SoftBodyModel
+from dom_tasks.softbody.poses import interpolate_poses, validate_poses
+from dom_tasks.softbody.potential import Potential
+from dom_tasks.softbody.settings import SolverSettings
+from dom_tasks.softbody.state import SoftBodyState
+from dom_tasks.softbody.status import SolveStatus
+from dom_tasks.softbody.substeps import count_substeps
+from dom_tasks.softbody.warm_start import WarmStart
+
+_STEP_DONE = 1e-9  # m: a grasped node this close to its target has arrived
+
+
+class QuasiStaticSolver:
+    """Newton solver of the quasi-static equilibrium of ``model``'s states.
+
+    Between solves it keeps the linear solver's factorisation (when that solver reuses one, see
+    :attr:`SolverSettings.refresh_contraction`) and a :class:`~dom_tasks.softbody.warm_start.WarmStart` from
+    the last solve. Both assume that a solve starts from the state the last one left: after changing a state
+    any other way (``set_positions``, ``assign``, ``reset``, another state), call :meth:`forget`, so that what
+    follows depends only on that state. Adding a grasp to the model makes the next solve forget by itself.
+
+    Attributes:
+        model, settings: as given.
+        potential: the :class:`~dom_tasks.softbody.potential.Potential` it evaluates (its buffers hold the
+            gradient of the last evaluation).
+        buffers: the :class:`NewtonBuffers` work arrays.
+        warm_start: what the last solve left for the next one's initial guess.
+    """
+
+    def __init__(self, model: SoftBodyModel, settings: SolverSettings | None = None):
+        self.model = model
+        self.settings = settings or SolverSettings()
+        self.potential = Potential(model)
+        self.buffers = NewtonBuffers.zeros(model.num_envs * model.num_nodes, model.device)
+        self.warm_start = WarmStart(model)
+        self._linear = make_linear_solver(self.settings.linear_solver, model.device,
+                                          self.settings.max_linear_iterations)
+        self.forget()
+
+    def forget(self) -> None:
+        """Make the next solve factorise a fresh Hessian (if the linear solver keeps one) and start from the
+        state as it is, without the warm start."""
+        self._needs_factorization = True
+        self._num_grasps = self.model.num_grasps  # the grasped nodes' rows of the factorisation
+        self.warm_start.clear()
+
+    def solve(self, state: SoftBodyState, control: SoftBodyControl) -> SolveStatus:
+        """Move the grasp frames of ``state`` to ``control.grasp_poses`` and solve for equilibrium, in place.
+
+        Large motions are split into sub-steps (pose interpolation). Envs that do not converge keep their
+        previous positions and poses; the status says which. Never leaves NaN in the state.
+        """
+        start_time = time.perf_counter()
+        model, settings, b = self.model, self.settings, self.buffers
+        if state.model is not model:
+            raise ValueError("the state belongs to another model than the solver's")
+        target = validate_poses(control.grasp_poses, (model.num_envs, model.num_grasps))
+        if self._num_grasps != model.num_grasps:
+            self.forget()
+        x, start = state.node_positions, state.grasp_poses
+        substeps = count_substeps(model, settings, start, target)
+        wp.copy(b.backup, x)
+        motion = model.grasps.node_positions(target) - model.grasps.node_positions(start)  # (E, K, 3)
+        if substeps == 1:
+            self.warm_start.apply(self.potential, x, motion, b.trial)
+        active = np.ones(model.num_envs, dtype=bool)
+        residual = np.zeros(model.num_envs)
+        iterations = linear_iterations = 0
+        messages = []
+        for s in range(1, substeps + 1):
+            tol = settings.residual_tol if s == substeps else min(1e-2, 100 * settings.residual_tol)
+            poses = wp.array(interpolate_poses(start, target, s / substeps).reshape(-1, 7), dtype=wp.float64,
+                             device=model.device)
+            result = self._newton(x, poses, tol, active)
+            residual = result.residual
+            iterations += result.iterations
+            linear_iterations += result.linear_iterations
+            if result.message:
+                messages.append(f"sub-step {s}/{substeps}: {result.message}")
+            active &= result.converged
+            if not active.any():
+                break
+        converged = active
+        if not converged.all():
+            nk.select_envs(b.backup, ~converged, model.num_nodes, x)
+        state.grasp_poses = np.where(converged[:, None, None], target, start)
+        _, min_ratio = self.potential.energy(x)
+        self.warm_start.remember(x, b.backup, np.where(converged[:, None, None], motion, 0.0), min_ratio)
+        return SolveStatus(converged=converged, residual=residual, min_volume_ratio=min_ratio.copy(),
+                           iterations=iterations, linear_iterations=linear_iterations, substeps=substeps,
+                           wall_time=time.perf_counter() - start_time, message="; ".join(messages))
+
+    def _newton(self, x: wp.array, poses: wp.array, tol: float, active: np.ndarray) -> NewtonResult:
+        """Newton iterations on ``x`` (in place) towards the equilibrium with the grasps at ``poses``
+        (E * G, 7), for the ``active`` (E,) envs.
+
+        With a linear solver that reuses its factorisation, steps are modified Newton steps with the old
+        matrix (the converged state is the same: only the residual decides). The first such step in this call
+        that cuts the residual by less than ``settings.refresh_contraction``, or whose line search fails,
+        makes the next step assemble and factorise the current Hessian; after a second one, every step does
+        (to the end of this call), as full Newton does."""
+        model, settings, b, potential = self.model, self.settings, self.buffers, self.potential
+        dev, n, grasps = model.device, model.num_nodes, model.grasps
+        terms, min_ratio = potential.energy(x)
+        energy = terms.total
+        failed = ~active
+        residual = np.full(model.num_envs, np.nan)
+        linear_iterations = 0
+        message = ""
+        previous, old_matrix_step = residual, False  # the last step's residual, and whether it reused a matrix
+        full_newton, slow_steps = not self._linear.reuses_factorization, 0
+        for iteration in range(settings.max_iterations + 1):
+            b.step.zero_()
+            max_step = wp.zeros(model.num_envs, dtype=wp.float64, device=dev)
+            if grasps.node.shape[0]:
+                wp.launch(nk.grasp_step_kernel, model.num_envs * grasps.node.shape[0],
+                          inputs=[x, poses, grasps.node, grasps.owner, grasps.local_warp, n, model.num_grasps,
+                                  b.step, max_step], device=dev)
+            moving = max_step.numpy() > _STEP_DONE
+            done = np.zeros(model.num_envs, dtype=bool)
+            if not np.all(moving & ~failed) or iteration == settings.max_iterations:
+                # (while all grasps still move, no residual is needed: their step comes first)
+                potential.evaluate_gradient(x)
+                residual = potential.residuals()
+                failed |= ~np.isfinite(residual)
+                done = ~failed & ~moving & (residual <= tol)
+                if np.all(done | failed):
+                    break
+                if iteration == settings.max_iterations:
+                    message = f"not converged in {settings.max_iterations} Newton iterations"
+                    break
+                slow = (residual > settings.refresh_contraction * previous) & ~done & ~failed
+                if old_matrix_step and np.any(slow):
+                    slow_steps += 1
+                    self._needs_factorization, full_newton = True, slow_steps > 1
+            fresh = full_newton or self._needs_factorization
+            if fresh:
+                potential.evaluate_hessian(x, b.step)
+                self._linear.factorize(model.pattern.matrix)
+                self._needs_factorization = False
+                self._newton_rhs(potential.gradient)
+            else:
+                self._old_matrix_rhs(x, moving)
+            if np.any(moving & ~failed):
+                rtol = settings.predictor_rtol
+            else:
+                scale = max(float(np.max(residual[~failed & ~done])), 1e-30)
+                rtol = float(np.clip(0.5 * tol / scale, settings.linear_rtol_min, settings.linear_rtol_max))
+            b.dx.zero_()
+            linear_iterations += self._linear.solve(model.pattern.matrix, b.rhs, b.dx, rtol)
+            step_ok, energy, min_ratio = line_search(potential, settings, x, b.dx, b.trial, energy, min_ratio,
+                                                     moving, done | failed)
+            stuck = ~step_ok & ~done & ~failed
+            if np.any(stuck) and not fresh:  # try again with the current Hessian
+                slow_steps += 1
+                self._needs_factorization, full_newton = True, slow_steps > 1
+            elif np.any(stuck):
+                message = "line search failed (no admissible step)"
+                failed |= stuck
+            previous, old_matrix_step = residual, not fresh and not np.any(moving)
+        return NewtonResult(done & ~failed, residual, iteration, linear_iterations, message)
+
+    def _old_matrix_rhs(self, x: wp.array, moving: np.ndarray) -> None:
+        """Right-hand side of a Newton step with the reused factorisation, whose matrix has no columns of the
+        grasped nodes to give the lift -K d of their step d: the free rows are minus the gradient with the
+        grasped nodes already moved by d (the same to first order in d), the grasped rows d."""
+        b, potential = self.buffers, self.potential
+        potential.lift.zero_()
+        gradient = potential.gradient
+        if np.any(moving):
+            nk.line_step(x, b.step, np.ones(self.model.num_envs), self.model.num_nodes, b.trial)
+            potential.evaluate_gradient(b.trial, gradient=b.moved_gradient)
+            gradient = b.moved_gradient
+        self._newton_rhs(gradient)
+
+    def _newton_rhs(self, gradient: wp.array) -> None:
+        """``rhs``: ``lift - gradient`` on the free rows, the grasped nodes' ``step`` on theirs."""
+        b, m = self.buffers, self.model
+        wp.launch(nk.newton_rhs_kernel, b.rhs.shape[0],
+                  inputs=[gradient, self.potential.lift, b.step, m.grasps.fixed, m.num_nodes, b.rhs], device=m.device)
+
+
+class NewtonResult(NamedTuple):
+    """Outcome of the Newton iterations of one sub-step.
+
+    Attributes:
+        converged: (num_envs,) bool, the env reached the residual tolerance with its grasps at the poses.
+        residual: (num_envs,) float64 last relative force residual (NaN where none was evaluated).
+        iterations: Newton iterations.
+        linear_iterations: CG iterations, summed over the Newton steps (0 for a direct solver).
+        message: empty, or why some env failed.
+    """
+
+    converged: np.ndarray
+    residual: np.ndarray
+    iterations: int
+    linear_iterations: int
+    message: str
+
+
+@dataclass
+class NewtonBuffers:
+    """The Newton iterations' work arrays, (num_envs * N,) vec3d Warp arrays each.
+
+    Attributes:
+        step: the grasped nodes' prescribed step to their targets, m (zero on free nodes).
+        rhs: right-hand side of the Newton system (N on free rows, m on grasped rows).
+        dx: the Newton direction, m.
+        trial: line-search trial positions, m.
+        backup: the positions at the start of the solve (restored where an env fails), m.
+        moved_gradient: the potential's gradient with the grasped nodes moved by ``step``, N.
+    """
+
+    step: wp.array
+    rhs: wp.array
+    dx: wp.array
+    trial: wp.array
+    backup: wp.array
+    moved_gradient: wp.array
+
+    @classmethod
+    def zeros(cls, size: int, device) -> NewtonBuffers:
+        return cls(*(wp.zeros(size, dtype=wp.vec3d, device=device) for _ in fields(cls)))
