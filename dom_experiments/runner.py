@@ -28,7 +28,7 @@ import perception
 from dom_experiments.features import FeatureReader
 from dom_experiments.figures import trial_figures
 from dom_experiments.metrics import STEADY_WINDOW_S, summarize, trial_metrics
-from dom_experiments.trial import env_stage_switch, run_trial
+from dom_experiments.trial import TrialConfig, env_stage_switch, run_trial
 from dom_tasks.common.plain import plain
 
 
@@ -39,7 +39,12 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
     ``trials``, ``duration_s``, ``hold_s``, ``calibration`` with ``samples`` and ``hold_steps``,
     ``cloud_resamples``, ``target_resamples``, ``stage_switch``). Finished trials found in ``run_dir`` (their
     ``metrics.json``) are kept and skipped; a trial that raises is recorded in ``error.txt`` and the others go on.
+    Every trial's :class:`TrialConfig` is built (and so validated) before anything is made or written.
     """
+    trials = cfg["trials"]
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise ValueError(f"trials must be an integer >= 1, got {trials!r}")
+    configs = [TrialConfig.from_experiment(cfg, index) for index in range(trials)]
     extractor = perception.make(cfg["perception"])
     if extractor.untrained:
         raise ValueError(f"perception={cfg['perception']['name']} has no trained weights: pass "
@@ -52,8 +57,8 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
     threshold = env.unwrapped.task_spec.success_threshold
     results = []
     try:
-        for index in tqdm(range(cfg["trials"]), desc="trials", disable=not progress):
-            seed = cfg["seed"] + index
+        for index, config in enumerate(tqdm(configs, desc="trials", disable=not progress)):
+            seed = config.seed
             trial_dir = run_dir / f"trial_{index:03d}_seed{seed}"
             done = trial_dir / "metrics.json"
             if done.exists():
@@ -65,8 +70,7 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
                 reader = FeatureReader(extractor, env, resamples=cfg["cloud_resamples"],
                                        target_resamples=cfg["target_resamples"], seed=seed)
                 log = run_trial(env, reader, control_plugins.make(cfg["controller"]),
-                                seed, cfg["duration_s"], cfg["hold_s"], cfg["calibration"], progress,
-                                cfg["stage_switch"])
+                                config, progress)
             except Exception:  # a crash in one trial is recorded; the rest go on
                 (trial_dir / "error.txt").write_text(traceback.format_exc())
                 results.append({"seed": seed, "failed": True, "success": False})

@@ -52,19 +52,69 @@ def env_stage_switch(stage_switch: str) -> str:
     return _ENV_STAGE_SWITCH[stage_switch]
 
 
-def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, duration_s: float, hold_s: float,
-              calibration: Mapping[str, int], progress: bool = True,
-              stage_switch: str = "perceived") -> dict[str, np.ndarray]:
-    """Run one closed-loop episode; returns the :class:`TrialLog` arrays.
+@dataclass(frozen=True)
+class TrialConfig:
+    """What one trial runs: the experiment config's trial keys, validated once.
 
-    ``calibration`` holds :func:`calibrate`'s ``samples`` and ``hold_steps`` (used if the controller needs it).
-    ``stage_switch``: ``"perceived"`` ends a stage once the perceived feature error is below the task's
-    threshold (the paper's protocol; the env must be made with ``stage_switch="external"``), ``"ground_truth"``
-    leaves it to the env's ground-truth ROI error (the env's default ``stage_switch``).
-
-    The episode ends after ``duration_s`` s, or once the task has succeeded for ``hold_s`` s in a row with
-    the feature error settled (its norm varying by less than :data:`SETTLED_M` over that time).
+    Attributes:
+        seed: the episode's seed (a non-negative int): it fixes the target and the calibration motions.
+        duration_s: longest trial, s (> 0).
+        hold_s: the trial ends once the task has succeeded, with the error settled, this long, s (>= 0).
+        calibration_samples: random calibration motions, for controllers that need a Jacobian (>= 1).
+        calibration_hold_steps: control periods each calibration velocity is held (>= 1).
+        stage_switch: ``"perceived"`` ends a stage once the perceived feature error is below the task's
+            threshold (the paper's protocol; the env must be made with ``stage_switch="external"``),
+            ``"ground_truth"`` leaves it to the env's ground-truth ROI error (the env's default).
     """
+
+    seed: int
+    duration_s: float
+    hold_s: float
+    calibration_samples: int = 100
+    calibration_hold_steps: int = 1
+    stage_switch: str = "perceived"
+
+    def __post_init__(self):
+        for name in ("seed", "calibration_samples", "calibration_hold_steps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer):
+                raise ValueError(f"{name} must be an integer, got {value!r}")
+        _at_least("seed", self.seed, 0)
+        _at_least("calibration_samples", self.calibration_samples, 1)
+        _at_least("calibration_hold_steps", self.calibration_hold_steps, 1)
+        for name in ("duration_s", "hold_s"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+                raise ValueError(f"{name} must be a finite number of seconds, got {value!r}")
+        if self.duration_s <= 0:
+            raise ValueError(f"duration_s must be > 0 s, got {self.duration_s!r}")
+        _at_least("hold_s", self.hold_s, 0)
+        env_stage_switch(self.stage_switch)
+
+    @classmethod
+    def from_experiment(cls, cfg: Mapping, index: int) -> TrialConfig:
+        """Trial ``index`` (seed ``cfg["seed"] + index``) of a resolved experiment config (``seed``,
+        ``duration_s``, ``hold_s``, ``calibration.samples``, ``calibration.hold_steps``, ``stage_switch``)."""
+        seed = cfg["seed"]
+        return cls(seed=seed + index if isinstance(seed, int) and not isinstance(seed, bool) else seed, duration_s=cfg["duration_s"], hold_s=cfg["hold_s"],
+                   calibration_samples=cfg["calibration"]["samples"],
+                   calibration_hold_steps=cfg["calibration"]["hold_steps"], stage_switch=cfg["stage_switch"])
+
+
+def _at_least(name: str, value, minimum) -> None:
+    if value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
+
+
+def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialConfig,
+              progress: bool = True) -> dict[str, np.ndarray]:
+    """Run one closed-loop episode of ``config``; returns the :class:`TrialLog` arrays.
+
+    Calibrates first (:func:`calibrate`) if the controller needs it. The episode ends after
+    ``config.duration_s``, or once the task has succeeded for ``config.hold_s`` in a row with the feature
+    error settled (its norm varying by less than :data:`SETTLED_M` over that time).
+    """
+    seed, stage_switch = config.seed, config.stage_switch
     task = env.unwrapped
     expected = env_stage_switch(stage_switch)
     if task.options["stage_switch"] != expected:
@@ -73,7 +123,8 @@ def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, dur
     obs, info = env.reset(seed=seed)
     reader.select_roi(obs, info)
     if controller.needs_calibration:
-        controller.calibrate(calibrate(env, reader, calibration["samples"], calibration["hold_steps"], seed=seed))
+        controller.calibrate(calibrate(env, reader, config.calibration_samples, config.calibration_hold_steps,
+                                       seed=seed))
         obs, info = env.reset(seed=seed)
         reader.select_roi(obs, info)
     targets = [reader.target_features(info, stage) for stage in range(len(task.targets))]
@@ -82,7 +133,7 @@ def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, dur
     stage, stage_start, held = 0, 0, 0  # stage_start: the step index the current stage began at
     controller.reset({"stage": stage})
     log = TrialLog()
-    steps = int(round(duration_s / dt))
+    steps = max(1, int(round(config.duration_s / dt)))
     for step in tqdm(range(steps), desc=f"seed {seed}", leave=False, disable=not progress):
         t = step * dt
         p = reader.features(obs, info)
@@ -104,8 +155,8 @@ def run_trial(env, reader: FeatureReader, controller: Controller, seed: int, dur
             stage, stage_start = int(info["stage"][0]), step + 1
             controller.reset({"stage": stage})
         held = held + 1 if bool(info["success"][0]) else 0
-        recent = log.columns["error_norm"][-max(1, int(round(hold_s / dt))):]
-        if held * dt >= hold_s and max(recent) - min(recent) < SETTLED_M:
+        recent = log.columns["error_norm"][-max(1, int(round(config.hold_s / dt))):]
+        if held * dt >= config.hold_s and max(recent) - min(recent) < SETTLED_M:
             break
     return log.arrays()
 

@@ -7,15 +7,18 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
 import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
 from dom_experiments import FeatureReader, run_experiment
+from dom_experiments.config import CONFIG_DIR, EXPERIMENT, register_resolvers
 from dom_experiments.features import sampling_spread
 from dom_experiments.metrics import summarize, trial_metrics
 from dom_experiments.runner import rescore
-from dom_experiments.trial import run_trial
+from dom_experiments.trial import TrialConfig, run_trial
 from dom_tasks.common.point_ops import farthest_point_sample
 from perception import KeypointExtractor
 
@@ -119,15 +122,15 @@ def test_stages_end_on_the_perceived_error_not_on_the_ground_truth(offset, switc
     env = gym.make("DOM-SquareGrab-v1", obs_mode="state", sim_backend="physx_cpu", render_backend="none",
                    target_scale=0.0, stage_switch="external")
     try:
-        log = run_trial(env, OffsetReader(env, offset), control_plugins.make({"name": "hold"}), seed=0,
-                        duration_s=0.4, hold_s=10.0, calibration={}, progress=False)
+        log = run_trial(env, OffsetReader(env, offset), control_plugins.make({"name": "hold"}),
+                        TrialConfig(seed=0, duration_s=0.4, hold_s=10.0), progress=False)
         assert log["true_error_norm"].max() < 1e-6
         assert (log["stage"][-1] == 1) == switches
         if switches:  # the perceived error at step 0 ends stage 0; the env reports stage 1 from the next step
             np.testing.assert_array_equal(log["stage"], [0, 1, 1, 1])
         with pytest.raises(ValueError, match="stage_switch='ground_truth'"):
-            run_trial(env, OffsetReader(env, offset), control_plugins.make({"name": "hold"}), seed=0,
-                      duration_s=0.1, hold_s=1.0, calibration={}, progress=False, stage_switch="ground_truth")
+            run_trial(env, OffsetReader(env, offset), control_plugins.make({"name": "hold"}),
+                      TrialConfig(seed=0, duration_s=0.1, hold_s=1.0, stage_switch="ground_truth"), progress=False)
     finally:
         env.close()
 
@@ -217,3 +220,32 @@ def test_sampling_spread_measures_the_subset_noise_and_its_reduction():
     assert single > 0 and 0 < many < single and wall_ms > 0
     with pytest.raises(ValueError, match="repeats"):
         sampling_spread(FeatureReader(CloudCentroid(), env), cloud, repeats=1)
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("duration_s", 0, "duration_s must be > 0"), ("duration_s", -1.0, "duration_s must be > 0"),
+    ("duration_s", float("nan"), "duration_s must be a finite number"), ("hold_s", -0.5, "hold_s must be >= 0"),
+    ("seed", "abc", "seed must be an integer"), ("seed", -1, "seed must be >= 0"), ("seed", 1.5, "seed must be"),
+    ("calibration_samples", 0, "calibration_samples must be >= 1"),
+    ("calibration_hold_steps", True, "calibration_hold_steps must be an integer"),
+    ("stage_switch", "sometimes", "stage_switch must be one of"),
+])
+def test_a_trial_config_refuses_bad_values_naming_them(field, value, message):
+    good = dict(seed=0, duration_s=1.0, hold_s=2.0)
+    TrialConfig(**good)
+    with pytest.raises(ValueError, match=message):
+        TrialConfig(**{**good, field: value})
+
+
+@pytest.mark.parametrize("override, message", [("trials=0", "trials must be an integer >= 1"),
+                                               ("trials=-1", "trials must be an integer >= 1"),
+                                               ("duration_s=0", "duration_s must be > 0"),
+                                               ("seed=abc", "seed must be an integer")])
+def test_a_bad_experiment_fails_before_anything_is_built_or_written(tmp_path, override, message):
+    register_resolvers()
+    with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(EXPERIMENT, overrides=[override])
+    cfg = OmegaConf.to_container(cfg, resolve=True)
+    with pytest.raises(ValueError, match=message):
+        run_experiment(cfg, tmp_path / "run", progress=False)
+    assert not (tmp_path / "run").exists()
