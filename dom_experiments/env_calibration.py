@@ -25,6 +25,6 @@ def calibrate(env, reader: FeatureReader, num_samples: int = 100, hold_steps: in
 
     obs, _, _, _, info = env.step(np.zeros(NUM_JOINTS))  # a null step: the observation and info of the start
     q0, p0 = info["q"][0].numpy().astype(np.float64), reader.features(obs, info)
-    speed = task.options["joint_speed_clip"]
+    speed = task.task_options.joint_speed_clip
     return collect_calibration(step, q0, p0, dt=task.control_timestep, num_samples=num_samples, speed=speed,
                                hold_steps=hold_steps, seed=seed)

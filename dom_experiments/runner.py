@@ -28,7 +28,7 @@ import perception
 from dom_experiments.features import FeatureReader
 from dom_experiments.figures import trial_figures
 from dom_experiments.metrics import STEADY_WINDOW_S, summarize, trial_metrics
-from dom_experiments.trial import TrialConfig, env_stage_switch, run_trial
+from dom_experiments.trial import TrialConfig, run_trial
 from dom_tasks.common.plain import plain
 
 
@@ -53,7 +53,7 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
     run_dir.mkdir(parents=True, exist_ok=True)
     _check_same_experiment(cfg, run_dir / "experiment.yaml")
     task_cfg = cfg["task"]
-    env = gym.make(task_cfg["env_id"], **task_cfg["env_kwargs"], stage_switch=env_stage_switch(cfg["stage_switch"]))
+    env = gym.make(task_cfg["env_id"], **task_cfg["env_kwargs"], stage_switch=cfg["stage_switch"])
     threshold = env.unwrapped.task_spec.success_threshold
     results = []
     try:

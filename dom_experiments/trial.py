@@ -11,6 +11,7 @@ from tqdm import tqdm
 from control_plugins import Controller, ControlObservation
 from dom_experiments.env_calibration import calibrate
 from dom_experiments.features import FeatureReader
+from dom_tasks.tasks.options import STAGE_SWITCHES, StageSwitch
 
 SETTLED_M = 1e-3
 """m: a trial may end early only once its error norm varies by less than this over ``hold_s``."""
@@ -42,16 +43,6 @@ class TrialLog:
         return {key: np.asarray(values) for key, values in self.columns.items()}
 
 
-_ENV_STAGE_SWITCH = {"perceived": "external", "ground_truth": "ground_truth"}
-
-
-def env_stage_switch(stage_switch: str) -> str:
-    """The env's ``stage_switch`` option that a trial's ``stage_switch`` needs (ValueError if unknown)."""
-    if stage_switch not in _ENV_STAGE_SWITCH:
-        raise ValueError(f"stage_switch must be one of {tuple(_ENV_STAGE_SWITCH)}, got {stage_switch!r}")
-    return _ENV_STAGE_SWITCH[stage_switch]
-
-
 @dataclass(frozen=True)
 class TrialConfig:
     """What one trial runs: the experiment config's trial keys, validated once.
@@ -62,9 +53,11 @@ class TrialConfig:
         hold_s: the trial ends once the task has succeeded, with the error settled, this long, s (>= 0).
         calibration_samples: random calibration motions, for controllers that need a Jacobian (>= 1).
         calibration_hold_steps: control periods each calibration velocity is held (>= 1).
-        stage_switch: ``"perceived"`` ends a stage once the perceived feature error is below the task's
-            threshold (the paper's protocol; the env must be made with ``stage_switch="external"``),
-            ``"ground_truth"`` leaves it to the env's ground-truth ROI error (the env's default).
+        stage_switch: one of :data:`~dom_tasks.tasks.options.STAGE_SWITCHES`, the env's own vocabulary (the
+            env must be made with the same ``stage_switch``): ``"perceived"`` ends a stage once the perceived
+            feature error is below the task's threshold (the paper's protocol: the trial calls the env's
+            ``advance_stage()``), ``"ground_truth"`` leaves it to the env's ground-truth ROI error (the env's
+            default).
     """
 
     seed: int
@@ -72,7 +65,7 @@ class TrialConfig:
     hold_s: float
     calibration_samples: int = 100
     calibration_hold_steps: int = 1
-    stage_switch: str = "perceived"
+    stage_switch: StageSwitch = "perceived"
 
     def __post_init__(self):
         for name in ("seed", "calibration_samples", "calibration_hold_steps"):
@@ -89,7 +82,8 @@ class TrialConfig:
         if self.duration_s <= 0:
             raise ValueError(f"duration_s must be > 0 s, got {self.duration_s!r}")
         _at_least("hold_s", self.hold_s, 0)
-        env_stage_switch(self.stage_switch)
+        if self.stage_switch not in STAGE_SWITCHES:
+            raise ValueError(f"stage_switch must be one of {STAGE_SWITCHES}, got {self.stage_switch!r}")
 
     @classmethod
     def from_experiment(cls, cfg: Mapping, index: int) -> TrialConfig:
@@ -116,10 +110,9 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
     """
     seed, stage_switch = config.seed, config.stage_switch
     task = env.unwrapped
-    expected = env_stage_switch(stage_switch)
-    if task.options["stage_switch"] != expected:
-        raise ValueError(f"stage_switch={stage_switch!r} needs the env made with stage_switch={expected!r}, "
-                         f"not {task.options['stage_switch']!r}")
+    if task.task_options.stage_switch != stage_switch:
+        raise ValueError(f"stage_switch={stage_switch!r} needs the env made with stage_switch={stage_switch!r}, "
+                         f"not {task.task_options.stage_switch!r}")
     obs, info = env.reset(seed=seed)
     reader.select_roi(obs, info)
     if controller.needs_calibration:

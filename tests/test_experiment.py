@@ -120,7 +120,7 @@ def test_stages_end_on_the_perceived_error_not_on_the_ground_truth(offset, switc
     """Task B with its targets at the start (target_scale 0): the ground-truth error is 0 from the first step,
     so only the perceived error decides; a 5 cm perception bias keeps the trial in stage 0."""
     env = gym.make("DOM-SquareGrab-v1", obs_mode="state", sim_backend="physx_cpu", render_backend="none",
-                   target_scale=0.0, stage_switch="external")
+                   target_scale=0.0, stage_switch="perceived")
     try:
         log = run_trial(env, OffsetReader(env, offset), control_plugins.make({"name": "hold"}),
                         TrialConfig(seed=0, duration_s=0.4, hold_s=10.0), progress=False)
@@ -136,14 +136,14 @@ def test_stages_end_on_the_perceived_error_not_on_the_ground_truth(offset, switc
 
 
 def test_the_env_switches_stages_itself_only_on_the_ground_truth_option():
-    for switch, stage_after in (("ground_truth", 1), ("external", 0)):
+    for switch, stage_after in (("ground_truth", 1), ("perceived", 0)):
         env = gym.make("DOM-SquareGrab-v1", obs_mode="state", sim_backend="physx_cpu", render_backend="none",
                        target_scale=0.0, stage_switch=switch)
         try:
             env.reset(seed=0)
             _, _, _, _, info = env.step(np.zeros(12))
             assert int(info["stage"][0]) == stage_after
-            if switch == "external":
+            if switch == "perceived":
                 env.unwrapped.advance_stage()
                 _, _, _, _, info = env.step(np.zeros(12))
                 assert int(info["stage"][0]) == 1 and bool(info["stage_success"][0])
@@ -151,9 +151,9 @@ def test_the_env_switches_stages_itself_only_on_the_ground_truth_option():
                 env.unwrapped.advance_stage()
         finally:
             env.close()
-    with pytest.raises(ValueError, match="stage_switch must be one of"):
+    with pytest.raises(ValueError, match="stage_switch must be one of"):  # the old word for "perceived"
         gym.make("DOM-SquareGrab-v1", obs_mode="state", sim_backend="physx_cpu", render_backend="none",
-                 stage_switch="perceived")
+                 stage_switch="external")
 
 
 class SampledKeypoints(KeypointExtractor):

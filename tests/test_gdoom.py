@@ -19,6 +19,7 @@ from control_plugins.gdoom.motion_data import MotionSequences, plant_motion_sequ
 from control_plugins.gdoom.planner import MPPIPlanner
 from control_plugins.gdoom.training import TrainingConfig, one_step_errors, train_graph_dynamics
 from dom_experiments.config import CONFIG_DIR, EXPERIMENT, group_options, register_resolvers
+from dom_tasks.tasks.options import SpongeTaskOptions
 
 DT = 0.1
 LIMIT = 0.03
@@ -101,7 +102,7 @@ def test_each_task_defaults_to_its_own_trained_model(task):
     model = KeypointGraphDynamics.load(CONFIG_DIR.parent / cfg.controller.checkpoint)
     env_class = REGISTERED_ENVS[cfg.task.env_id].cls
     assert model.config.num_keypoints == env_class.task_spec.roi_size
-    assert model.config.dt == pytest.approx(1 / env_class.TASK_OPTIONS["control_freq"])
+    assert model.config.dt == pytest.approx(1 / SpongeTaskOptions().control_freq)
 
 
 def test_mppi_nearly_reaches_the_exact_optimum_of_a_linear_one_step_model(plant):

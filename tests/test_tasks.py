@@ -1,6 +1,11 @@
 """The three sponge tasks: env checkers, a scripted Task A episode, targets, bad input, reproducibility."""
 
+import dataclasses
+import functools
+import re
+
 import gymnasium as gym
+import mani_skill.envs.sapien_env as mani_skill_sapien_env
 import numpy as np
 import pytest
 import torch
@@ -12,7 +17,9 @@ import dom_tasks.envs  # noqa: F401  (registers the tasks)
 from dom_tasks.agents import FlatDualArmAction
 from dom_tasks.scene.aruco import detect_marker
 from dom_tasks.tasks.letter_shape import LetterShapeEnv
+from dom_tasks.tasks.options import STAGE_SWITCHES, SpongeTaskOptions
 from dom_tasks.tasks.slit_open import MARKER_ID, SlitOpenEnv
+from dom_tasks.tasks.sponge_env import SpongeTaskEnv
 from dom_tasks.tasks.square_grab import SquareGrabEnv
 
 STATE = dict(obs_mode="state", sim_backend="physx_cpu", render_backend="none")
@@ -125,3 +132,78 @@ def test_bad_actions_and_options():
         env.close()
     with pytest.raises(TypeError, match=r"unknown option\(s\) \['stifness'\]; task options: .*youngs_modulus"):
         gym.make("DOM-SlitOpen-v1", stifness=3, **STATE)
+
+
+@pytest.fixture
+def no_heavy_work(monkeypatch):
+    """ManiSkill's construction (scene, agents, the sponge) fails the test if it starts: refusals come first."""
+    original = mani_skill_sapien_env.BaseEnv.__init__
+
+    @functools.wraps(original)  # keeps the signature: the env lists ManiSkill's options from it
+    def refuse(*args, **kwargs):
+        raise AssertionError("BaseEnv.__init__ ran: the env should have refused before any heavy work")
+    monkeypatch.setattr(mani_skill_sapien_env.BaseEnv, "__init__", refuse)
+
+
+def test_more_than_one_env_is_refused_at_construction(no_heavy_work):
+    with pytest.raises(ValueError, match=r"num_envs=2.*one sponge per process \(physx_cpu\).*batched env"):
+        gym.make("DOM-SlitOpen-v1", num_envs=2, **STATE)
+    with pytest.raises(ValueError, match="num_envs=4"):
+        SquareGrabEnv(num_envs=4, obs_mode="state", sim_backend="physx_cuda", render_backend="none")
+
+
+@pytest.mark.parametrize("option, value, allowed", [
+    ("joint_speed_clip", -1, r"in \(0, 3.1416\] rad/s"),
+    ("joint_speed_clip", "fast", "a finite number"),
+    ("control_freq", 2.5, "a positive integer"),
+    ("camera_width", 0, "a positive integer"),
+    ("camera_height", True, "a positive integer"),
+    ("fem_device", "gpu", r'"cpu", "cuda" or "cuda:N"'),
+    ("youngs_modulus", -5.0, "positive and finite"),
+    ("poisson_ratio", 0.5, r"in \[0, 0.5\)"),
+    ("density", float("nan"), "a finite number"),
+    ("target_scale", -0.5, ">= 0"),
+    ("stage_switch", "nope", r"one of \('ground_truth', 'perceived'\)"),
+    ("stage_switch", "external", "one of"),
+])
+def test_a_bad_option_value_is_refused_naming_the_option_the_value_and_what_is_allowed(
+        option, value, allowed, no_heavy_work):
+    message = rf"{option} must .*{allowed}.*, got {re.escape(repr(value))}$"
+    with pytest.raises(ValueError, match=message):
+        SpongeTaskOptions(**{option: value})
+    with pytest.raises(ValueError, match=message):
+        gym.make("DOM-SquareGrab-v1", **{option: value}, **STATE)
+
+
+def test_an_unknown_option_is_refused_with_the_valid_ones(no_heavy_work):
+    with pytest.raises(TypeError, match=r"unknown option\(s\) \['stifness'\]; task options: ") as err:
+        gym.make("DOM-LetterShape-v1", stifness=3, **STATE)
+    listed = err.value.args[0].split("task options: ")[1].split("; ManiSkill options")[0]
+    assert listed == str(sorted(SpongeTaskOptions.names()))
+    assert "obs_mode" in err.value.args[0].split("ManiSkill options: ")[1]
+
+
+def test_task_options_are_typed_frozen_and_reach_the_env():
+    defaults = SpongeTaskOptions()
+    assert (defaults.joint_speed_clip, defaults.control_freq, defaults.stage_switch) == (0.03, 10, "ground_truth")
+    assert STAGE_SWITCHES == ("ground_truth", "perceived")
+    env = gym.make("DOM-SlitOpen-v1", joint_speed_clip=0.05, target_scale=0.5, stage_switch="perceived", **STATE)
+    try:
+        task = env.unwrapped
+        options = task.task_options
+        assert options == SpongeTaskOptions(joint_speed_clip=0.05, target_scale=0.5, stage_switch="perceived")
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            options.joint_speed_clip = 1.0
+        np.testing.assert_allclose(np.concatenate([s.high for s in env.action_space.spaces.values()]), 0.05)
+        assert "SUPPORTED_ROBOTS" not in vars(task) and SpongeTaskEnv.SUPPORTED_ROBOTS == [("ur3", "ur3")]
+        assert task.robot_uids == ("ur3", "ur3")
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("task", [SlitOpenEnv, SquareGrabEnv, LetterShapeEnv])
+def test_each_task_class_has_maniskills_docstring_card(task):
+    doc = task.__doc__
+    headings = ("**Task Description:**", "**Randomizations:**", "**Success Conditions:**")
+    assert all(heading in doc for heading in headings)
+    assert [doc.index(heading) for heading in headings] == sorted(doc.index(heading) for heading in headings)

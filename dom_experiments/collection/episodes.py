@@ -65,7 +65,7 @@ def record_episode(env, motion: dict[str, Any], steps: int, seed: tuple[int, ...
             attempt of ``k`` recorded steps is discarded.
     """
     task = env.unwrapped
-    speed, dt = task.options["joint_speed_clip"], task.control_timestep
+    speed, dt = task.task_options.joint_speed_clip, task.control_timestep
     for attempt in range(max_restarts + 1):
         rng = np.random.default_rng([*seed, attempt])
         obs, info = env.reset(seed=int(seed[-1]))

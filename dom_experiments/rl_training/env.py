@@ -60,7 +60,7 @@ class FeatureObservationEnv(gym.Wrapper):
         if self.task.num_envs != 1:
             raise ValueError(f"FeatureObservationEnv takes one env per process, got num_envs={self.task.num_envs}")
         self.reader = FeatureReader(extractor, env)
-        self.speed_limit = float(self.task.options["joint_speed_clip"])
+        self.speed_limit = float(self.task.task_options.joint_speed_clip)
         size = observation_size(3 * self.task.task_spec.roi_size)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (NUM_JOINTS,), np.float32)

@@ -20,6 +20,6 @@ def joint_line_action(task, gain: float = 1.0) -> np.ndarray:
     """
     error = task.targets[task.stage]["qpos"] - flat_qpos(task.agent)[0].cpu().numpy()
     q_dot = gain * error
-    limit = task.options["joint_speed_clip"]
+    limit = task.task_options.joint_speed_clip
     largest = np.abs(q_dot).max()
     return q_dot if largest <= limit else q_dot * (limit / largest)

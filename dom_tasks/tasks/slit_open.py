@@ -16,7 +16,7 @@ from dom_tasks.scene.aruco import BORDER_FRACTION, detect_marker, marker_texture
 from dom_tasks.scene.camera import CAMERA_UID
 from dom_tasks.softbody import sponge_slit
 from dom_tasks.tasks.spec import SpongeTaskSpec, StageSpec, TcpOffsetRange
-from dom_tasks.tasks.sponge_env import SpongeTaskEnv
+from dom_tasks.tasks.sponge_env import ONLY_ENV, SpongeTaskEnv
 
 MARKER_ID = 7
 MARKER_SIDE = 0.024
@@ -38,7 +38,30 @@ SLIT_OPEN = SpongeTaskSpec(
 
 @register_env("DOM-SlitOpen-v1", max_episode_steps=SLIT_OPEN.max_episode_steps)
 class SlitOpenEnv(SpongeTaskEnv):
-    """Task A: slit sponge, one stage, ArUco marker under the slit."""
+    """Task A: slit sponge, one stage, ArUco marker under the slit.
+
+    **Task Description:**
+    Two UR3s face each other across the table; their clamps hold the two short ends of a 20 x 12 x 4 cm sponge
+    (every node within 4 cm of each end, rest x <= -6 cm and x >= 6 cm), its mid-plane 10 cm above the
+    table. A 6 cm slit runs through the thickness from the front long edge (-y) at mid-length. Pull the ends
+    apart (joint velocities (12,) rad/s, clipped at ``joint_speed_clip``, 0.03 by default, at
+    ``control_freq`` 10 Hz) so the slit opens until the top camera sees the ArUco marker (``DICT_4X4_50`` id
+    7, a 2.4 cm black square) lying on the table under the slit, 1.8 cm in from the front edge. 400 control
+    steps (40 s) per episode.
+
+    **Randomizations:**
+    - the start is fixed: both arms in the ``ready`` keyframe, the sponge at its equilibrium there.
+    - the target (per seed): each TCP's offset from its start pose is drawn uniformly, the left in
+      x [-3.5, -2.8] cm, y and z [-0.5, 0.5] cm, the right in x [2.8, 3.5] cm, y and z [-0.5, 0.5] cm, no
+      rotation, all times ``target_scale``; a draw that inverse kinematics cannot reach, or where the FEM finds
+      no equilibrium, is drawn again (up to 10 times). The target features are the sponge's equilibrium there.
+
+    **Success Conditions:**
+    - the ROI features (the 6 of the 32 material points nearest the slit's mouth, rest (0, -4, 4) cm) are
+      within 1.3 cm of the target (norm of the 18-D error, m), and
+    - OpenCV's ArUco detector finds marker 7 in the top camera's RGB frame (checked only when rendering:
+      with ``render_backend="none"`` the features alone decide).
+    """
 
     task_spec = SLIT_OPEN
 
@@ -66,5 +89,6 @@ class SlitOpenEnv(SpongeTaskEnv):
         camera = self.scene.sensors[CAMERA_UID]
         self.scene.update_render(update_sensors=True, update_human_render_cameras=False)
         camera.capture()
-        rgb = camera.get_obs(rgb=True, depth=False, position=False, segmentation=False)["rgb"][0].cpu().numpy()
+        rgb = camera.get_obs(rgb=True, depth=False, position=False, segmentation=False)["rgb"][ONLY_ENV]
+        rgb = rgb.cpu().numpy()
         return detect_marker(rgb, MARKER_ID)

@@ -14,6 +14,9 @@ Actions: ManiSkill's dict ``{"ur3-0": (6,), "ur3-1": (6,)}`` or a flat (12,) arr
 NaN raises ``ValueError``; components beyond the speed limit are clipped and counted in
 ``info["clipped_actions"]``. ``env.step_timings`` holds the last step's wall times, s: ``physx``, ``fem``,
 ``render_mesh`` and ``total`` (the rest of ``total`` is evaluation, rendering and observations).
+
+Task options (:class:`~dom_tasks.tasks.options.SpongeTaskOptions`, ``gym.make`` keywords) are
+``env.task_options``. One env per process: ``num_envs`` must be 1 (see :data:`ONLY_ENV`).
 """
 
 from __future__ import annotations
@@ -26,23 +29,33 @@ import gymnasium as gym
 import numpy as np
 import sapien
 import torch
+from mani_skill.agents.multi_agent import MultiAgent
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.sensors.camera import CameraConfig
 from mani_skill.utils import sapien_utils
 from mani_skill.utils.structs.types import SimConfig
 
-from dom_tasks.agents import READY_QPOS, UR3, DualArmLayout, action_dict, flat_qpos, reset_arms, tcp_poses
+from dom_tasks.agents import READY_QPOS, DualArmLayout, action_dict, flat_qpos, reset_arms, tcp_poses
 from dom_tasks.agents.ur3 import READY_TCP_POSITION
 from dom_tasks.common.point_ops import farthest_point_sample, outermost_point
 from dom_tasks.scene.camera import CAMERA_UID, capture_object_cloud, select_points, top_camera_config
 from dom_tasks.scene.sponge_render import SpongeRenderMesh
-from dom_tasks.softbody import NeoHookeanMaterial, SoftBodySim, TablePlane
+from dom_tasks.softbody import SoftBodySim, TablePlane
+from dom_tasks.tasks.options import SpongeTaskOptions
 from dom_tasks.tasks.placement import place_between_clamps
 from dom_tasks.tasks.spec import SpongeTaskSpec
 from dom_tasks.tasks.targets import ArmIK, offset_pose
 
 TABLE_HALF_SIZE = (0.6, 0.4, 0.02)
 """m: the table top is at z = 0, where the arms' bases stand."""
+
+ONLY_ENV = 0
+"""The index of the env in ManiSkill's batched arrays (``(num_envs, ...)``) and in the FEM's: a
+:class:`SpongeTaskEnv` holds one sponge, in one PhysX CPU scene, so ``num_envs == 1`` (refused otherwise at
+construction) and every ``[ONLY_ENV]`` below is that one env, not a choice among several."""
+
+START_QPOS = np.concatenate([READY_QPOS, READY_QPOS])
+"""(12,) rad: both arms in the ``ready`` keyframe, the start of every episode."""
 
 
 def material_point_ids(mesh, count: int) -> np.ndarray:
@@ -56,16 +69,16 @@ def material_point_ids(mesh, count: int) -> np.ndarray:
 class SpongeTaskEnv(BaseEnv):
     """A dual-UR3 sponge-shaping task; subclasses set :attr:`task_spec` and may add scene objects and checks.
 
-    Task options (keyword arguments of ``gym.make`` besides ManiSkill's own):
-        joint_speed_clip: rad/s, the paper's 0.03.
-        control_freq: Hz (one FEM solve per control step).
-        camera_width, camera_height: top camera resolution, px.
-        fem_device: Warp device of the sponge ("cpu" or "cuda:0").
-        youngs_modulus (Pa), poisson_ratio, density (kg/m^3): the sponge's material.
-        target_scale: multiplies the task's target offsets (0 gives the start as target).
-        stage_switch: ``"ground_truth"`` (the env moves to the next stage once the ground-truth ROI error is
-            below ``success_threshold``) or ``"external"`` (only :meth:`advance_stage` does: an experiment that
-            switches on its perceived features, as a real system without ground truth must).
+    Task options: the keyword arguments of ``gym.make`` besides ManiSkill's own, the fields of
+    :class:`~dom_tasks.tasks.options.SpongeTaskOptions` (``joint_speed_clip``, ``control_freq``,
+    ``camera_width``, ``camera_height``, ``fem_device``, ``youngs_modulus``, ``poisson_ratio``, ``density``,
+    ``target_scale``, ``stage_switch``), validated at construction and kept as :attr:`task_options`. An
+    unknown keyword raises TypeError with the valid ones.
+
+    ManiSkill builds the env in its hooks: :meth:`_load_agent` places the sponge between the clamps (which
+    fixes where the arms stand) and loads the arms; :meth:`_load_scene` the table, the task's objects, the FEM
+    sponge and its render mesh; :meth:`_after_reconfigure` grasps the sponge and solves its start equilibrium;
+    :meth:`_initialize_episode` draws the episode's targets and puts arms and sponge at the start.
     """
 
     SUPPORTED_ROBOTS: ClassVar = [("ur3", "ur3")]
@@ -73,51 +86,43 @@ class SpongeTaskEnv(BaseEnv):
     task_spec: ClassVar[SpongeTaskSpec]
     success_bonus: ClassVar[float] = 1.0
     TARGET_ATTEMPTS: ClassVar[int] = 10
-    TASK_OPTIONS: ClassVar = dict(joint_speed_clip=0.03, control_freq=10, camera_width=320, camera_height=240,
-                                  fem_device="cpu", youngs_modulus=50e3, poisson_ratio=0.3, density=40.0,
-                                  target_scale=1.0, stage_switch="ground_truth")
-    STAGE_SWITCHES: ClassVar = ("ground_truth", "external")
 
-    def __init__(self, *args, robot_uids=("ur3", "ur3"), **kwargs):
+    task_options: SpongeTaskOptions
+    """This env's task options (frozen)."""
+
+    def __init__(self, *, num_envs: int = 1, robot_uids=("ur3", "ur3"), **kwargs):
+        if num_envs != 1:
+            raise ValueError(
+                f"{type(self).__name__}: num_envs={num_envs}, but a SpongeTaskEnv holds one sponge per process "
+                "(physx_cpu), so num_envs must be 1; a batched env for N sponges is coming (until then, run N "
+                "processes, e.g. gymnasium's AsyncVectorEnv)"
+            )
         base_options = set(inspect.signature(BaseEnv.__init__).parameters) - {"self", "args", "kwargs"}
-        unknown = set(kwargs) - set(self.TASK_OPTIONS) - base_options
+        task_option_names = SpongeTaskOptions.names()
+        unknown = set(kwargs) - set(task_option_names) - base_options
         if unknown:
             raise TypeError(
                 f"{type(self).__name__}: unknown option(s) {sorted(unknown)}; task options: "
-                f"{sorted(self.TASK_OPTIONS)}; ManiSkill options: {sorted(base_options)}"
+                f"{sorted(task_option_names)}; ManiSkill options: {sorted(base_options)}"
             )
-        options = {k: kwargs.pop(k, default) for k, default in self.TASK_OPTIONS.items()}
-        if options["stage_switch"] not in self.STAGE_SWITCHES:
-            raise ValueError(f"stage_switch must be one of {self.STAGE_SWITCHES}, got {options['stage_switch']!r}")
-        self.options = options
-        arm = UR3.with_joint_speed_clip(options["joint_speed_clip"])
-        self.SUPPORTED_ROBOTS = [(arm, arm)]
-        self.material = NeoHookeanMaterial(options["youngs_modulus"], options["poisson_ratio"], options["density"])
-        spec = self.task_spec
-        rest = spec.make_mesh()
-        left_ids, right_ids = (rest.nodes_in_box(*box) for box in (spec.left_grasp, spec.right_grasp))
-        self.mesh, span, self.rest_to_world = place_between_clamps(rest, left_ids, right_ids, READY_TCP_POSITION[2])
-        self.grasp_ids = (left_ids, right_ids)
-        self.layout = DualArmLayout(separation=span + 2 * READY_TCP_POSITION[0])
-        self.material_ids = material_point_ids(rest, spec.num_material_points)
-        anchors = np.asarray(spec.roi_anchors, dtype=np.float64)
-        roi_distance = np.linalg.norm(rest.vertices[self.material_ids][:, None] - anchors[None], axis=2).min(axis=1)
-        self.roi = np.sort(np.argsort(roi_distance)[: spec.roi_size])  # indices into the material points
+        self.task_options = SpongeTaskOptions(**{name: kwargs.pop(name) for name in task_option_names
+                                                 if name in kwargs})
+        if isinstance(robot_uids, str) or tuple(robot_uids) not in self.SUPPORTED_ROBOTS:
+            raise ValueError(f"sponge tasks use two UR3s, robot_uids=('ur3', 'ur3'); got {robot_uids}")
         self.sponge_sim: SoftBodySim | None = None
         self._start_positions: np.ndarray | None = None
-        if tuple(robot_uids) != ("ur3", "ur3"):
-            raise ValueError(f"sponge tasks use two UR3s, robot_uids=('ur3', 'ur3'); got {robot_uids}")
-        super().__init__(*args, robot_uids=(arm, arm), **kwargs)
+        super().__init__(num_envs=num_envs, robot_uids=tuple(robot_uids), **kwargs)
 
     # ------------------------------------------------------------------ ManiSkill configuration
     @property
     def _default_sim_config(self):
-        return SimConfig(sim_freq=10 * self.options["control_freq"], control_freq=self.options["control_freq"])
+        freq = self.task_options.control_freq
+        return SimConfig(sim_freq=10 * freq, control_freq=freq)
 
     @property
     def _default_sensor_configs(self):
         return [top_camera_config(self.sponge_centre(), self.task_spec.camera_height,
-                                  self.options["camera_width"], self.options["camera_height"])]
+                                  self.task_options.camera_width, self.task_options.camera_height)]
 
     @property
     def _default_human_render_camera_configs(self):
@@ -132,7 +137,32 @@ class SpongeTaskEnv(BaseEnv):
 
     # ------------------------------------------------------------------ scene
     def _load_agent(self, options: dict):
-        super()._load_agent(options, self.layout.base_poses())
+        """Place the sponge (its length sets the arms' separation), then load the two arms facing each other.
+
+        The arms are the UR3 with this env's ``joint_speed_clip`` (:attr:`SpongeTaskOptions.arm`, uid ``"ur3"``),
+        built as ``BaseEnv._load_agent`` builds ``robot_uids``.
+        """
+        self._place_sponge()
+        arm = self.task_options.arm
+        self.agent = MultiAgent([arm(self.scene, self._control_freq, self._control_mode, agent_idx=index,
+                                     initial_pose=pose, build_separate=False)
+                                 for index, pose in enumerate(self.layout.base_poses())])
+
+    def _place_sponge(self) -> None:
+        """The task's sponge between the clamps at the ready TCP height: :attr:`mesh` (world rest positions,
+        m), :attr:`rest_to_world`, :attr:`grasp_ids` (left, right node ids), :attr:`layout` (the arms'
+        bases), :attr:`material_ids` (the material points' node ids) and :attr:`roi` (indices into the
+        material points). A function of :attr:`task_spec` only."""
+        spec = self.task_spec
+        rest = spec.make_mesh()
+        left_ids, right_ids = (rest.nodes_in_box(*box) for box in (spec.left_grasp, spec.right_grasp))
+        self.mesh, span, self.rest_to_world = place_between_clamps(rest, left_ids, right_ids, READY_TCP_POSITION[2])
+        self.grasp_ids = (left_ids, right_ids)
+        self.layout = DualArmLayout(separation=span + 2 * READY_TCP_POSITION[0])
+        self.material_ids = material_point_ids(rest, spec.num_material_points)
+        anchors = np.asarray(spec.roi_anchors, dtype=np.float64)
+        roi_distance = np.linalg.norm(rest.vertices[self.material_ids][:, None] - anchors[None], axis=2).min(axis=1)
+        self.roi = np.sort(np.argsort(roi_distance)[: spec.roi_size])
 
     def _load_scene(self, options: dict):
         builder = self.scene.create_actor_builder()
@@ -143,12 +173,13 @@ class SpongeTaskEnv(BaseEnv):
         builder.initial_pose = sapien.Pose()
         self.table = builder.build_static(name="table")
         self._load_task_objects()
-        self.sponge_sim = SoftBodySim(self.mesh, self.material, device=self.options["fem_device"],
+        self.sponge_sim = SoftBodySim(self.mesh, self.task_options.material, device=self.task_options.fem_device,
                                       obstacles=(TablePlane(0.0), *self._obstacles()))
+        self._start_positions = None  # a new sponge: _after_reconfigure grasps it and solves its start
         self.sponge_render = None
         if self.render_backend_enabled:
-            self.sponge_render = SpongeRenderMesh(self.scene.sub_scenes[0], self.mesh.surface_faces_local())
-            self.sponge_render.update(self.sponge_sim.surface_vertices()[0])
+            self.sponge_render = SpongeRenderMesh(self.scene.sub_scenes[ONLY_ENV], self.mesh.surface_faces_local())
+            self._show_sponge()
 
     def _load_task_objects(self) -> None:
         """Hook: add the task's own scene objects (the marker, the block)."""
@@ -157,29 +188,32 @@ class SpongeTaskEnv(BaseEnv):
         """Hook: static contact obstacles of the task for the FEM (besides the table)."""
         return ()
 
+    def _after_reconfigure(self, options: dict):
+        """The clamps grasp the sponge at the arms' start TCP poses; its equilibrium there is every episode's
+        start (RuntimeError if the FEM finds none)."""
+        reset_arms(self.agent, START_QPOS, self.layout)
+        poses = tcp_poses(self.agent)[ONLY_ENV].cpu().numpy()
+        for ids, pose in zip(self.grasp_ids, poses, strict=True):
+            self.sponge_sim.add_grasp(ids, pose)
+        status = self.sponge_sim.solve(poses[None])
+        if not status.converged.all():
+            raise RuntimeError(f"the sponge found no equilibrium at the start pose: {status}")
+        self._start_positions = self.sponge_sim.positions
+
     # ------------------------------------------------------------------ episodes
     def reset(self, seed=None, options=None):
         gym.Env.reset(self, seed=seed if isinstance(seed, int) else None)  # gymnasium's np_random, as checkers expect
         return super().reset(seed=seed, options=options)
 
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
-        start_qpos = np.concatenate([READY_QPOS, READY_QPOS])
-        reset_arms(self.agent, start_qpos, self.layout)
+        reset_arms(self.agent, START_QPOS, self.layout)
         sim = self.sponge_sim
-        if self._start_positions is None:
-            poses = tcp_poses(self.agent)[0].cpu().numpy()
-            for ids, pose in zip(self.grasp_ids, poses, strict=True):
-                sim.add_grasp(ids, pose)
-            status = sim.solve(poses[None])
-            if not status.converged.all():
-                raise RuntimeError(f"the sponge found no equilibrium at the start pose: {status}")
-            self._start_positions = sim.positions
         sim.reset()
         sim.set_positions(self._start_positions)
         self._iks = [ArmIK(arm, pose) for arm, pose in zip(self.agent.agents, self.layout.base_poses(), strict=True)]
         self.target_redraws = 0
-        self.targets = [self._stage_target(stage, start_qpos) for stage in self.task_spec.stages]
-        reset_arms(self.agent, start_qpos, self.layout)
+        self.targets = [self._stage_target(stage, START_QPOS) for stage in self.task_spec.stages]
+        reset_arms(self.agent, START_QPOS, self.layout)
         sim.reset()
         sim.set_positions(self._start_positions)
         self._update_render()
@@ -194,7 +228,7 @@ class SpongeTaskEnv(BaseEnv):
         A sample that IK cannot reach or where the FEM finds no equilibrium is drawn again (the sponge keeps
         its previous state then), up to :attr:`TARGET_ATTEMPTS` times.
         """
-        rng, scale = self._episode_rng, self.options["target_scale"]
+        rng, scale = self._episode_rng, self.task_options.target_scale
         failures = []
         for _ in range(self.TARGET_ATTEMPTS):
             samples = [offsets.sample(rng, scale) for offsets in (stage.left, stage.right)]
@@ -211,8 +245,7 @@ class SpongeTaskEnv(BaseEnv):
         else:
             raise RuntimeError(f"no reachable {stage.name} target in {self.TARGET_ATTEMPTS} draws: {failures}")
         self.target_redraws += len(failures)
-        target = dict(name=stage.name, qpos=qpos, tcp_poses=poses,
-                      material_points=self.sponge_sim.positions[0, self.material_ids].astype(np.float32))
+        target = dict(name=stage.name, qpos=qpos, tcp_poses=poses, material_points=self.material_points())
         if self.render_backend_enabled:
             self._update_render()
             target["cloud"], target["rgb"] = capture_object_cloud(self.scene.sensors[CAMERA_UID],
@@ -235,9 +268,15 @@ class SpongeTaskEnv(BaseEnv):
         """Whether this env renders (``render_backend`` is not ``"none"``)."""
         return self.backend.render_device is not None
 
-    def _update_render(self) -> None:
+    def _show_sponge(self) -> None:
+        """Move the sponge's render mesh (if rendering) to the FEM's current surface."""
         if self.sponge_render is not None:
-            self.sponge_render.update(self.sponge_sim.surface_vertices()[0])
+            self.sponge_render.update(self.sponge_sim.surface_vertices()[ONLY_ENV])
+
+    def _update_render(self) -> None:
+        """The sponge's render mesh and the scene's render state (sensors included) brought up to date."""
+        if self.sponge_render is not None:
+            self._show_sponge()
             self.scene.update_render(update_sensors=True, update_human_render_cameras=False)
 
     # ------------------------------------------------------------------ stepping
@@ -247,7 +286,7 @@ class SpongeTaskEnv(BaseEnv):
                 else torch.as_tensor(action, dtype=torch.float32)
             if not torch.isfinite(flat).all():
                 raise ValueError(f"action contains NaN or inf: {action}")
-            self.clipped_actions += int((flat.abs() > self.options["joint_speed_clip"]).sum())
+            self.clipped_actions += int((flat.abs() > self.task_options.joint_speed_clip).sum())
             if not isinstance(action, dict):
                 action = action_dict(self.agent, flat)
         start = time.perf_counter()
@@ -263,16 +302,15 @@ class SpongeTaskEnv(BaseEnv):
         poses = tcp_poses(self.agent).cpu().numpy()
         self.fem_status = self.sponge_sim.solve(poses)
         fem_done = time.perf_counter()
-        if self.sponge_render is not None:
-            self.sponge_render.update(self.sponge_sim.surface_vertices()[0])
+        self._show_sponge()
         self.step_timings = {"physx": physx_done - self._control_start, "fem": fem_done - physx_done,
                              "render_mesh": time.perf_counter() - fem_done}
-        if (self.options["stage_switch"] == "ground_truth" and self.stage + 1 < len(self.targets)
+        if (self.task_options.stage_switch == "ground_truth" and self.stage + 1 < len(self.targets)
                 and self._error()[1] < self.task_spec.success_threshold):
             self.stage += 1
 
     def advance_stage(self) -> None:
-        """Move to the next stage now (what ``stage_switch="external"`` leaves to the caller); ValueError in
+        """Move to the next stage now (what ``stage_switch="perceived"`` leaves to the caller); ValueError in
         the last stage. The next step's ``info`` reports the new stage and its errors."""
         if self.stage + 1 >= len(self.targets):
             raise ValueError(f"advance_stage: already in the last stage ({self.stage} of {len(self.targets)})")
@@ -281,7 +319,7 @@ class SpongeTaskEnv(BaseEnv):
     # ------------------------------------------------------------------ evaluation
     def material_points(self) -> np.ndarray:
         """(32, 3) current positions of the material points, m."""
-        return self.sponge_sim.positions[0, self.material_ids].astype(np.float32)
+        return self.sponge_sim.positions[ONLY_ENV, self.material_ids].astype(np.float32)
 
     def _error(self, points: np.ndarray | None = None) -> tuple[np.ndarray, float]:
         """ROI error (6, 3) m against the current stage's target, and its norm; ``points`` are the current
@@ -300,7 +338,7 @@ class SpongeTaskEnv(BaseEnv):
         stage_reached = norm < self.task_spec.success_threshold
         last_stage = self.stage == len(self.targets) - 1
         status = self.fem_status
-        info = dict(
+        info = dict(  # each entry (1, ...): ManiSkill's batch of the one env
             stage=torch.tensor([self.stage]),
             error_norm=torch.tensor([norm]),
             axis_error=torch.from_numpy(np.abs(error).max(axis=0))[None],
@@ -317,7 +355,7 @@ class SpongeTaskEnv(BaseEnv):
 
     def get_info(self) -> dict:
         info = super().get_info()
-        if int(self.elapsed_steps[0]) == 0:
+        if int(self.elapsed_steps[ONLY_ENV]) == 0:
             stacked = np.stack([target["material_points"] for target in self.targets])
             info["target_material_points"] = torch.from_numpy(stacked)[None]  # (1, stages, 32, 3)
             if all("cloud" in target for target in self.targets):
@@ -328,9 +366,10 @@ class SpongeTaskEnv(BaseEnv):
         return dict(tcp_pose=tcp_poses(self.agent).reshape(-1, 14), stage=torch.tensor([[float(self.stage)]]))
 
     def sponge_cloud(self, obs: dict) -> np.ndarray:
-        """The sponge's camera points (M, 3) m from a ``pointcloud`` observation (one env)."""
+        """The sponge's camera points (M, 3) m from a ``pointcloud`` observation."""
         cloud = obs["pointcloud"]
-        return select_points(cloud["xyzw"][0], cloud["segmentation"][0], self.sponge_render.segmentation_id)
+        return select_points(cloud["xyzw"][ONLY_ENV], cloud["segmentation"][ONLY_ENV],
+                             self.sponge_render.segmentation_id)
 
     # ------------------------------------------------------------------ rewards
     def compute_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):

@@ -39,7 +39,33 @@ SQUARE_GRAB = SpongeTaskSpec(
 
 @register_env("DOM-SquareGrab-v1", max_episode_steps=SQUARE_GRAB.max_episode_steps)
 class SquareGrabEnv(SpongeTaskEnv):
-    """Task B: square-hole sponge, a block on the table, two stages (open, grab)."""
+    """Task B: square-hole sponge, a block on the table, two stages (open, grab).
+
+    **Task Description:**
+    Two UR3s face each other across the table; their clamps hold the two short ends of a 20 x 15 x 4 cm sponge
+    (every node within 4 cm of each end, rest x <= -6 cm and x >= 6 cm), its mid-plane 10 cm above the
+    table. A 5 cm square hole goes through it at the centre (x in [-2, 3] cm on the 1 cm voxel grid). A rigid
+    4 x 4 x 7 cm block stands on the table under the hole, its top 1 cm below the sponge (a contact
+    obstacle of the FEM). Stage 1, "open": pull the ends apart so the hole widens. Stage 2, "grab": lower the
+    sponge onto the block so it passes into the hole, and bring the ends back together so the hole closes
+    around it. Joint velocities (12,) rad/s, clipped at ``joint_speed_clip`` (0.03 by default), at
+    ``control_freq`` 10 Hz; 1200 control steps (120 s) per episode. ``info["stage"]`` is the current stage.
+
+    **Randomizations:**
+    - the start is fixed: both arms in the ``ready`` keyframe, the sponge at its equilibrium there.
+    - the targets (per seed), each TCP's offset from its *start* pose drawn uniformly, no rotation, all times
+      ``target_scale``: "open", left x [-2.2, -1.6] cm, right x [1.6, 2.2] cm, both y and z [-0.4, 0.4] cm;
+      "grab", left x [-0.6, -0.2] cm, right x [0.2, 0.6] cm, both y [-0.3, 0.3] cm and z [-3.6, -3.0] cm.
+      A draw that inverse kinematics cannot reach, or where the FEM finds no equilibrium, is drawn again (up
+      to 10 times). Each stage's target features are the sponge's equilibrium there.
+
+    **Success Conditions:**
+    - in the last stage ("grab"), the ROI features (the 6 of the 32 material points nearest the hole's
+      centre on the top face, rest (0.5, 0, 4) cm: around its rim) are within 1.5 cm of the stage's target
+      (norm of the 18-D error, m).
+    - the stage moves on when its features are within 1.5 cm of its target: decided by the env on the ground
+      truth (``stage_switch="ground_truth"``) or by the caller's ``advance_stage()`` (``"perceived"``).
+    """
 
     task_spec = SQUARE_GRAB
 

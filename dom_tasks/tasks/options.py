@@ -1,0 +1,106 @@
+"""The sponge tasks' own options: what ``gym.make(task_id, **options)`` takes besides ManiSkill's keywords.
+
+:class:`SpongeTaskOptions` holds them, typed, frozen and validated once; the env keeps it as
+``env.unwrapped.task_options``. :data:`STAGE_SWITCHES` is the one stage-switch vocabulary, shared by the env
+and the experiment layer.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import re
+from dataclasses import dataclass, fields
+from typing import Any, Literal, get_args
+
+from dom_tasks.agents import PAPER_JOINT_SPEED_CLIP, UR3
+from dom_tasks.softbody import NeoHookeanMaterial
+
+StageSwitch = Literal["ground_truth", "perceived"]
+STAGE_SWITCHES: tuple[str, ...] = get_args(StageSwitch)
+"""Who ends a stage of a multi-stage task (B, C).
+
+``"ground_truth"``: the env, once the ground-truth ROI error is below the task's ``success_threshold``.
+``"perceived"``: the caller, by calling the env's ``advance_stage()`` once its *perceived* feature error is
+below the threshold (the paper's protocol: a real system has no ground truth); the env never switches on its
+own.
+"""
+
+FEM_DEVICE = re.compile(r"cpu|cuda(:\d+)?")
+"""Warp device names the sponge's FEM accepts."""
+
+
+@dataclass(frozen=True)
+class SpongeTaskOptions:
+    """The options of a sponge task (``gym.make`` keywords of the same names); each invalid value raises a
+    ValueError naming the option, the value and what is allowed.
+
+    Attributes:
+        joint_speed_clip: rad/s, each joint's speed limit (the paper's 0.03); in (0, pi] (the UR3's slowest
+            joint). Actions beyond it are clipped and counted in ``info["clipped_actions"]``.
+        control_freq: Hz, a positive integer: control steps per second, one FEM solve each (PhysX runs 10
+            substeps per control step).
+        camera_width, camera_height: px, the top camera's resolution (positive integers).
+        fem_device: Warp device of the sponge's FEM: ``"cpu"``, ``"cuda"`` or ``"cuda:N"``.
+        youngs_modulus: Pa, > 0; poisson_ratio: in [0, 0.5); density: kg/m^3, >= 0: the sponge's Stable
+            Neo-Hookean material (:class:`~dom_tasks.softbody.NeoHookeanMaterial`).
+        target_scale: >= 0, multiplies the sampled target TCP offsets (m) and yaws (rad); 0 makes the start
+            the target.
+        stage_switch: one of :data:`STAGE_SWITCHES`: ``"ground_truth"`` (the env switches) or ``"perceived"``
+            (only ``advance_stage()`` does).
+    """
+
+    joint_speed_clip: float = PAPER_JOINT_SPEED_CLIP
+    control_freq: int = 10
+    camera_width: int = 320
+    camera_height: int = 240
+    fem_device: str = "cpu"
+    youngs_modulus: float = 50e3
+    poisson_ratio: float = 0.3
+    density: float = 40.0
+    target_scale: float = 1.0
+    stage_switch: StageSwitch = "ground_truth"
+
+    def __post_init__(self):
+        for name in ("joint_speed_clip", "youngs_modulus", "poisson_ratio", "density", "target_scale"):
+            value = getattr(self, name)
+            if not (_is_number(value, numbers.Real) and math.isfinite(value)):
+                raise _invalid(name, value, "a finite number")
+        for name in ("control_freq", "camera_width", "camera_height"):
+            value = getattr(self, name)
+            if not (_is_number(value, numbers.Integral) and value > 0):
+                raise _invalid(name, value, "a positive integer")
+        if self.target_scale < 0:
+            raise _invalid("target_scale", self.target_scale, ">= 0")
+        if not (isinstance(self.fem_device, str) and FEM_DEVICE.fullmatch(self.fem_device)):
+            raise _invalid("fem_device", self.fem_device, '"cpu", "cuda" or "cuda:N"')
+        if self.stage_switch not in STAGE_SWITCHES:
+            raise _invalid("stage_switch", self.stage_switch, f"one of {STAGE_SWITCHES}")
+        for check in (lambda: self.arm, lambda: self.material):  # their own range checks, named by option
+            try:
+                check()
+            except ValueError as err:
+                raise ValueError(f"{type(self).__name__}: {err}") from None
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        """The option names, in declaration order."""
+        return tuple(field.name for field in fields(cls))
+
+    @property
+    def arm(self) -> type[UR3]:
+        """The UR3 agent class with this ``joint_speed_clip`` (its uid stays ``"ur3"``)."""
+        return UR3.with_joint_speed_clip(self.joint_speed_clip)
+
+    @property
+    def material(self) -> NeoHookeanMaterial:
+        """The sponge's material."""
+        return NeoHookeanMaterial(self.youngs_modulus, self.poisson_ratio, self.density)
+
+
+def _is_number(value: Any, kind: type) -> bool:
+    return isinstance(value, kind) and not isinstance(value, bool)
+
+
+def _invalid(name: str, value: Any, allowed: str) -> ValueError:
+    return ValueError(f"{SpongeTaskOptions.__name__}: {name} must be {allowed}, got {value!r}")
