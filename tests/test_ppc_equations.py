@@ -192,6 +192,7 @@ def test_controller_step_logs_violations_and_respects_the_speed_limit():
     p_star = np.zeros(18)
     p = np.zeros(18)
     p[0], p[5] = 0.15, 0.05  # component 0 outside mu0 = 0.1, component 5 inside
+    ctrl.act(ControlObservation(t=0.0, dt=0.1, q=np.zeros(12), p=p_star, p_star=p_star))  # the stage starts inside
     q_dot = ctrl.act(ControlObservation(t=0.0, dt=0.1, q=np.zeros(12), p=p, p_star=p_star))
     assert np.abs(q_dot).max() == pytest.approx(0.03)
     info = ctrl.last_info

@@ -6,7 +6,8 @@ Each feature component ``e_i`` (metres) must stay inside ``phi_ai(t) < e_i < phi
 
 The paper gives one ``(mu0, mu_inf, alpha)`` triple per Cartesian axis, shared by all keypoints (Table I);
 :data:`TABLE_I` holds the three tasks' triples, and :class:`AxisBounds` expands a triple set to the ``3n``
-feature components ``[x1, y1, z1, x2, ...]``. ``t`` is the time since the current stage started, s.
+feature components ``[x1, y1, z1, x2, ...]`` (:class:`ComponentBounds`, where a controller may change one
+component's ``mu0``). ``t`` is the time since the current stage started, s.
 """
 
 from __future__ import annotations
@@ -54,6 +55,32 @@ class Bounds:
 
 
 @dataclass(frozen=True)
+class ComponentBounds:
+    """The eq. 11 parameters of each of the ``3n`` feature components, each ``(3n,)`` (units as in
+    :class:`AxisBounds`)."""
+
+    mu0: np.ndarray
+    mu_inf: np.ndarray
+    alpha: np.ndarray
+    delta: np.ndarray
+
+    def at(self, t: float) -> Bounds:
+        """The bounds at stage time ``t`` s: ``phi_b = delta mu(t) = -phi_a`` and their rates."""
+        mu = self.delta * performance(t, self.mu0, self.mu_inf, self.alpha)
+        mu_dot = self.delta * performance_rate(t, self.mu0, self.mu_inf, self.alpha)
+        return Bounds(lower=-mu, upper=mu, lower_rate=-mu_dot, upper_rate=mu_dot)
+
+    def covering(self, t: float, magnitude: np.ndarray, components: np.ndarray) -> ComponentBounds:
+        """These bounds with ``mu0`` of ``components`` (a boolean ``(3n,)`` mask) raised so that
+        ``delta mu(t) = magnitude`` there (metres, ``(3n,)``; ``magnitude > delta mu_inf``); the rest unchanged."""
+        mu0 = self.mu0.copy()
+        needed = magnitude[components] / self.delta[components]
+        mu_inf, alpha = self.mu_inf[components], self.alpha[components]
+        mu0[components] = mu_inf + (needed - mu_inf) * np.exp(alpha * t)
+        return ComponentBounds(mu0=mu0, mu_inf=self.mu_inf, alpha=self.alpha, delta=self.delta)
+
+
+@dataclass(frozen=True)
 class AxisBounds:
     """Per-axis performance parameters, each ``(3,)`` in x, y, z order.
 
@@ -93,12 +120,14 @@ class AxisBounds:
             raise ValueError(f"each axis needs (mu0, mu_inf, alpha), got {[spec[a] for a in AXES]}")
         return cls(mu0=triples[:, 0], mu_inf=triples[:, 1], alpha=triples[:, 2], delta=np.asarray(delta))
 
-    def at(self, t: float, num_features: int) -> Bounds:
-        """The bounds of ``num_features = 3n`` components (axis = index mod 3) at stage time ``t`` s."""
+    def components(self, num_features: int) -> ComponentBounds:
+        """The parameters of ``num_features = 3n`` components (axis = index mod 3)."""
         if num_features % 3:
             raise ValueError(f"num_features must be a multiple of 3, got {num_features}")
         reps = num_features // 3
         mu0, mu_inf, alpha, delta = (np.tile(v, reps) for v in (self.mu0, self.mu_inf, self.alpha, self.delta))
-        mu = delta * performance(t, mu0, mu_inf, alpha)
-        mu_dot = delta * performance_rate(t, mu0, mu_inf, alpha)
-        return Bounds(lower=-mu, upper=mu, lower_rate=-mu_dot, upper_rate=mu_dot)
+        return ComponentBounds(mu0=mu0, mu_inf=mu_inf, alpha=alpha, delta=delta)
+
+    def at(self, t: float, num_features: int) -> Bounds:
+        """The bounds of ``num_features = 3n`` components (axis = index mod 3) at stage time ``t`` s."""
+        return self.components(num_features).at(t)

@@ -4,11 +4,34 @@ Each step, with ``e = p - p*`` and the bounds of the current stage time ``t``:
 
     xi, z, eta   from eq. 12-13, 17, 19 (``e`` clipped to ``|xi| <= 1 - eps`` first, and counted)
     q_dot = sat(-J_hat^+ [(K1 + eta) e + Kz z])                                      (eq. 18)
-    W    += dt (Gamma theta(x) z q_dot^T - gamma W)                                  (eq. 21)
+    W    += dt (Gamma theta(x) z' q_dot^T - gamma W)     (eq. 21; z' = z until an error is clipped)
 
 ``J_hat^+`` is damped (singular ``J_hat`` stays finite) and ``sat`` scales ``q_dot`` so that no joint
 exceeds the speed limit. ``ppc_composite`` adds a prediction-error step on the weights (see
 :meth:`control_plugins.common.rbf_jacobian.RBFJacobian.prediction_update`).
+
+Two choices the paper leaves open (its analysis assumes ``|e_i(0)| < mu_i0`` and never clips):
+
+* **A stage that starts outside its bounds** (``|xi_i| > 1 - eps`` at the stage's first step) gets, by default
+  (``start_outside="widen"``), ``mu_i0`` of those components raised for that stage so that ``xi_i = 1 -
+  widen_margin`` there: the paper's own rule (choose ``mu0`` above the initial error) applied per stage and
+  per component; ``mu_inf`` and ``alpha`` stay the paper's, the other components keep their bounds, and the
+  next stage starts from the configured ``mu0`` again. :attr:`PPCController.last_info` says so on every
+  step (``widened``, ``mu0``; ``notice`` on the stage's first step) and :attr:`PPCController.notices` keeps
+  the messages of the episode. ``start_outside="refuse"`` raises ``ValueError`` at the stage start instead,
+  naming the components and their bounds.
+* **Eq. 21 once an error is clipped**: ``z'`` is ``z`` until a component's ``|xi|`` first exceeds ``1 - eps``
+  in the stage, and 0 from that step to the stage's end (``W`` only leaks; ``last_info["adapting"]``,
+  ``stats["frozen_steps"]``); the next stage, or episode, learns again. The command itself still uses the
+  clipped ``z``. Eq. 21 moves ``J_hat`` along ``z q_dot^T`` whatever the features did, which is harmless
+  while ``z`` is moderate; once an error has reached its bound ``z`` sits near the barrier, large and of
+  one sign, for as long as the (speed-limited) plant cannot catch the shrinking bound, and learning from
+  it drove ``W`` until the command chattered without reducing the error. On the analytic plant, stages
+  started 1.05-2x outside Task A's bounds (10 seeds x 3 sizes, 120 s): the paper's law converged in 0/30
+  (|e| stalled near its start), freezing only the clipped components' rows in 0/30, freezing for the rest
+  of the stage in 27/30 (no adaptation at all: 25/30; ``pinv_p``: 28/30; the three left are targets
+  ~1 rad away, where the calibrated Jacobian is wrong). Where nothing is clipped the law is the paper's,
+  bit for bit.
 
 Per-step diagnostics for the runner's log are in :attr:`PPCController.last_info`, totals since the
 episode start in :attr:`PPCController.stats`.
@@ -24,11 +47,13 @@ import numpy as np
 from control_plugins.common.command import damped_pinv, saturate_speed
 from control_plugins.common.controller import ControlObservation
 from control_plugins.common.estimator_controller import EstimatorController
-from control_plugins.ppc.performance import AxisBounds
-from control_plugins.ppc.transformed_error import clip_into_bounds, eta_gain, transient_variable
+from control_plugins.ppc.performance import AxisBounds, ComponentBounds
+from control_plugins.ppc.transformed_error import clip_into_bounds, eta_gain, transformed_error, transient_variable
 from control_plugins.registry import register
 
-STAT_KEYS = ("steps", "bound_violations", "violation_steps", "clipped", "saturated_steps")
+STAT_KEYS = ("steps", "bound_violations", "violation_steps", "clipped", "saturated_steps", "widened_stages",
+             "widened_components", "frozen_steps")
+START_OUTSIDE = ("widen", "refuse")
 
 
 @register("ppc")
@@ -47,10 +72,15 @@ class PPCController(EstimatorController):
             on the analytic test plant at 10 Hz ``Gamma = 1`` makes the weights drift until the bounds break
             (the z-term saturates the command and chatters, and ``z q_dot^T`` keeps one sign), hence 1e-3.
         leak: sigma-modification ``gamma`` of eq. 21, 1/s (the paper gives no value).
+        start_outside: what a stage that starts with ``|xi_i| > 1 - clip_eps`` does: ``"widen"`` its ``mu_i0``
+            for the stage, or ``"refuse"`` (``ValueError``); see the module docstring.
+        widen_margin: a widened component starts at ``xi_i = 1 - widen_margin`` (in ``(clip_eps, 1)``).
         prediction_step: step of the composite prediction-error term per control step (0 = off).
         min_motion: joint motion, rad, below which the prediction-error step fades out.
         **estimator_options: see :class:`EstimatorController`.
     """
+
+    plugin_name = "ppc"
 
     def __init__(
         self,
@@ -62,6 +92,8 @@ class PPCController(EstimatorController):
         clip_eps: float = 0.02,
         adapt_gain: float = 1e-3,
         leak: float = 1e-3,
+        start_outside: str = "widen",
+        widen_margin: float = 0.1,
         prediction_step: float = 0.0,
         min_motion: float = 1e-4,
         **estimator_options,
@@ -74,21 +106,34 @@ class PPCController(EstimatorController):
                 f"need 0 < clip_eps < 1, adapt_gain >= 0, leak >= 0, 0 <= prediction_step < 2, min_motion > 0; got "
                 f"{clip_eps}, {adapt_gain}, {leak}, {prediction_step}, {min_motion}"
             )
+        if start_outside not in START_OUTSIDE:
+            raise ValueError(f"start_outside must be one of {START_OUTSIDE}, got {start_outside!r}")
+        if not clip_eps < widen_margin < 1:
+            raise ValueError(f"widen_margin must be in (clip_eps = {clip_eps}, 1), got {widen_margin}")
         self.bounds = AxisBounds.from_spec(bounds, delta)
+        self.start_outside, self.widen_margin = start_outside, float(widen_margin)
         self.k1, self.kz, self.k_eta = float(k1), float(kz), float(k_eta)
         self.clip_eps = float(clip_eps)
         self.adapt_gain, self.leak = float(adapt_gain), float(leak)
         self.prediction_step, self.min_motion = float(prediction_step), float(min_motion)
         self.last_info: dict[str, Any] = {}
         self.stats: dict[str, int] = dict.fromkeys(STAT_KEYS, 0)
+        self.notices: list[str] = []
+        """What the controller did about bounds this episode (one message per widened stage)."""
         self._previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._stage_bounds: ComponentBounds | None = None  # set at the stage's first step
+        self._widened = np.zeros(0, dtype=bool)
+        self._learning = True  # eq. 21 learns until a component is clipped in the stage
 
     def start_episode(self) -> None:
         self.stats = dict.fromkeys(STAT_KEYS, 0)
-        self._previous = None
+        self.notices = []
+        self.start_stage()
 
     def start_stage(self) -> None:
         self._previous = None
+        self._stage_bounds = None
+        self._learning = True
 
     def compute(self, obs: ControlObservation) -> np.ndarray:
         theta = self.estimator_features(obs)
@@ -96,27 +141,57 @@ class PPCController(EstimatorController):
             prev_theta, prev_q, prev_p = self._previous
             self.estimator.prediction_update(prev_theta, obs.q - prev_q, obs.p - prev_p, self.prediction_step,
                                              self.min_motion)
-        bounds = self.bounds.at(obs.t, obs.p.shape[0])
+        notice = None
+        if self._stage_bounds is None:
+            notice = self._begin_stage(obs)
+        bounds = self._stage_bounds.at(obs.t)
         clipped = clip_into_bounds(obs.error, bounds, self.clip_eps)
         z = transient_variable(clipped.error, bounds)
         eta = eta_gain(bounds, self.k_eta)
         feature_velocity = (self.k1 + eta) * obs.error + self.kz * z
         jacobian = self.estimator.jacobian(theta)
         q_dot, saturated = saturate_speed(-damped_pinv(jacobian, self.damping) @ feature_velocity, self.speed_limit)
-        self.estimator.adapt(theta, q_dot, z, obs.dt, self.adapt_gain, self.leak)
+        self._learning = self._learning and not clipped.clipped.any()  # off for the rest of the stage once clipped
+        self.estimator.adapt(theta, q_dot, z if self._learning else np.zeros_like(z), obs.dt, self.adapt_gain,
+                             self.leak)
         if not np.isfinite(self.estimator.weights).all():
             raise RuntimeError("RBFNN weights became non-finite; lower adapt_gain or prediction_step")
         self._previous = (theta, obs.q, obs.p)
-        self._record(clipped.violated, clipped.clipped, saturated, z, eta, bounds.upper)
+        self._record(clipped.violated, clipped.clipped, saturated, z, eta, bounds.upper, notice)
         return q_dot
 
-    def _record(self, violated, clipped, saturated, z, eta, upper) -> None:
+    def _begin_stage(self, obs: ControlObservation) -> str | None:
+        """Fix this stage's bounds at its first step: the configured ones, or ``mu0`` widened (or a refusal)
+        where the error starts beyond ``|xi| = 1 - clip_eps``. Returns the notice of a widening."""
+        configured = self.bounds.components(obs.p.shape[0])
+        start = configured.at(obs.t)
+        outside = transformed_error(obs.error, start) > 1.0 - self.clip_eps
+        self._stage_bounds, self._widened = configured, outside
+        if not outside.any():
+            return None
+        where = "; ".join(
+            f"component {i} (keypoint {i // 3}, {'xyz'[i % 3]}): |e| = {abs(obs.error[i]):.4f} m, bound "
+            f"{start.upper[i]:.4f} m (mu0 = {configured.mu0[i]:.4f} m)" for i in np.flatnonzero(outside))
+        head = f"{self.plugin_name}: stage {obs.stage} starts outside its bounds at t = {obs.t:.2f} s: {where}"
+        if self.start_outside == "refuse":
+            raise ValueError(f"{head}. The paper's bounds need |e(0)| < delta mu0: configure wider bounds, or "
+                             "pass start_outside='widen' to widen mu0 of those components for the stage")
+        self._stage_bounds = configured.covering(obs.t, np.abs(obs.error) / (1.0 - self.widen_margin), outside)
+        widened = ", ".join(f"{self._stage_bounds.mu0[i]:.4f}" for i in np.flatnonzero(outside))
+        notice = f"{head}; mu0 of those components widened for this stage to {widened} m"
+        self.notices.append(notice)
+        self.stats["widened_stages"] += 1
+        self.stats["widened_components"] += int(outside.sum())
+        return notice
+
+    def _record(self, violated, clipped, saturated, z, eta, upper, notice) -> None:
         violations = int(violated.sum())
         self.stats["steps"] += 1
         self.stats["bound_violations"] += violations
         self.stats["violation_steps"] += int(violations > 0)
         self.stats["clipped"] += int(clipped.sum())
         self.stats["saturated_steps"] += int(saturated)
+        self.stats["frozen_steps"] += int(not self._learning)
         self.last_info = {
             "bound_violation": violations,
             "clipped": int(clipped.sum()),
@@ -125,14 +200,22 @@ class PPCController(EstimatorController):
             "eta": eta,
             "bound": upper,
             "weight_norm": float(np.linalg.norm(self.estimator.weights)),
+            "widened": int(self._widened.sum()),
+            "adapting": self._learning,
+            "mu0": self._stage_bounds.mu0,
         }
+        if notice is not None:
+            self.last_info["notice"] = notice
 
 
 @register("ppc_composite")
 class CompositePPCController(PPCController):
     """:class:`PPCController` with the prediction-error term on (``prediction_step`` default 0.5)."""
 
+    plugin_name = "ppc_composite"
+
     def __init__(self, prediction_step: float = 0.5, **options):
         if not prediction_step > 0:
             raise ValueError(f"ppc_composite needs prediction_step > 0, got {prediction_step}")
         super().__init__(prediction_step=prediction_step, **options)
+
