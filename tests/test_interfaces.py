@@ -33,11 +33,23 @@ def test_observation_error_is_p_minus_p_star():
         ({"q": np.r_[np.zeros(11), np.inf]}, "q contains NaN or inf"),
         ({"dt": 0.0}, "dt must be finite and > 0"),
         ({"t": -1.0}, "t must be finite and >= 0"),
+        ({"stage": -1}, "stage must be a non-negative int, got -1"),
+        ({"stage": "x"}, "stage must be a non-negative int, got 'x'"),
+        ({"stage": True}, "stage must be a non-negative int, got True"),
+        ({"stage": 1.0}, "stage must be a non-negative int, got 1.0"),
+        ({"stage": None}, "stage must be a non-negative int, got None"),
+        ({"stage": np.int64(-2)}, "stage must be a non-negative int, got -2"),
     ],
 )
 def test_observation_rejects_bad_fields(changes, message):
     with pytest.raises(ValueError, match=message):
         observation(**changes)
+
+
+def test_observation_takes_numpy_integer_stages_as_int():
+    for stage in (np.int64(2), np.uint8(2), 2):
+        obs = observation(stage=stage)
+        assert obs.stage == 2 and type(obs.stage) is int
 
 
 class Returns(Controller):

@@ -41,7 +41,8 @@ class ControlObservation:
         q: joint positions ``(12,)``, rad.
         p: current features ``(3n,)``, metres (n keypoints, xyz each).
         p_star: target features ``(3n,)``, metres.
-        stage: task stage index, 0-based.
+        stage: task stage index, 0-based: a non-negative ``int`` (numpy integers are taken as ``int``; ``bool``,
+            floats and strings are refused).
     """
 
     t: float
@@ -56,6 +57,10 @@ class ControlObservation:
             raise ValueError(f"t must be finite and >= 0 s, got {self.t}")
         if not (np.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"dt must be finite and > 0 s, got {self.dt}")
+        if isinstance(self.stage, bool) or not isinstance(self.stage, int | np.integer) or self.stage < 0:
+            shown = int(self.stage) if isinstance(self.stage, np.integer) else repr(self.stage)
+            raise ValueError(f"stage must be a non-negative int, got {shown}")
+        object.__setattr__(self, "stage", int(self.stage))
         object.__setattr__(self, "q", _vector("q", self.q, NUM_JOINTS))
         p = _vector("p", self.p)
         if p.shape[0] == 0 or p.shape[0] % 3:
