@@ -25,5 +25,7 @@ hydra:
   sweep:
     dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_multirun_${dom_run_token:}
     subdir: ${hydra.job.num}
+  # The launch record (.hydra/): a resumed run's goes to a new subfolder, keeping the original's.
+  output_subdir: ${dom_launch_subdir:${resume},${now:%Y-%m-%d_%H-%M-%S}}
   job:
     chdir: false

@@ -30,11 +30,29 @@ def run_dir(resume: str | None, new: str) -> str:
     return resume if resume else new
 
 
+def launch_subdir(resume: str | None, stamp: str) -> str:
+    """Where Hydra records a launch (``hydra.output_subdir``): ``.hydra`` for a new run; for a resumed one a
+    per-launch ``.hydra/resume_<stamp>_<token>``, so the record of how the run started is never rewritten."""
+    return f".hydra/resume_{stamp}_{run_token()}" if resume else ".hydra"
+
+
 def register_resolvers() -> None:
-    """Register ``${dom_run_token:}`` and ``${dom_run_dir:resume,new}`` with OmegaConf (idempotent)."""
-    for name, resolver in (("dom_run_token", run_token), ("dom_run_dir", run_dir)):
+    """Register ``${dom_run_token:}``, ``${dom_run_dir:resume,new}`` and ``${dom_launch_subdir:resume,stamp}``
+    with OmegaConf (idempotent)."""
+    for name, resolver in (("dom_run_token", run_token), ("dom_run_dir", run_dir),
+                           ("dom_launch_subdir", launch_subdir)):
         if not OmegaConf.has_resolver(name):
             OmegaConf.register_new_resolver(name, resolver)
+
+
+def compose_experiment(overrides: Sequence[str]) -> dict:
+    """The experiment config ``tools/run.py`` would run for these command-line ``overrides``, resolved, as a
+    plain dict (Hydra's own ``hydra.*`` overrides and flags are left out)."""
+    register_resolvers()
+    kept = [o for o in overrides if not o.startswith(("-", "hydra.", "hydra/", "+hydra", "~hydra"))]
+    with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(EXPERIMENT, overrides=kept)
+    return OmegaConf.to_container(cfg, resolve=True)
 
 
 def group_config(group: str, option: str, overrides: Sequence[str] = ()) -> dict:

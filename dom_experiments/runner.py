@@ -10,7 +10,6 @@ Layout of a run directory (new per run; an existing one is only ever resumed, ne
 
 from __future__ import annotations
 
-import json
 import traceback
 from collections.abc import Mapping
 from pathlib import Path
@@ -27,9 +26,13 @@ import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
 from dom_experiments.features import FeatureReader
 from dom_experiments.figures import trial_figures
+from dom_experiments.files import read_json, write_json, write_npz, write_text
 from dom_experiments.metrics import STEADY_WINDOW_S, summarize, trial_metrics
 from dom_experiments.trial import TrialConfig, run_trial
 from dom_tasks.common.plain import plain
+
+EXPERIMENT_FILE = "experiment.yaml"
+"""The resolved config of a run, in its directory: what a resume is checked against."""
 
 
 def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True) -> dict:
@@ -51,7 +54,7 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
                          "perception.weights=<extractor.pt> (models/perception/ holds the committed ones; "
                          "tools/train_perception.py makes more)")
     run_dir.mkdir(parents=True, exist_ok=True)
-    _check_same_experiment(cfg, run_dir / "experiment.yaml")
+    _check_same_experiment(cfg, run_dir)
     task_cfg = cfg["task"]
     env = gym.make(task_cfg["env_id"], **task_cfg["env_kwargs"], stage_switch=cfg["stage_switch"])
     threshold = env.unwrapped.task_spec.success_threshold
@@ -62,7 +65,7 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
             trial_dir = run_dir / f"trial_{index:03d}_seed{seed}"
             done = trial_dir / "metrics.json"
             if done.exists():
-                results.append(json.loads(done.read_text()))
+                results.append(read_json(done))
                 continue
             trial_dir.mkdir(exist_ok=True)
             (trial_dir / "error.txt").unlink(missing_ok=True)
@@ -72,21 +75,21 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
                 log = run_trial(env, reader, control_plugins.make(cfg["controller"]),
                                 config, progress)
             except Exception:  # a crash in one trial is recorded; the rest go on
-                (trial_dir / "error.txt").write_text(traceback.format_exc())
+                write_text(trial_dir / "error.txt", traceback.format_exc())
                 results.append({"seed": seed, "failed": True, "success": False})
                 continue
-            np.savez_compressed(trial_dir / "log.npz", **log)
+            write_npz(trial_dir / "log.npz", log)
             metrics = {"seed": seed, **trial_metrics(log, threshold)}
             title = f"{task_cfg['name']} / {cfg['perception']['name']} / {cfg['controller']['name']}, seed {seed}"
             metrics["figures"] = [str(p) for p in trial_figures(log, trial_dir, title)]
-            done.write_text(json.dumps(metrics, indent=2))
+            write_json(done, metrics)
             results.append(metrics)
     finally:
         env.close()
     summary = {"trials": results, "summary": summarize([r for r in results if not r.get("failed")]),
                "failed": sum(bool(r.get("failed")) for r in results)}
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
-    (run_dir / "summary.md").write_text(summary_table(cfg, summary))
+    write_json(run_dir / "summary.json", summary)
+    write_text(run_dir / "summary.md", summary_table(cfg, summary))
     return summary
 
 
@@ -95,7 +98,7 @@ def rescore(run_dir: Path) -> tuple[dict, str]:
     :func:`trial_metrics` (after a metric's definition changed); returns the summary and its table (crashed
     trials, those with an ``error.txt``, are counted). Writes nothing: the run's own files stay as they were
     scored."""
-    path = run_dir / "experiment.yaml"
+    path = run_dir / EXPERIMENT_FILE
     if not path.is_file():
         raise FileNotFoundError(f"{run_dir} is not a run directory (no experiment.yaml)")
     cfg = yaml.safe_load(path.read_text())
@@ -144,10 +147,47 @@ def _yes(flag: bool | None) -> str:
     return "yes" if flag else "no"
 
 
-def _check_same_experiment(cfg: Mapping[str, Any], path: Path) -> None:
-    """Write the config, or check that a resumed run directory holds the same experiment."""
-    text = yaml.safe_dump(plain(cfg), sort_keys=True)
-    if path.exists() and path.read_text() != text:
-        raise ValueError(f"{path.parent} holds a different experiment (see {path}): resume it with the same "
-                         "overrides, or start a new run directory")
-    path.write_text(text)
+def check_resume(cfg: Mapping[str, Any], run_dir: Path) -> None:
+    """Check that ``run_dir`` is a run directory holding the experiment ``cfg`` (the resolved config without
+    ``resume``); reads only. ``FileNotFoundError`` if it is not a run directory, ``ValueError`` naming every
+    key that differs (recorded value -> asked value) if it holds another experiment."""
+    path = run_dir / EXPERIMENT_FILE
+    if not path.is_file():
+        what = "does not exist" if not run_dir.exists() else f"has no {EXPERIMENT_FILE}"
+        raise FileNotFoundError(f"resume={run_dir}: {what}, so there is no run to resume (a new run needs no "
+                                "resume=; runs/ holds the run directories)")
+    recorded = yaml.safe_load(path.read_text())
+    asked = yaml.safe_load(yaml.safe_dump(plain(cfg), sort_keys=True))
+    differences = config_differences(recorded, asked)
+    if differences:
+        listed = "; ".join(f"{key}: {_show(recorded, key)} -> {_show(asked, key)}" for key in differences)
+        raise ValueError(f"resume={run_dir} refused: it holds a different experiment ({path}); differing keys: "
+                         f"{listed}. Resume with the same overrides, or start a new run.")
+
+
+def config_differences(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
+    """Dotted keys whose values differ between two nested configs (a key missing on one side counts)."""
+    flat_a, flat_b = _flatten(a), _flatten(b)
+    return sorted(k for k in flat_a.keys() | flat_b.keys() if flat_a.get(k, _MISSING) != flat_b.get(k, _MISSING))
+
+
+_MISSING = "(absent)"
+
+
+def _flatten(value: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(value, Mapping) and value:
+        return {k: v for key, item in value.items() for k, v in _flatten(item, f"{prefix}{key}.").items()}
+    return {prefix[:-1]: value}
+
+
+def _show(cfg: Mapping[str, Any], key: str) -> str:
+    return repr(_flatten(cfg).get(key, _MISSING))
+
+
+def _check_same_experiment(cfg: Mapping[str, Any], run_dir: Path) -> None:
+    """Record the experiment in a new run directory, or check that a resumed one holds the same (then nothing
+    is written)."""
+    if (run_dir / EXPERIMENT_FILE).exists():
+        check_resume(cfg, run_dir)
+    else:
+        write_text(run_dir / EXPERIMENT_FILE, yaml.safe_dump(plain(cfg), sort_keys=True))

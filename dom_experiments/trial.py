@@ -90,7 +90,8 @@ class TrialConfig:
         """Trial ``index`` (seed ``cfg["seed"] + index``) of a resolved experiment config (``seed``,
         ``duration_s``, ``hold_s``, ``calibration.samples``, ``calibration.hold_steps``, ``stage_switch``)."""
         seed = cfg["seed"]
-        return cls(seed=seed + index if isinstance(seed, int) and not isinstance(seed, bool) else seed, duration_s=cfg["duration_s"], hold_s=cfg["hold_s"],
+        seed = seed + index if isinstance(seed, int) and not isinstance(seed, bool) else seed  # else refused below
+        return cls(seed=seed, duration_s=cfg["duration_s"], hold_s=cfg["hold_s"],
                    calibration_samples=cfg["calibration"]["samples"],
                    calibration_hold_steps=cfg["calibration"]["hold_steps"], stage_switch=cfg["stage_switch"])
 

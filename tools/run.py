@@ -1,11 +1,15 @@
 """Run an experiment composed from configs/ (Hydra): ``python tools/run.py task=... perception=... controller=...``.
 
 Each run gets a new directory under runs/; ``resume=<run dir>`` finishes an interrupted run (finished trials
-are kept). Prints the summary table and where the figures are.
+are kept). A resume of a missing directory, or of one holding another experiment, is refused before anything
+is written (the differing keys named). A launch that fails before its first trial leaves no directory behind.
+Prints the summary table and where the figures are.
 """
 
 from __future__ import annotations
 
+import shutil
+import sys
 from pathlib import Path
 
 import hydra
@@ -15,7 +19,8 @@ from omegaconf import DictConfig, OmegaConf
 import control_plugins
 import perception
 from dom_experiments import run_experiment
-from dom_experiments.config import CONFIG_DIR, EXPERIMENT, register_resolvers
+from dom_experiments.config import CONFIG_DIR, EXPERIMENT, compose_experiment, register_resolvers
+from dom_experiments.runner import EXPERIMENT_FILE, check_resume
 
 register_resolvers()
 
@@ -27,13 +32,32 @@ def main(cfg: DictConfig) -> None:
     print(f"perception plugins: {', '.join(perception.available())}")
     print(f"controller plugins: {', '.join(control_plugins.available())}")
     experiment = OmegaConf.to_container(cfg, resolve=True)
-    experiment.pop("resume")
-    summary = run_experiment(experiment, run_dir)
+    resume = experiment.pop("resume")
+    try:
+        summary = run_experiment(experiment, run_dir)
+    except BaseException:
+        if not resume and not (run_dir / EXPERIMENT_FILE).exists():
+            shutil.rmtree(run_dir, ignore_errors=True)  # nothing of the run was written: leave no empty directory
+        raise
     print((run_dir / "summary.md").read_text())
     for trial in summary["trials"]:
         print(f"seed {trial['seed']}: " + (", ".join(trial["figures"]) if "figures" in trial else "crashed"))
     print(f"run directory: {run_dir}")
 
 
+def refuse_bad_resume(overrides: list[str]) -> None:
+    """Exit with a message, before Hydra writes into the directory, if ``resume=`` names no run directory
+    or one holding a different experiment."""
+    experiment = compose_experiment(overrides)
+    resume = experiment.pop("resume")
+    if resume:
+        try:
+            check_resume(experiment, Path(resume))
+        except (FileNotFoundError, ValueError) as err:
+            sys.exit(f"tools/run.py: {err}")
+
+
 if __name__ == "__main__":
+    if any(arg.startswith("resume=") for arg in sys.argv[1:]):
+        refuse_bad_resume(sys.argv[1:])
     main()
