@@ -114,6 +114,41 @@ def test_extractor_rejects_bad_clouds(cloud, message):
         Centroid()(cloud)
 
 
+def test_extractor_takes_nested_lists_like_numpy():
+    cloud = np.random.default_rng(2).normal(size=(3, 20, 3)).astype(np.float32)
+    for points in (cloud.tolist(), cloud[0].tolist(), [tuple(p) for p in cloud[0]]):
+        out = Centroid()(points)
+        assert isinstance(out, np.ndarray) and out.dtype == np.float32
+        np.testing.assert_array_equal(out, Centroid()(np.asarray(points, dtype=np.float32)))
+    with pytest.raises(ValueError, match=r"Centroid: points must be numbers shaped \(N, 3\) or \(B, N, 3\)"):
+        Centroid()([[0.0, 0.0, 0.0], [1.0, 2.0]])  # ragged
+    with pytest.raises(ValueError, match="Centroid: points must be numbers"):
+        Centroid()([["a", "b", "c"]])
+
+
+def test_extractor_maps_an_empty_batch_to_an_empty_batch():
+    out = Centroid()(np.zeros((0, 50, 3)))
+    assert isinstance(out, np.ndarray) and out.shape == (0, 1, 3) and out.dtype == np.float32
+    tensor = Centroid()(torch.zeros(0, 50, 3, dtype=torch.float64))
+    assert isinstance(tensor, torch.Tensor) and tensor.shape == (0, 1, 3) and tensor.dtype == torch.float32
+    with pytest.raises(ValueError, match=r"expected points \(N, 3\) or \(B, N, 3\), got \(0,\)"):
+        Centroid()([])
+    with pytest.raises(ValueError, match="empty point set"):
+        Centroid()(np.zeros((0, 0, 3)))
+
+
+class NeedsFive(Centroid):
+    min_points = 5
+
+
+def test_extractor_names_its_minimum_number_of_points():
+    assert NeedsFive()(np.zeros((2, 5, 3))).shape == (2, 1, 3)
+    with pytest.raises(ValueError, match="NeedsFive: a cloud needs at least 5 points, got 4"):
+        NeedsFive()(np.zeros((2, 4, 3)))
+    with pytest.raises(ValueError, match="needs at least 5 points, got 4"):
+        NeedsFive()(torch.zeros(4, 3))
+
+
 def test_extractor_output_shape_is_checked():
     with pytest.raises(RuntimeError, match=r"returned \(1, 1, 3\), expected \(1, 2, 3\)"):
         WrongCount()(np.zeros((5, 3)))

@@ -5,9 +5,12 @@ An extractor maps a point set in metres to ``K`` keypoints in metres:
 * unbatched: ``(N, 3) -> (K, 3)``;
 * batched: ``(B, N, 3) -> (B, K, 3)``.
 
-Inputs may be ``numpy.ndarray`` or ``torch.Tensor``; the output has the input's type (numpy float32, or a
-tensor on the input's device). Which observation entry an extractor reads is its ``input_key``: the camera
-cloud (``"point_cloud"``) for learned extractors, the ground-truth material points for the oracle.
+Inputs may be ``torch.Tensor`` (the output is a float32 tensor on the input's device) or anything numpy
+converts to numbers, ``numpy.ndarray`` or nested lists of points (the output is numpy float32). Checked here,
+for every plugin: the shape, finite values, at least :attr:`KeypointExtractor.min_points` points per cloud (a
+``ValueError`` naming the extractor otherwise); an empty batch ``(0, N, 3)`` gives an empty batch
+``(0, K, 3)`` without calling the plugin. Which observation entry an extractor reads is its ``input_key``:
+the camera cloud (``"point_cloud"``) for learned extractors, the ground-truth material points for the oracle.
 """
 
 from __future__ import annotations
@@ -28,18 +31,32 @@ class KeypointExtractor(abc.ABC):
     input_key: str = "point_cloud"
     untrained: bool = False
     """True for a learned extractor still at its random initial weights (its keypoints mean nothing)."""
+    min_points: int = 1
+    """The fewest points per cloud the extractor can work with (a plugin with a larger need overrides it)."""
 
-    def __call__(self, points: Points) -> Points:
+    def __call__(self, points: Points | list) -> Points:
         """Keypoints ``(K, 3)`` of a point set ``(N, 3)``, or ``(B, K, 3)`` of ``(B, N, 3)``; metres."""
-        as_numpy = isinstance(points, np.ndarray)
-        cloud = torch.from_numpy(np.asarray(points, dtype=np.float32)) if as_numpy else points.float()
+        name = type(self).__name__
+        as_numpy = not isinstance(points, torch.Tensor)
+        if as_numpy:
+            try:
+                points = np.asarray(points, dtype=np.float32)
+            except (TypeError, ValueError) as err:
+                raise ValueError(f"{name}: points must be numbers shaped (N, 3) or (B, N, 3), got a "
+                                 f"{type(points).__name__} numpy cannot convert: {err}") from None
+        cloud = torch.from_numpy(points) if as_numpy else points.float()
         if cloud.ndim not in (2, 3) or cloud.shape[-1] != 3:
-            raise ValueError(f"{type(self).__name__}: expected points (N, 3) or (B, N, 3), got {tuple(cloud.shape)}")
+            raise ValueError(f"{name}: expected points (N, 3) or (B, N, 3), got {tuple(cloud.shape)}")
         if cloud.shape[-2] == 0:
-            raise ValueError(f"{type(self).__name__}: empty point set {tuple(cloud.shape)}")
+            raise ValueError(f"{name}: empty point set {tuple(cloud.shape)}")
+        if cloud.shape[-2] < self.min_points:
+            raise ValueError(f"{name}: a cloud needs at least {self.min_points} points, got {cloud.shape[-2]}")
         if not torch.isfinite(cloud).all():
-            raise ValueError(f"{type(self).__name__}: points contain NaN or inf")
+            raise ValueError(f"{name}: points contain NaN or inf")
         batched = cloud.ndim == 3
+        if batched and cloud.shape[0] == 0:  # nothing to extract: an empty batch of keypoints
+            empty = cloud.new_zeros((0, self.num_keypoints, 3))
+            return empty.numpy() if as_numpy else empty
         keypoints = self.extract_batch(cloud if batched else cloud.unsqueeze(0))
         expected = (cloud.shape[0] if batched else 1, self.num_keypoints, 3)
         if tuple(keypoints.shape) != expected:

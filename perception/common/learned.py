@@ -89,6 +89,11 @@ class LearnedExtractor(KeypointExtractor):
             self.dataset_hash = checkpoint["dataset_hash"]
 
     @property
+    def min_points(self) -> int:
+        """Points per cloud the network needs: the centroids its set-abstraction levels sample."""
+        return max(level.centroids for level in self.net.encoder.backbone.levels)
+
+    @property
     def device(self) -> torch.device:
         return next(self.net.parameters()).device
 

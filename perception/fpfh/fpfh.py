@@ -63,6 +63,12 @@ class FPFHExtractor(KeypointExtractor):
         self.template: np.ndarray | None = None
         """``(K, 33)`` descriptors of the template's keypoints (None until a sequence starts)."""
 
+    @property
+    def min_points(self) -> int:
+        """Points per cloud: a normal's neighbourhood, and the ``K`` keypoints of a template (the first cloud of a
+        sequence may become one)."""
+        return max(self.num_keypoints, self.normal_neighbours)
+
     def start_sequence(self, cloud: Points) -> None:
         points = np.asarray(cloud, dtype=np.float64)
         if points.ndim != 2 or points.shape[1] != 3 or len(points) < max(self.num_keypoints, self.normal_neighbours):

@@ -101,3 +101,12 @@ def test_evaluation_starts_a_template_per_sequence_and_scores_rigid_tracking_per
     last = FPFHExtractor()
     last.start_sequence(clouds[4])
     np.testing.assert_allclose(extractor.template, last.template)
+
+
+def test_fpfh_names_the_points_it_needs_and_maps_an_empty_batch_to_an_empty_one():
+    extractor = FPFHExtractor(num_keypoints=6, normal_neighbours=16)
+    assert extractor.min_points == 16
+    with pytest.raises(ValueError, match="FPFHExtractor: a cloud needs at least 16 points, got 5"):
+        extractor(np.random.default_rng(0).uniform(size=(5, 3)))
+    assert extractor(np.zeros((0, 64, 3))).shape == (0, 6, 3) and extractor.template is None
+    assert FPFHExtractor(num_keypoints=40, normal_neighbours=16).min_points == 40

@@ -90,3 +90,17 @@ def test_default_configs_build_the_paper_sized_networks():
         assert extractor.num_keypoints == 32
         assert (extractor.net.encoder.edges is None) == (name == "pointnet2")
         assert [sa.centroids for sa in extractor.net.encoder.backbone.levels] == [1024, 256, 64, 16]
+
+
+@pytest.mark.parametrize("name", PLUGINS)
+def test_too_few_points_an_empty_batch_and_lists_have_clear_answers(name, build_small, boxes):
+    extractor = build_small(name)  # its first set-abstraction level samples 32 centroids
+    assert extractor.min_points == 32
+    with pytest.raises(ValueError, match=rf"{type(extractor).__name__}: a cloud needs at least 32 points, got 20"):
+        extractor(boxes(2, points=20))
+    with pytest.raises(ValueError, match="needs at least 32 points, got 1"):
+        extractor(boxes(1, points=1)[0])
+    assert extractor(np.zeros((0, 64, 3), dtype=np.float32)).shape == (0, 6, 3)
+    assert extractor(torch.zeros(0, 64, 3)).shape == (0, 6, 3)
+    clouds = boxes(2, points=64)
+    np.testing.assert_array_equal(extractor(clouds.tolist()), extractor(clouds))
