@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from control_plugins.common.calibration import CalibrationData, collect_calibration
+from dom_experiments.failures import FemFailure, fem_failure
 from dom_experiments.features import FeatureReader
 from dom_tasks.common.joints import NUM_JOINTS
 
@@ -16,15 +17,22 @@ def calibrate(env, reader: FeatureReader, num_samples: int = 100, hold_steps: in
     and their finite differences.
 
     Leaves the env wherever the motions ended: reset it before the trial proper.
+    A FEM solve that fails on the way raises :class:`~dom_experiments.failures.FemFailure` (the env has
+    ended the episode).
     """
     task = env.unwrapped
+    steps = 0
 
     def step(q_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        nonlocal steps
         obs, _, _, _, info = env.step(q_dot)
+        steps += 1
+        failure = fem_failure(info)
+        if failure is not None:
+            raise FemFailure(f"FEM failure during calibration, step {steps}: {failure}")
         return info["q"][0].numpy().astype(np.float64), reader.features(obs, info)
 
-    obs, _, _, _, info = env.step(np.zeros(NUM_JOINTS))  # a null step: the observation and info of the start
-    q0, p0 = info["q"][0].numpy().astype(np.float64), reader.features(obs, info)
+    q0, p0 = step(np.zeros(NUM_JOINTS))  # a null step (step 1): the observation of the start
     speed = task.task_options.joint_speed_clip
     return collect_calibration(step, q0, p0, dt=task.control_timestep, num_samples=num_samples, speed=speed,
                                hold_steps=hold_steps, seed=seed)

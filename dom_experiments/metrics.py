@@ -19,6 +19,8 @@ def trial_metrics(log: dict[str, np.ndarray], threshold: float) -> dict[str, flo
       protocol (perceived features, see :class:`~dom_experiments.trial.TrialLog`) on at least half the
       steps of the last :data:`STEADY_WINDOW_S` (a noisy perceived error crosses the threshold back and forth,
       so one step would be a coin toss); ``bound_violations``: total count.
+    * ``fem_failures``: failed FEM solves (0 or 1: the env ends the episode on one); ``outcome``:
+      ``"failed"`` if there was one (then neither success holds), else ``"success"`` or ``"no_success"``.
     """
     t, norm = log["t"], log["error_norm"]
     dt = t[1] - t[0] if len(t) > 1 else 0.1
@@ -26,26 +28,40 @@ def trial_metrics(log: dict[str, np.ndarray], threshold: float) -> dict[str, flo
     final_stage = log["stage"] == log["stage"][-1]
     above = np.flatnonzero((norm >= threshold) | ~final_stage)
     converged_at = 0 if len(above) == 0 else above[-1] + 1
+    fem_failures = int(np.sum(log["fem_failure"])) if "fem_failure" in log else 0  # older logs lack the column
+    success = bool(log["success"][-1]) and not fem_failures
     return {
+        "outcome": "failed" if fem_failures else "success" if success else "no_success",
+        "fem_failures": fem_failures,
         "steps": int(len(t)),
         "duration_s": float(t[-1] + dt),
         "steady_state_error_cm": float(norm[-window:].mean() * 100),
         "true_steady_state_error_cm": float(log["true_error_norm"][-window:].mean() * 100),
         "convergence_time_s": float(t[converged_at]) if converged_at < len(t) else float("nan"),
-        "success": bool(log["success"][-1]),
-        "perceived_success": bool(np.mean(log["perceived_success"][-window:]) >= 0.5),
+        "success": success,
+        "perceived_success": bool(np.mean(log["perceived_success"][-window:]) >= 0.5) and not fem_failures,
         "final_stage": int(log["stage"][-1]),
         "bound_violations": int(log["violations"].sum()),
     }
 
 
+def failed_metrics(message: str) -> dict[str, float | bool | int | str]:
+    """The metrics of a trial whose FEM failed before its closed loop began (no log)."""
+    return {"outcome": "failed", "fem_failures": 1, "failure": message, "success": False,
+            "perceived_success": False}
+
+
 def summarize(metrics: list[dict]) -> dict[str, dict[str, float]]:
-    """Mean and std of each numeric metric over trials (NaNs ignored), and the success rate; {} if none."""
+    """Over the trials that ran (not the crashed ones): the mean and std of each numeric metric over those
+    that did not fail (NaNs ignored), the success rates over all of them (a failed trial counts as no
+    success), and ``fem_failed``, how many failed; {} if none."""
     if not metrics:
         return {}
-    summary: dict[str, dict[str, float]] = {}
+    finished = [m for m in metrics if m.get("outcome") != "failed"]
+    summary: dict[str, dict[str, float]] = {"fem_failed": {"count": len(metrics) - len(finished),
+                                                           "n": len(metrics)}}
     for key in ("steady_state_error_cm", "true_steady_state_error_cm", "convergence_time_s", "bound_violations"):
-        values = np.array([m[key] for m in metrics], dtype=float)
+        values = np.array([m[key] for m in finished], dtype=float)
         finite = values[np.isfinite(values)]
         summary[key] = {"mean": float(finite.mean()) if len(finite) else float("nan"),
                         "std": float(finite.std()) if len(finite) else float("nan"), "n": int(len(finite))}

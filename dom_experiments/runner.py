@@ -24,10 +24,11 @@ from tqdm import tqdm
 import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
+from dom_experiments.failures import FemFailure
 from dom_experiments.features import FeatureReader
 from dom_experiments.figures import trial_figures
 from dom_experiments.files import read_json, write_json, write_npz, write_text
-from dom_experiments.metrics import STEADY_WINDOW_S, summarize, trial_metrics
+from dom_experiments.metrics import STEADY_WINDOW_S, failed_metrics, summarize, trial_metrics
 from dom_experiments.trial import TrialConfig, run_trial
 from dom_tasks.common.plain import plain
 
@@ -69,25 +70,35 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
                 continue
             trial_dir.mkdir(exist_ok=True)
             (trial_dir / "error.txt").unlink(missing_ok=True)
+            failure = None
             try:
                 reader = FeatureReader(extractor, env, resamples=cfg["cloud_resamples"],
                                        target_resamples=cfg["target_resamples"], seed=seed)
                 log = run_trial(env, reader, control_plugins.make(cfg["controller"]),
                                 config, progress)
+            except FemFailure as err:  # the physics gave out: a failed trial, recorded as such
+                log, failure = err.log, err.message
             except Exception:  # a crash in one trial is recorded; the rest go on
                 write_text(trial_dir / "error.txt", traceback.format_exc())
-                results.append({"seed": seed, "failed": True, "success": False})
+                results.append({"seed": seed, "outcome": "crashed", "crashed": True, "success": False})
                 continue
-            write_npz(trial_dir / "log.npz", log)
-            metrics = {"seed": seed, **trial_metrics(log, threshold)}
-            title = f"{task_cfg['name']} / {cfg['perception']['name']} / {cfg['controller']['name']}, seed {seed}"
-            metrics["figures"] = [str(p) for p in trial_figures(log, trial_dir, title)]
+            if log is None:
+                metrics = {"seed": seed, **failed_metrics(failure)}
+            else:
+                write_npz(trial_dir / "log.npz", log)
+                metrics = {"seed": seed, **trial_metrics(log, threshold)}
+                if failure is not None:
+                    metrics["failure"] = failure
+                title = f"{task_cfg['name']} / {cfg['perception']['name']} / {cfg['controller']['name']}, seed {seed}"
+                metrics["figures"] = [str(p) for p in trial_figures(log, trial_dir, title)]
+            if failure is not None:
+                tqdm.write(f"seed {seed}: {failure}")
             write_json(done, metrics)
             results.append(metrics)
     finally:
         env.close()
-    summary = {"trials": results, "summary": summarize([r for r in results if not r.get("failed")]),
-               "failed": sum(bool(r.get("failed")) for r in results)}
+    summary = {"trials": results, "summary": summarize([r for r in results if not r.get("crashed")]),
+               "crashed": sum(bool(r.get("crashed")) for r in results)}
     write_json(run_dir / "summary.json", summary)
     write_text(run_dir / "summary.md", summary_table(cfg, summary))
     return summary
@@ -96,22 +107,30 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
 def rescore(run_dir: Path) -> tuple[dict, str]:
     """Recompute every finished trial's metrics of ``run_dir`` from its ``log.npz`` with the current
     :func:`trial_metrics` (after a metric's definition changed); returns the summary and its table (crashed
-    trials, those with an ``error.txt``, are counted). Writes nothing: the run's own files stay as they were
-    scored."""
+    trials, those with an ``error.txt``, are counted; a trial that failed before its closed loop, with no log,
+    keeps its recorded metrics). Writes nothing: the run's own files stay as they were scored."""
     path = run_dir / EXPERIMENT_FILE
     if not path.is_file():
         raise FileNotFoundError(f"{run_dir} is not a run directory (no experiment.yaml)")
     cfg = yaml.safe_load(path.read_text())
     threshold = REGISTERED_ENVS[cfg["task"]["env_id"]].cls.task_spec.success_threshold
     results = []
-    for log_path in sorted(run_dir.glob("trial_*_seed*/log.npz")):
-        seed = int(log_path.parent.name.rpartition("_seed")[2])
+    for trial_dir in sorted(run_dir.glob("trial_*_seed*")):
+        log_path, metrics_path = trial_dir / "log.npz", trial_dir / "metrics.json"
+        recorded = read_json(metrics_path) if metrics_path.exists() else {}
+        if not log_path.exists():
+            if recorded.get("outcome") == "failed":
+                results.append(recorded)
+            continue
         log = dict(np.load(log_path))
         if "perceived_success" not in log:
             raise ValueError(f"{log_path} predates the paper-protocol success (no perceived_success column)")
-        results.append({"seed": seed, **trial_metrics(log, threshold)})
-    failed = sum(1 for error in run_dir.glob("trial_*_seed*/error.txt"))
-    summary = {"trials": results, "summary": summarize(results), "failed": failed}
+        metrics = {"seed": int(trial_dir.name.rpartition("_seed")[2]), **trial_metrics(log, threshold)}
+        if "failure" in recorded:
+            metrics["failure"] = recorded["failure"]
+        results.append(metrics)
+    crashed = sum(1 for error in run_dir.glob("trial_*_seed*/error.txt"))
+    summary = {"trials": results, "summary": summarize(results), "crashed": crashed}
     return summary, summary_table(cfg, summary)
 
 
@@ -120,11 +139,15 @@ def summary_table(cfg: Mapping[str, Any], summary: dict) -> str:
     rows = ["| seed | steady-state error (cm) | true error (cm) | convergence (s) | success | success, paper protocol "
             "| violations |", "| --- | --- | --- | --- | --- | --- | --- |"]
     for r in summary["trials"]:
-        if r.get("failed"):
+        if r.get("crashed"):
             rows.append(f"| {r['seed']} | crashed (see error.txt) | | | no | no | |")
             continue
+        if r.get("outcome") == "failed" and "steps" not in r:
+            rows.append(f"| {r['seed']} | failed: {r['failure']} | | | no | no | |")
+            continue
+        success = "failed (FEM)" if r.get("outcome") == "failed" else _yes(r["success"])
         rows.append(f"| {r['seed']} | {r['steady_state_error_cm']:.2f} | {r['true_steady_state_error_cm']:.2f} | "
-                    f"{r['convergence_time_s']:.1f} | {_yes(r['success'])} | {_yes(r.get('perceived_success'))} | "
+                    f"{r['convergence_time_s']:.1f} | {success} | {_yes(r.get('perceived_success'))} | "
                     f"{r['bound_violations']} |")
     s = summary["summary"]
     if s:
@@ -135,11 +158,13 @@ def summary_table(cfg: Mapping[str, Any], summary: dict) -> str:
                     f"| {time['mean']:.1f} +- {time['std']:.1f} (n={time['n']}) "
                     f"| {100 * s['success_rate']['mean']:.0f} % | {100 * s['perceived_success_rate']['mean']:.0f} % "
                     f"| {s['bound_violations']['mean']:.1f} |")
+    fem_failed = s.get("fem_failed", {}).get("count", 0) if s else 0
     head = (f"{cfg['task']['name']} / {cfg['perception']['name']} / {cfg['controller']['name']}: "
-            f"{len(summary['trials'])} trials, {summary['failed']} crashed\n\n")
+            f"{len(summary['trials'])} trials, {fem_failed} failed (FEM), {summary['crashed']} crashed\n\n")
     foot = ("\nsuccess: ground-truth ROI error below the threshold and the task's check (Task A: marker seen); "
             "paper protocol: the perceived feature error instead of the ground truth, on at least half of the last "
-            f"{STEADY_WINDOW_S:g} s.\n")
+            f"{STEADY_WINDOW_S:g} s. A failed trial (its FEM solve gave out; metrics.json says why) is no success "
+            "and is left out of the error and time means.\n")
     return head + "\n".join(rows) + "\n" + foot
 
 

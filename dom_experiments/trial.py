@@ -10,6 +10,7 @@ from tqdm import tqdm
 
 from control_plugins import Controller, ControlObservation
 from dom_experiments.env_calibration import calibrate
+from dom_experiments.failures import FemFailure, fem_failure
 from dom_experiments.features import FeatureReader
 from dom_tasks.tasks.options import STAGE_SWITCHES, StageSwitch
 
@@ -17,7 +18,7 @@ SETTLED_M = 1e-3
 """m: a trial may end early only once its error norm varies by less than this over ``hold_s``."""
 
 LOG_KEYS = ("t", "q", "q_dot", "p", "p_star", "e", "error_norm", "true_error_norm", "bound", "stage",
-            "violations", "success", "perceived_success")
+            "violations", "success", "perceived_success", "fem_failure")
 
 
 @dataclass
@@ -30,7 +31,8 @@ class TrialLog:
     ``violations (T,)`` bound components violated; ``success (T,)`` the env's task success (ground-truth ROI
     error below the task's threshold, plus the task's own check: Task A's marker seen); ``perceived_success (T,)``
     the paper's protocol, which has no ground truth: the *perceived* feature error below the threshold in the
-    last stage, plus the same task check.
+    last stage, plus the same task check; ``fem_failure (T,)`` the FEM solve of the step commanded on this row
+    failed (then it is the last row: the env refused the step and ended the episode).
     """
 
     columns: dict[str, list] = field(default_factory=lambda: {key: [] for key in LOG_KEYS})
@@ -38,6 +40,10 @@ class TrialLog:
     def append(self, **row) -> None:
         for key in LOG_KEYS:
             self.columns[key].append(row[key])
+
+    def mark_last(self, key: str, value) -> None:
+        """Set ``key`` of the last row (what is known only after the row's step)."""
+        self.columns[key][-1] = value
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {key: np.asarray(values) for key, values in self.columns.items()}
@@ -105,7 +111,8 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
               progress: bool = True) -> dict[str, np.ndarray]:
     """Run one closed-loop episode of ``config``; returns the :class:`TrialLog` arrays.
 
-    Calibrates first (:func:`calibrate`) if the controller needs it. The episode ends after
+    Calibrates first (:func:`calibrate`) if the controller needs it. A failed FEM solve (in the calibration
+    or the loop) raises :class:`~dom_experiments.failures.FemFailure` with the log up to it. The episode ends after
     ``config.duration_s``, or once the task has succeeded for ``config.hold_s`` in a row with the feature
     error settled (its norm varying by less than :data:`SETTLED_M` over that time).
     """
@@ -141,10 +148,15 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
                    error_norm=error_norm, true_error_norm=float(info["error_norm"][0]),
                    bound=bound, stage=stage, violations=int(diagnostics.get("bound_violation", 0)),
                    success=bool(info["success"][0]),
-                   perceived_success=stage == last_stage and error_norm < threshold and _task_check(task, info))
+                   perceived_success=stage == last_stage and error_norm < threshold and _task_check(task, info),
+                   fem_failure=False)
         if stage_switch == "perceived" and stage < last_stage and error_norm < threshold:
             task.advance_stage()
         obs, _, _, _, info = env.step(q_dot)
+        failure = fem_failure(info)
+        if failure is not None:
+            log.mark_last("fem_failure", True)
+            raise FemFailure(f"FEM failure at t = {t:.1f} s: {failure}", log.arrays(), t)
         if int(info["stage"][0]) != stage:
             stage, stage_start = int(info["stage"][0]), step + 1
             controller.reset({"stage": stage})

@@ -67,7 +67,7 @@ def experiment(controller, trials=2):
 def test_short_ppc_run_writes_logs_metrics_figures_and_resumes(tmp_path):
     cfg = experiment({"name": "ppc", "bounds": "task_a"})
     summary = run_experiment(cfg, tmp_path, progress=False)
-    assert summary["failed"] == 0 and len(summary["trials"]) == 2
+    assert summary["crashed"] == 0 and len(summary["trials"]) == 2
     trial = tmp_path / "trial_000_seed0"
     log = np.load(trial / "log.npz")
     assert log["p"].shape[1] == 18 and log["q_dot"].shape[1] == 12
@@ -99,9 +99,9 @@ def test_a_learned_extractor_without_weights_is_refused_before_anything_runs(tmp
 
 def test_a_crashing_trial_is_recorded_and_the_others_run(tmp_path):
     summary = run_experiment(experiment({"name": "hold", "no_such_option": 1}), tmp_path, progress=False)
-    assert summary["failed"] == 2
+    assert summary["crashed"] == 2
     assert "no_such_option" in (tmp_path / "trial_001_seed1" / "error.txt").read_text()
-    assert json.loads((tmp_path / "summary.json").read_text())["failed"] == 2
+    assert json.loads((tmp_path / "summary.json").read_text())["crashed"] == 2
 
 
 class OffsetReader(FeatureReader):

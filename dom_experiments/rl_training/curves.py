@@ -1,11 +1,10 @@
 """Learning curves of a training run: its Monitor and EvalCallback logs, read back and drawn.
 
 A run directory has one ``sessions/<k>_from_<steps>/`` per launch (the first, then each resume), holding
-``monitor/<rank>.monitor.csv`` (SB3 Monitor: per training episode ``r`` return, ``l`` length in steps,
-``t`` s, ``is_success``) and ``eval/evaluations.npz`` (SB3 EvalCallback: ``timesteps``, ``results``,
-``successes``). Training steps are counted from the session's start step plus the lengths of the episodes
-finished since (all of its envs together), so a resumed run continues its curve.
-"""
+``monitor/<rank>.monitor.csv`` (SB3 Monitor: per training episode ``r`` return, ``l`` length in steps, ``t`` s,
+``is_success``, ``fem_failure``: the episode ended on a failed FEM solve) and ``eval/evaluations.npz`` (SB3
+EvalCallback: ``timesteps``, ``results``, ``successes``). Training steps are counted from the session's start step
+plus the lengths of the episodes finished since (all of its envs together), so a resumed run continues its curve."""
 
 from __future__ import annotations
 

@@ -98,4 +98,5 @@ class FeatureObservationEnv(gym.Wrapper):
     def _info(info: Mapping[str, Any]) -> dict[str, Any]:
         plain = {key: info[key][0].item() for key in INFO_KEYS}
         plain["is_success"] = bool(plain["success"])
+        plain["fem_failure"] = not plain["fem_converged"]  # the env ends the episode on one
         return plain

@@ -97,7 +97,7 @@ def _vec_env(cfg: Mapping[str, Any], n_envs: int, seed: int, monitor_dir: Path) 
                       perception_cfg=cfg["perception"], max_episode_steps=cfg["max_episode_steps"])
     monitor_dir.mkdir(parents=True, exist_ok=True)
     return make_vec_env(make_feature_env, n_envs, seed, env_kwargs=env_kwargs, monitor_dir=str(monitor_dir),
-                        monitor_kwargs=dict(info_keywords=("is_success",)),
+                        monitor_kwargs=dict(info_keywords=("is_success", "fem_failure")),
                         vec_env_cls=SubprocVecEnv if n_envs > 1 else DummyVecEnv)
 
 
