@@ -73,6 +73,11 @@ class KeypointExtractor(abc.ABC):
         track keypoints take their reference here; stateless ones need nothing."""
         return None
 
+    def check_trained_for(self, task_name: str, force: bool = False) -> str:
+        """Check that the extractor's training data was of task ``task_name`` (``ValueError`` on a mismatch unless
+        ``force``); returns what the check found. Extractors not trained on data pass any task."""
+        return f"{type(self).__name__}: not trained on data, nothing to check against {task_name}"
+
     def save(self, path: str | Path) -> None:
         """Write trained state to ``path``. Extractors without trained state have nothing to save."""
         raise TypeError(f"{type(self).__name__} has no trained state to save")

@@ -3,7 +3,9 @@
 * :class:`KeypointNet` — what a learned extractor's network provides: a :class:`KeypointEncoder` and its
   self-supervised training losses, both on normalised clouds;
 * :class:`LearnedExtractor` — normalises metres to ``[-1, 1]``, runs the network, returns metres; saves and
-  loads the network's weights together with its full constructor config (and the training set's hash);
+  loads the network's weights together with its full constructor config, the training set's hash and the
+  task whose data it was trained on (:meth:`LearnedExtractor.check_trained_for` checks the last against the
+  task being run); a file that is not such a checkpoint is refused with its path and what it holds;
 * :func:`normalise` — the normalisation: centre of the bounding box to 0, largest half-extent to 1 (one scale
   for all axes, so shapes are not distorted).
 
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import abc
 import inspect
+import pickle
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -26,6 +29,8 @@ from perception.common.keypoint_encoder import KeypointEncoder
 from perception.registry import EXTRACTORS
 
 CHECKPOINT_FORMAT = "dom.learned_extractor.v1"
+REQUIRED_KEYS = ("plugin", "config", "state_dict")
+FORCE_HINT = "pass perception.force_task_mismatch=true to run anyway"
 
 
 def normalise(cloud: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -60,6 +65,10 @@ class KeypointNet(nn.Module, abc.ABC):
 class LearnedExtractor(KeypointExtractor):
     """A :class:`KeypointNet` as an extractor of keypoints in metres.
 
+    Which task's data it was trained on: :attr:`trained_on`, the task name its checkpoint records (``None`` for
+    an untrained network, and for checkpoints written before the field existed, as every committed
+    ``models/perception/*.pt`` is); :meth:`check_trained_for` compares it with the task being run.
+
     Args:
         weights: a checkpoint written by :meth:`save` to start from (its config must match), or None for an
             untrained network.
@@ -77,6 +86,9 @@ class LearnedExtractor(KeypointExtractor):
         self.net = self.net_class(**self.config).to(device)
         self.num_keypoints = self.net.num_keypoints
         self.dataset_hash: str | None = None
+        self.trained_on: str | None = None
+        """The task whose data the weights were trained on, as its checkpoint records it (None: not recorded)."""
+        self.checkpoint_path: Path | None = None if weights is None else Path(weights)
         self.untrained = weights is None
         if weights is not None:
             if not Path(weights).is_file():
@@ -86,7 +98,37 @@ class LearnedExtractor(KeypointExtractor):
             if checkpoint["config"] != self.config:
                 raise ValueError(f"{weights}: trained with config {checkpoint['config']}, asked for {self.config}")
             self.net.load_state_dict(checkpoint["state_dict"])
-            self.dataset_hash = checkpoint["dataset_hash"]
+            self.dataset_hash = checkpoint.get("dataset_hash")
+            self.trained_on = checkpoint.get("trained_on")
+
+    def check_trained_for(self, task_name: str, force: bool = False) -> str:
+        """Check that the weights were trained on ``task_name``'s data; returns what the check found (to log).
+
+        The task recorded in the checkpoint decides. A checkpoint that records none is judged by its file name
+        where that follows the ``models/perception/`` convention ``<config>_<task>.pt`` (a name that starts with
+        the plugin name): it matches if the name ends in ``_<task_name>``. Any other name (a run directory's
+        ``extractor.pt``) leaves the task unknown, which passes. A mismatch raises ``ValueError`` unless
+        ``force``.
+        """
+        if self.untrained:
+            return f"{self.plugin_name}: untrained (no checkpoint), no task to check"
+        source = self.checkpoint_path if self.checkpoint_path is not None else "(in memory)"
+        if self.trained_on is not None:
+            if self.trained_on == task_name:
+                return f"{source}: trained on {task_name} data (recorded in the checkpoint)"
+            problem = f"{source}: trained on {self.trained_on} data, running {task_name}"
+        elif self.checkpoint_path is None or not self.checkpoint_path.stem.startswith(f"{self.plugin_name}_"):
+            return (f"{source}: trained-on task unknown (the checkpoint records none and its name does not follow "
+                    f"<config>_<task>.pt); not checked against {task_name}")
+        elif self.checkpoint_path.stem.endswith(f"_{task_name}"):
+            return f"{source}: trained on {task_name} data (by its file name; the checkpoint records no task)"
+        else:
+            problem = (f"{source}: {self.checkpoint_path.name} records no task; by the models/perception naming "
+                       f"<config>_<task>.pt it was not trained for {task_name}, the task running (its name does "
+                       f"not end in _{task_name})")
+        if not force:
+            raise ValueError(f"{problem}; {FORCE_HINT}")
+        return f"{problem}: running anyway (forced)"
 
     @property
     def min_points(self) -> int:
@@ -112,8 +154,9 @@ class LearnedExtractor(KeypointExtractor):
         x, _, _ = normalise(cloud.to(self.device))
         return self.net.losses(x)
 
-    def save(self, path: str | Path, dataset_hash: str | None = None) -> None:
-        """Write weights, full config, plugin name and training-set hash (default: the one loaded) to ``path``."""
+    def save(self, path: str | Path, dataset_hash: str | None = None, trained_on: str | None = None) -> None:
+        """Write weights, full config, plugin name, training-set hash and the task whose data it was trained on
+        (these two default to the ones loaded) to ``path``."""
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         torch.save({
             "format": CHECKPOINT_FORMAT,
@@ -121,6 +164,7 @@ class LearnedExtractor(KeypointExtractor):
             "config": self.config,
             "state_dict": {k: v.detach().cpu() for k, v in self.net.state_dict().items()},
             "dataset_hash": dataset_hash if dataset_hash is not None else self.dataset_hash,
+            "trained_on": trained_on if trained_on is not None else self.trained_on,
         }, path)
 
     @classmethod
@@ -132,9 +176,45 @@ class LearnedExtractor(KeypointExtractor):
 
 
 def _read_checkpoint(path: str | Path, plugin: str | None) -> dict:
-    checkpoint = torch.load(path, map_location="cpu", weights_only=True)
-    if not isinstance(checkpoint, dict) or checkpoint.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"{path} is not a learned-extractor checkpoint ({CHECKPOINT_FORMAT})")
+    """The checkpoint at ``path``; anything else raises ``ValueError("not a dom checkpoint: <path>: <found>")``."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {path}")
+
+    def refuse(found: str) -> ValueError:
+        return ValueError(f"not a dom checkpoint: {path}: {found} (expected a {CHECKPOINT_FORMAT} file written by "
+                          "LearnedExtractor.save)")
+
+    size = path.stat().st_size
+    if size == 0:
+        raise refuse("an empty file (0 bytes)")
+    try:
+        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as err:
+        if str(err).startswith("Weights only load failed"):
+            raise refuse("a torch file holding objects other than tensors and plain containers") from None
+        raise refuse(f"{size} bytes that torch.load cannot read (UnpicklingError), starting {_head(path)}") from None
+    except Exception as err:  # torch raises many kinds on a file that is not its own
+        raise refuse(f"{size} bytes that torch.load cannot read ({type(err).__name__}), starting {_head(path)}") \
+            from None
+    if not isinstance(checkpoint, dict):
+        raise refuse(f"a {type(checkpoint).__name__}")
+    if "format" not in checkpoint:
+        keys = sorted(map(str, checkpoint))
+        if {"identity", "net", "optimiser"} <= set(checkpoint):
+            raise refuse(f"a training run's checkpoint.pt (keys {keys}); the trained extractor is the extractor.pt "
+                         "beside it")
+        raise refuse(f"a dict with keys {keys} and no format")
+    if checkpoint["format"] != CHECKPOINT_FORMAT:
+        raise refuse(f"format {checkpoint['format']!r}")
+    missing = [key for key in REQUIRED_KEYS if key not in checkpoint]
+    if missing:
+        raise refuse(f"a {CHECKPOINT_FORMAT} file that lacks {missing}")
     if plugin is not None and checkpoint["plugin"] != plugin:
         raise ValueError(f"{path} holds a {checkpoint['plugin']!r} extractor, not {plugin!r}")
     return checkpoint
+
+
+def _head(path: Path, count: int = 16) -> str:
+    with path.open("rb") as f:
+        return repr(f.read(count))

@@ -8,7 +8,8 @@ would). A run directory holds:
   steps and at the end; :func:`train` resumes from it when it exists;
 * ``log.csv`` — step, training seconds so far (summed over resumed sessions) and loss terms every
   ``log_every`` steps;
-* ``extractor.pt`` — the trained extractor (:meth:`LearnedExtractor.save`, with the dataset hash), at the end.
+* ``extractor.pt`` — the trained extractor (:meth:`LearnedExtractor.save`, with the dataset hash and the task the
+  data is of), at the end.
 
 With ``time_limit_s`` a session stops after that many seconds of training, checkpoints and writes
 ``extractor.pt`` from the step it reached; rerunning resumes towards ``steps``.
@@ -58,9 +59,13 @@ class TrainConfig:
     time_limit_s: float | None = None
 
 
-def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config: TrainConfig,
-          run_dir: str | Path, dataset_hash: str | None = None) -> list[dict[str, float]]:
+def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config: TrainConfig, run_dir: str | Path,
+          dataset_hash: str | None = None, trained_on: str | None = None) -> list[dict[str, float]]:
     """Train ``extractor`` in place on ``clouds (S, N, 3)`` (metres); returns the logged history.
+
+    ``dataset_hash`` (:func:`perception.common.dataset.file_hash`) and ``trained_on`` (the name of the task the
+    clouds are of) go into ``extractor.pt`` and onto ``extractor`` (each, when given; else the extractor's own);
+    :meth:`LearnedExtractor.check_trained_for` compares ``trained_on`` with the task being run.
 
     Resumes from ``run_dir/checkpoint.pt`` if present (its extractor config, dataset hash and training config
     other than ``steps``/``progress``/``device``/``time_limit_s`` must match; the weights in it replace
@@ -123,7 +128,9 @@ def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config
                 break
     extractor.net.eval()
     extractor.untrained = False
-    extractor.save(run_dir / "extractor.pt", dataset_hash=dataset_hash)
+    extractor.dataset_hash = dataset_hash if dataset_hash is not None else extractor.dataset_hash
+    extractor.trained_on = trained_on if trained_on is not None else extractor.trained_on
+    extractor.save(run_dir / "extractor.pt")
     return history
 
 
