@@ -15,6 +15,7 @@ calibration:  # random motions near the start, for controllers that need a Jacob
   hold_steps: 1  # control periods each random velocity is held: longer motions rise above keypoint jitter
 cloud_resamples: 1  # learned keypoints averaged over this many random 2048-point subsets of each camera cloud
 target_resamples: 16  # the same for each stage's target cloud (read once: its noise would be a fixed bias)
+force_task_mismatch: false  # true: run a perception checkpoint trained on another task's data anyway
 stage_switch: perceived  # a stage ends on the perceived feature error (the paper's protocol), or: ground_truth
 resume: null            # a run directory to resume: finished trials are kept, the others run
 

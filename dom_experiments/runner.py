@@ -41,7 +41,8 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
 
     ``cfg`` is the resolved experiment config (task, perception, controller groups plus ``seed``,
     ``trials``, ``duration_s``, ``hold_s``, ``calibration`` with ``samples`` and ``hold_steps``,
-    ``cloud_resamples``, ``target_resamples``, ``stage_switch``). Finished trials found in ``run_dir`` (their
+    ``cloud_resamples``, ``target_resamples``, ``stage_switch``, ``force_task_mismatch``: run an extractor
+    trained on another task's data). Finished trials found in ``run_dir`` (their
     ``metrics.json``) are kept and skipped; a trial that raises is recorded in ``error.txt`` and the others go on.
     Every trial's :class:`TrialConfig` is built (and so validated) before anything is made or written.
     """
@@ -54,6 +55,7 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
         raise ValueError(f"perception={cfg['perception']['name']} has no trained weights: pass "
                          "perception.weights=<extractor.pt> (models/perception/ holds the committed ones; "
                          "tools/train_perception.py makes more)")
+    print(extractor.check_trained_for(cfg["task"]["name"], force=cfg["force_task_mismatch"]))
     run_dir.mkdir(parents=True, exist_ok=True)
     _check_same_experiment(cfg, run_dir)
     task_cfg = cfg["task"]

@@ -14,7 +14,7 @@ import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
 from dom_experiments import FeatureReader, run_experiment
-from dom_experiments.config import CONFIG_DIR, EXPERIMENT, register_resolvers
+from dom_experiments.config import CONFIG_DIR, EXPERIMENT, group_config, register_resolvers
 from dom_experiments.features import sampling_spread
 from dom_experiments.metrics import summarize, trial_metrics
 from dom_experiments.runner import rescore
@@ -60,7 +60,7 @@ def experiment(controller, trials=2):
         "perception": {"name": "oracle", "num_keypoints": 32},
         "controller": controller, "seed": 0, "trials": trials, "duration_s": 6.0, "hold_s": 1.0,
         "calibration": {"samples": 20, "hold_steps": 1}, "cloud_resamples": 1, "target_resamples": 1,
-        "stage_switch": "perceived",
+        "stage_switch": "perceived", "force_task_mismatch": False,
     }
 
 
@@ -249,3 +249,13 @@ def test_a_bad_experiment_fails_before_anything_is_built_or_written(tmp_path, ov
     with pytest.raises(ValueError, match=message):
         run_experiment(cfg, tmp_path / "run", progress=False)
     assert not (tmp_path / "run").exists()
+
+
+def test_a_checkpoint_trained_on_another_task_is_refused_unless_forced(tmp_path, capsys):
+    letter_model = group_config("perception", "keygrid_fast", ["task=letter_shape"])
+    cfg = {**experiment({"name": "hold"}), "perception": letter_model}
+    with pytest.raises(ValueError, match="letter_shape"):
+        run_experiment(cfg, tmp_path / "run", progress=False)
+    assert not (tmp_path / "run").exists()
+    extractor = perception.make(cfg["perception"])
+    assert "not trained for slit_open" in extractor.check_trained_for("slit_open", force=True)
