@@ -65,6 +65,14 @@ def group_config(group: str, option: str, overrides: Sequence[str] = ()) -> dict
     return OmegaConf.to_container(cfg[group], resolve=True)
 
 
+def task_name(env_id: str) -> str:
+    """The ``configs/task`` option (e.g. ``"slit_open"``) whose ``env_id`` is ``env_id``; ValueError if none."""
+    for option in group_options("task"):
+        if group_config("task", option)["env_id"] == env_id:
+            return option
+    raise ValueError(f"no configs/task option has env_id {env_id!r}")
+
+
 def group_options(group: str) -> list[str]:
     """Names of the options of a config group, e.g. ``group_options("task")``."""
     return sorted(p.stem for p in (CONFIG_DIR / group).glob("*.yaml"))

@@ -19,6 +19,7 @@ def trial_metrics(log: dict[str, np.ndarray], threshold: float) -> dict[str, flo
       protocol (perceived features, see :class:`~dom_experiments.trial.TrialLog`) on at least half the
       steps of the last :data:`STEADY_WINDOW_S` (a noisy perceived error crosses the threshold back and forth,
       so one step would be a coin toss); ``bound_violations``: total count.
+    * ``controller_notices``: what the controller reported (the log's ``notices``, e.g. widened bounds).
     * ``fem_failures``: failed FEM solves (0 or 1: the env ends the episode on one); ``outcome``:
       ``"failed"`` if there was one (then neither success holds), else ``"success"`` or ``"no_success"``.
     """
@@ -42,6 +43,7 @@ def trial_metrics(log: dict[str, np.ndarray], threshold: float) -> dict[str, flo
         "perceived_success": bool(np.mean(log["perceived_success"][-window:]) >= 0.5) and not fem_failures,
         "final_stage": int(log["stage"][-1]),
         "bound_violations": int(log["violations"].sum()),
+        "controller_notices": [str(n) for n in log.get("notices", ())],
     }
 
 

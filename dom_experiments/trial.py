@@ -32,10 +32,13 @@ class TrialLog:
     error below the task's threshold, plus the task's own check: Task A's marker seen); ``perceived_success (T,)``
     the paper's protocol, which has no ground truth: the *perceived* feature error below the threshold in the
     last stage, plus the same task check; ``fem_failure (T,)`` the FEM solve of the step commanded on this row
-    failed (then it is the last row: the env refused the step and ended the episode).
+    failed (then it is the last row: the env refused the step and ended the episode). Besides the columns,
+    ``notices (M,)``: what the controller reported on the way (``last_info["notice"]``, e.g. PPC widening
+    its bounds for a stage that starts outside them), each prefixed with its time.
     """
 
     columns: dict[str, list] = field(default_factory=lambda: {key: [] for key in LOG_KEYS})
+    notices: list[str] = field(default_factory=list)
 
     def append(self, **row) -> None:
         for key in LOG_KEYS:
@@ -46,7 +49,8 @@ class TrialLog:
         self.columns[key][-1] = value
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {key: np.asarray(values) for key, values in self.columns.items()}
+        return {**{key: np.asarray(values) for key, values in self.columns.items()},
+                "notices": np.asarray(self.notices, dtype=str)}
 
 
 @dataclass(frozen=True)
@@ -143,6 +147,9 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
         q_dot = controller.act(control)
         diagnostics = getattr(controller, "last_info", {})
         bound = diagnostics.get("bound", np.full(p.shape, np.nan))
+        if diagnostics.get("notice"):
+            log.notices.append(f"t = {t:.1f} s: {diagnostics['notice']}")
+            tqdm.write(f"seed {seed}, {log.notices[-1]}")
         error_norm = float(np.linalg.norm(control.error))
         log.append(t=t, q=control.q, q_dot=q_dot, p=p, p_star=control.p_star, e=control.error,
                    error_norm=error_norm, true_error_norm=float(info["error_norm"][0]),

@@ -14,7 +14,15 @@ from omegaconf import OmegaConf
 import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the sponge tasks)
 import perception
-from dom_experiments.config import CONFIG_DIR, EXPERIMENT, GROUPS, group_config, group_options, register_resolvers
+from dom_experiments.config import (
+    CONFIG_DIR,
+    EXPERIMENT,
+    GROUPS,
+    group_config,
+    group_options,
+    register_resolvers,
+    task_name,
+)
 
 register_resolvers()
 COMBINATIONS = list(itertools.product(*(group_options(g) for g in GROUPS)))
@@ -82,3 +90,9 @@ def test_run_directories_differ_between_runs_started_together():
     dirs = [run.communicate()[0].strip() for run in runs]
     assert all(d.startswith("runs/") for d in dirs)
     assert dirs[0] != dirs[1]
+
+
+def test_a_task_name_is_found_from_its_env_id():
+    assert task_name("DOM-SquareGrab-v1") == "square_grab"
+    with pytest.raises(ValueError, match="no configs/task option has env_id 'DOM-Nope-v1'"):
+        task_name("DOM-Nope-v1")

@@ -15,7 +15,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 import perception
-from dom_experiments.config import CONFIG_DIR, register_resolvers
+from dom_experiments.config import CONFIG_DIR, register_resolvers, task_name
 from perception.common.dataset import CloudDataset, file_hash
 from perception.common.learned import LearnedExtractor
 from perception.common.training import TrainConfig, train
@@ -31,10 +31,13 @@ def main(cfg: DictConfig) -> None:
     extractor = perception.make(OmegaConf.to_container(cfg.perception))
     if not isinstance(extractor, LearnedExtractor):
         raise ValueError(f"perception={cfg.perception.name} has nothing to train")
+    env_id = dataset.config.get("generating_config", {}).get("env_id")  # tools/collect.py records it
+    trained_on = task_name(env_id) if env_id else None  # recorded in the checkpoint; None: unknown
     config = TrainConfig(seed=cfg.seed, **OmegaConf.to_container(cfg.train))
     print(f"training {cfg.perception.name} on {cfg.dataset}: {dataset.clouds.shape[0]} clouds of "
-          f"{dataset.clouds.shape[1]} points; run directory {run_dir}")
-    history = train(extractor, dataset.clouds, config, run_dir, dataset_hash=file_hash(cfg.dataset))
+          f"{dataset.clouds.shape[1]} points of task {trained_on or '(unknown)'}; run directory {run_dir}")
+    history = train(extractor, dataset.clouds, config, run_dir, dataset_hash=file_hash(cfg.dataset),
+                    trained_on=trained_on)
     last = history[-1]
     stopped = "" if last["step"] == config.steps else f" (time limit; rerun with hydra.run.dir={run_dir} to go on)"
     print(f"final loss {last['loss']:.4f} at step {last['step']} of {config.steps}{stopped} after "

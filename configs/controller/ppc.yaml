@@ -12,6 +12,8 @@ k_eta: 0.5       # K_eta of eq. 19
 speed_limit: 0.03  # rad/s per joint
 damping: 0.001   # damped pseudo-inverse, m/rad
 clip_eps: 0.02   # |xi| <= 1 - clip_eps; every clip is counted
+start_outside: widen  # a stage starting outside its bounds: widen mu0 of those components (logged), or refuse
+widen_margin: 0.1  # widened so that the start is at |xi| = 1 - widen_margin
 adapt_gain: 0.001  # Gamma of eq. 21 (1 drifts at 10 Hz, see ppc.py)
 leak: 0.001      # sigma-modification gamma, 1/s
 prediction_step: 0.0  # composite prediction-error term off
