@@ -11,6 +11,16 @@ and reports the wall time it needs to come as close to the tight equilibrium as 
 what it reached within a time cap). Prints a table and writes JSON.
 
     .venv/bin/python tools/bench_softbody.py [--device cpu|cuda:0] [--num-envs 1 64] [--json out.json]
+
+``--fast-motion`` measures instead the retry of failed solves (``SolverSettings.max_substeps`` and
+``time_budget``) on grasp motions far faster than a control step's: each solve moves each grasp by 2-5 cm
+and turns it by 10-20 degrees (random directions and axes, kept within 5 cm and 25 degrees of its start).
+The same targets are solved without retries or budget (the solver as it was: ``max_substeps=1,
+time_budget=None``) and with the default settings (or ``--time-budget``); per preset it prints how many
+solves converged, how many were retried and ended by the budget, the solve-time percentiles and the
+slowest converged and failed solve.
+
+    .venv/bin/python tools/bench_softbody.py --fast-motion [--steps 40] [--seed 0] [--time-budget 2.0]
 """
 
 from __future__ import annotations
@@ -67,14 +77,15 @@ def bench_preset(name, device, num_envs, steps, solvers):
     targets = step_targets(num_envs, steps)
     # The reference is always a CPU solve (sparse LU, near machine precision), whatever device is measured.
     tight = make_sim(name, "cpu", 1, SolverSettings(residual_tol=1e-10, linear_rtol_min=1e-10,
-                                                     predictor_rtol=1e-10, linear_solver="auto"))
+                                                     predictor_rtol=1e-10, linear_solver="auto", time_budget=None))
     tight.solve(np.stack([IDENTITY, IDENTITY])[None])
     tight_states = []
     for target in targets[:, :1]:
         tight.solve(target)
         tight_states.append(tight.positions[0])
     for solver in solvers:
-        sim = make_sim(name, device, num_envs, SolverSettings(linear_solver=solver))
+        # no time budget: a speed measurement (a batch of 64 envs on the CPU can need more than the default)
+        sim = make_sim(name, device, num_envs, SolverSettings(linear_solver=solver, time_budget=None))
         sim.solve(np.tile(np.stack([IDENTITY, IDENTITY]), (num_envs, 1, 1)))  # settle under gravity
         rows, errors = [], []
         for target, reference in zip(targets, tight_states, strict=True):
@@ -138,6 +149,80 @@ def bench_vbd(name, start_positions, target, reference, accuracy_mm, time_cap_s=
     return {"vbd_ms": elapsed * 1e3, "vbd_error_mm": float(error), "vbd_reached": bool(error <= accuracy_mm)}
 
 
+def fast_targets(num_steps, seed):
+    """(num_steps, 1, 2, 7) grasp targets: each step moves each grasp 2-5 cm and turns it 10-20 degrees
+    (random direction and axis), kept within 5 cm and 25 degrees of the start (a step that would leave
+    that region goes the other way)."""
+    rng = np.random.default_rng(seed)
+    poses = np.stack([IDENTITY, IDENTITY]).copy()
+    targets = []
+    for _ in range(num_steps):
+        for g in range(2):
+            move = rng.normal(size=3)
+            move *= rng.uniform(0.02, 0.05) / np.linalg.norm(move)
+            if np.linalg.norm(poses[g, :3] + move) > 0.05:
+                move = -move
+            if np.linalg.norm(poses[g, :3] + move) > 0.05:  # still out: towards the start
+                move = -poses[g, :3] * min(1.0, 0.05 / max(np.linalg.norm(poses[g, :3]), 1e-12))
+            poses[g, :3] += move
+            axis = rng.normal(size=3)
+            axis /= np.linalg.norm(axis)
+            for sign in (1.0, -1.0):
+                half = sign * np.radians(rng.uniform(10.0, 20.0)) / 2
+                turned = quat_multiply(np.concatenate([[np.cos(half)], np.sin(half) * axis]), poses[g, 3:])
+                if 2 * np.arccos(min(1.0, abs(turned[0]))) <= np.radians(25.0):
+                    break
+            poses[g, 3:] = turned / np.linalg.norm(turned)
+        targets.append(poses.copy())
+    return np.stack(targets)[:, None]
+
+
+def quat_multiply(a, b):
+    """Hamilton product of wxyz quaternions."""
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def bench_fast_motion(presets, device, num_steps, seed, time_budget):
+    """Per preset, the fast targets solved without retries and with them: converged counts, solve times."""
+    default = SolverSettings() if time_budget is None else SolverSettings(time_budget=time_budget)
+    variants = {"no retry": SolverSettings(max_substeps=1, time_budget=None), "retry": default}
+    table = []
+    for name in presets:
+        targets = fast_targets(num_steps, seed)
+        for label, settings in variants.items():
+            sim = make_sim(name, device, 1, settings)
+            sim.solve(np.stack([IDENTITY, IDENTITY])[None])  # settle under gravity
+            rows = [sim.solve(target) for target in targets]
+            times = np.array([r.wall_time for r in rows]) * 1e3
+            failed = [r.message for r in rows if not r.all_converged]
+            converged_times = [t for t, r in zip(times, rows, strict=True) if r.all_converged]
+            table.append({
+                "preset": name, "variant": label, "max_substeps": settings.max_substeps,
+                "time_budget_s": settings.time_budget, "solves": len(rows),
+                "converged": int(sum(r.all_converged for r in rows)),
+                "timed_out": sum("time budget" in m for m in failed),
+                "retried": int(sum(r.tries > 1 for r in rows)), "max_tries": int(max(r.tries for r in rows)),
+                "median_ms": float(np.median(times)), "p90_ms": float(np.percentile(times, 90)),
+                "max_ms": float(times.max()), "max_substeps_used": int(max(r.substeps for r in rows)),
+                "max_converged_ms": float(max(converged_times, default=np.nan)),
+                "failed_max_ms": float(max((t for t, r in zip(times, rows, strict=True) if not r.all_converged),
+                                           default=np.nan)),
+                "times_ms": times.tolist(), "converged_flags": [bool(r.all_converged) for r in rows],
+                "failure_messages": failed,
+            })
+    print(f"{'preset':12s} {'variant':9s} {'budget s':>8s} {'conv':>7s} {'retried':>7s} {'timeout':>7s} "
+          f"{'med ms':>8s} {'p90 ms':>8s} {'max ms':>8s} {'conv max':>8s} {'fail max':>8s} {'substeps':>8s}")
+    for r in table:
+        budget = "-" if r["time_budget_s"] is None else f"{r['time_budget_s']:g}"
+        print(f"{r['preset']:12s} {r['variant']:9s} {budget:>8s} {r['converged']:3d}/{r['solves']:<3d} "
+              f"{r['retried']:7d} {r['timed_out']:7d} {r['median_ms']:8.0f} {r['p90_ms']:8.0f} {r['max_ms']:8.0f} "
+              f"{r['max_converged_ms']:8.0f} {r['failed_max_ms']:8.0f} {r['max_substeps_used']:8d}")
+    return table
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--device", default="cpu")
@@ -147,9 +232,19 @@ def main():
     parser.add_argument("--no-vbd", action="store_true")
     parser.add_argument("--solvers", nargs="+", default=None, help="linear solvers (default: all on CPU)")
     parser.add_argument("--json", default="bench_softbody.json")
+    parser.add_argument("--fast-motion", action="store_true", help="measure the retry of failed solves instead")
+    parser.add_argument("--seed", type=int, default=0, help="--fast-motion: seed of the targets")
+    parser.add_argument("--time-budget", type=float, default=None,
+                        help="--fast-motion: SolverSettings.time_budget, s (default: the settings' default)")
     args = parser.parse_args()
     wp.config.quiet = True
     wp.init()
+    if args.fast_motion:
+        table = bench_fast_motion(args.presets, args.device, args.steps, args.seed, args.time_budget)
+        with open(args.json, "w") as f:
+            json.dump(table, f, indent=2)
+        print(f"wrote {args.json}")
+        return
     is_cpu = wp.get_device(args.device).is_cpu
     solvers = args.solvers or (list(LINEAR_SOLVERS) if is_cpu else ["warp_cg"])
     table = []

@@ -13,6 +13,13 @@ The pieces, split as in NVIDIA Warp's Newton (model / state / control / solver):
   (``line_search.py``), sub-steps (``substeps.py``) and a warm start (``warm_start.py``).
 - :class:`SoftBodySim` (``sim.py``): the convenience facade holding one of each.
 
+Nothing silent: a solve that fails is retried with more sub-steps within :class:`SolverSettings`'
+``max_substeps`` and ``time_budget``; envs that still fail keep their state exactly (positions and grasp
+poses) and the :class:`SolveStatus` says so (``converged``, ``message``, ``tries``, ``substeps``,
+``wall_time``), so the caller can refuse the step. ``SolverSettings(fail_after=N)`` or
+``solver.inject_failure()`` make chosen solves fail, for tests of the layers above. Meshes, cuts, obstacles
+and poses that are not finite or not in range are refused with a ValueError.
+
 Typical use::
 
     mesh = sponge_slit()

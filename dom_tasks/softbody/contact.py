@@ -22,6 +22,10 @@ class TablePlane:
 
     height: float = 0.0
 
+    def __post_init__(self):
+        if not np.isfinite(self.height):
+            raise ValueError(f"table height must be finite, got {self.height!r}")
+
 
 @dataclass(frozen=True)
 class StaticBox:
@@ -32,9 +36,15 @@ class StaticBox:
     quat_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 
     def __post_init__(self):
-        if np.any(np.asarray(self.half_extents) <= 0):
+        center, half, quat = (np.asarray(v, dtype=np.float64) for v in (self.center, self.half_extents,
+                                                                          self.quat_wxyz))
+        if center.shape != (3,) or half.shape != (3,) or quat.shape != (4,):
+            raise ValueError("a box needs center (3,), half_extents (3,) and quat_wxyz (4,)")
+        if not (np.all(np.isfinite(center)) and np.all(np.isfinite(half)) and np.all(np.isfinite(quat))):
+            raise ValueError(f"box center, half extents and quaternion must be finite, got {self}")
+        if np.any(half <= 0):
             raise ValueError(f"box half extents must be positive, got {self.half_extents}")
-        if not np.linalg.norm(self.quat_wxyz) > 0:
+        if not np.linalg.norm(quat) > 0:
             raise ValueError("box quaternion must be non-zero")
 
 

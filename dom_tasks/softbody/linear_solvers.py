@@ -75,6 +75,17 @@ class WarpCG(FreshMatrixSolver):
         return total
 
 
+def warm_up_warp_cg(device) -> None:
+    """One :class:`WarpCG` solve of a small system on ``device``: compiles (on a cold kernel cache) and loads
+    the kernels of Warp's CG, preconditioner and sparse product for 3x3 float64 blocks."""
+    blocks = 2
+    matrix = wps.bsr_from_triplets(blocks, blocks, wp.array(np.arange(blocks, dtype=np.int32), device=device),
+                                   wp.array(np.arange(blocks, dtype=np.int32), device=device),
+                                   wp.array(np.tile(2.0 * np.eye(3), (blocks, 1, 1)), dtype=wp.mat33d, device=device))
+    rhs = wp.array(np.ones((blocks, 3)), dtype=wp.vec3d, device=device)
+    WarpCG(max_iterations=10).solve(matrix, rhs, wp.zeros_like(rhs), 1e-8)
+
+
 def scipy_view(matrix: wps.BsrMatrix) -> sp.bsr_matrix:
     """Zero-copy SciPy view of a CPU ``warp.sparse`` BSR matrix of 3x3 blocks."""
     nnz = matrix.nnz

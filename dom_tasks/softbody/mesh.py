@@ -29,16 +29,41 @@ class TetMesh:
     tets: np.ndarray
     surface: np.ndarray = field(repr=False)
 
+    def __post_init__(self):
+        """ValueError unless the shapes fit, the vertices are finite, the indices in range and every tet
+        positively oriented and not degenerate (volume above 1e-9 of the largest)."""
+        vertices, tets, surface = (np.asarray(a) for a in (self.vertices, self.tets, self.surface))
+        if (vertices.ndim != 2 or vertices.shape[1] != 3 or tets.ndim != 2 or tets.shape[1] != 4
+                or surface.ndim != 2 or surface.shape[1] != 3):
+            raise ValueError(f"need vertices (N, 3), tets (M, 4) and surface (F, 3), got {vertices.shape}, "
+                             f"{tets.shape} and {surface.shape}")
+        if len(tets) == 0:
+            raise ValueError("a TetMesh needs at least one tetrahedron")
+        if not np.all(np.isfinite(vertices)):
+            raise ValueError("mesh vertices contain NaN or inf")
+        for name, ids in (("tet", tets), ("surface", surface)):
+            if not np.issubdtype(ids.dtype, np.integer) or (ids.size and (ids.min() < 0 or ids.max() >= len(vertices))):
+                raise ValueError(f"{name} node indices must be integers in [0, {len(vertices)})")
+        volumes = signed_volumes(vertices.astype(np.float64), tets)
+        bad = np.flatnonzero(volumes <= 1e-9 * np.abs(volumes).max())
+        if len(bad):
+            raise ValueError(f"{len(bad)} of {len(tets)} tets are inverted or degenerate (tet {bad[0]}: volume "
+                             f"{volumes[bad[0]]:.3g}); a TetMesh needs positively oriented tets (from_tets "
+                             "orients them)")
+
     @classmethod
     def from_tets(cls, vertices: np.ndarray, tets: np.ndarray) -> TetMesh:
         """Build a mesh from nodes (N, 3) and tets (M, 4): re-orients tets positively, drops unused nodes
-        and extracts the boundary surface. Raises ValueError on degenerate (zero-volume) tets."""
+        and extracts the boundary surface. Raises ValueError on non-finite vertices, bad indices and
+        degenerate (zero-volume) tets."""
         vertices = np.asarray(vertices, dtype=np.float64)
         tets = np.asarray(tets, dtype=np.int64)
         if vertices.ndim != 2 or vertices.shape[1] != 3 or tets.ndim != 2 or tets.shape[1] != 4:
             raise ValueError(f"need vertices (N, 3) and tets (M, 4), got {vertices.shape} and {tets.shape}")
         if len(tets) == 0:
             raise ValueError("a TetMesh needs at least one tetrahedron")
+        if not np.all(np.isfinite(vertices)):
+            raise ValueError("mesh vertices contain NaN or inf")
         if tets.min() < 0 or tets.max() >= len(vertices):
             raise ValueError("tet node index out of range")
         used, tets = np.unique(tets, return_inverse=True)

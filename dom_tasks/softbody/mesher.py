@@ -10,6 +10,7 @@ bottom face at z = 0. All sizes are metres.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import permutations
@@ -30,6 +31,15 @@ class Slit:
     depth: float | None = None
     from_side: int = -1
 
+    def __post_init__(self):
+        if not _finite(self.x):
+            raise ValueError(f"Slit.x must be a finite number (m), got {self.x!r}")
+        _check_lengths(**{"Slit.length": self.length})
+        if self.depth is not None:
+            _check_lengths(**{"Slit.depth": self.depth})
+        if self.from_side not in (-1, 1):
+            raise ValueError(f"Slit.from_side must be -1 or +1, got {self.from_side!r}")
+
 
 @dataclass(frozen=True)
 class RemoveBox:
@@ -39,12 +49,23 @@ class RemoveBox:
     lo: tuple[float, float, float]
     hi: tuple[float, float, float]
 
+    def __post_init__(self):
+        lo, hi = (np.asarray(bound, dtype=np.float64) for bound in (self.lo, self.hi))
+        if lo.shape != (3,) or hi.shape != (3,) or np.any(np.isnan(lo)) or np.any(np.isnan(hi)):
+            raise ValueError(f"RemoveBox lo and hi must be 3 numbers each (m; +-inf allowed, not NaN), "
+                             f"got lo={self.lo!r}, hi={self.hi!r}")
+        if np.any(lo >= hi):
+            raise ValueError(f"RemoveBox needs lo < hi on every axis, got lo={self.lo!r}, hi={self.hi!r}")
+
 
 Cut = Slit | RemoveBox
 
 
 def square_hole(center_xy: tuple[float, float] = (0.0, 0.0), side: float = 0.05) -> RemoveBox:
     """A square through-hole (through the whole thickness) of ``side`` metres centred at ``center_xy``."""
+    _check_lengths(side=side)
+    if len(center_xy) != 2 or not all(_finite(c) for c in center_xy):
+        raise ValueError(f"center_xy must be 2 finite numbers (m), got {center_xy!r}")
     half = side / 2.0
     return RemoveBox((center_xy[0] - half, center_xy[1] - half, -np.inf),
                      (center_xy[0] + half, center_xy[1] + half, np.inf))
@@ -55,11 +76,14 @@ def voxel_sponge(size: Sequence[float] = (0.20, 0.12, 0.04), pitch: float = 0.01
     """Tetrahedralise a box of ``size`` (lx, ly, lz) metres on a voxel grid of about ``pitch`` metres.
 
     Each axis gets round(l / pitch) voxels (at least one), so the box size is exact and the pitch per axis
-    is l / n. Cuts are applied in order: voxel removals first, then slits.
+    is l / n. Cuts are applied in order: voxel removals first, then slits. ValueError unless every size is
+    finite and > 0 and the pitch finite and in (0, min(size)], or if a cut removes no voxel or every voxel.
     """
     size = np.asarray(size, dtype=np.float64)
-    if size.shape != (3,) or np.any(size <= 0) or pitch <= 0:
-        raise ValueError(f"size must be 3 positive lengths and pitch positive, got {size}, {pitch}")
+    if size.shape != (3,) or not np.all(np.isfinite(size)) or np.any(size <= 0):
+        raise ValueError(f"size must be 3 finite lengths > 0 (m), got {size.tolist()}")
+    if not (_finite(pitch) and 0 < pitch <= size.min()):
+        raise ValueError(f"pitch must be finite and in (0, {size.min():g}] m (the smallest size), got {pitch!r}")
     counts = np.maximum(1, np.rint(size / pitch).astype(int))
     steps = size / counts
     origin = np.array([-size[0] / 2, -size[1] / 2, 0.0])
@@ -73,6 +97,9 @@ def voxel_sponge(size: Sequence[float] = (0.20, 0.12, 0.04), pitch: float = 0.01
             for i in range(3):
                 lo, hi = (_snap(bound, origin[i], steps[i]) for bound in (cut.lo[i], cut.hi[i]))
                 inside &= (centres[i] > lo) & (centres[i] < hi)
+            if not (inside & filled).any():
+                raise ValueError(f"{cut!r} removes no voxel (its faces snap to the {steps.round(6).tolist()} m "
+                                 "voxel grid)")
             filled &= ~inside
         elif not isinstance(cut, Slit):
             raise ValueError(f"unknown cut {cut!r}")
@@ -104,11 +131,27 @@ def sponge_l(long_arm: float = 0.20, short_arm: float = 0.12, arm_width: float =
              thickness: float = 0.04, pitch: float = 0.01) -> TetMesh:
     """Task C sponge: an L of a ``long_arm`` arm along x and a ``short_arm`` arm along y (outer lengths),
     both ``arm_width`` wide, joined at the x-min / y-min corner."""
-    if not 0 < arm_width < min(long_arm, short_arm):
+    _check_lengths(long_arm=long_arm, short_arm=short_arm, arm_width=arm_width, thickness=thickness)
+    if not arm_width < min(long_arm, short_arm):
         raise ValueError(f"arm_width {arm_width} must be positive and shorter than both arms")
     lo_x, lo_y = -long_arm / 2, -short_arm / 2
     notch = RemoveBox((lo_x + arm_width, lo_y + arm_width, -np.inf), (np.inf, np.inf, np.inf))
     return voxel_sponge((long_arm, short_arm, thickness), pitch, [notch])
+
+
+def _finite(value) -> bool:
+    """Whether ``value`` is a real number (not bool) that is finite."""
+    try:
+        return not isinstance(value, bool) and math.isfinite(value)
+    except TypeError:
+        return False
+
+
+def _check_lengths(**lengths) -> None:
+    """ValueError naming the first of ``lengths`` (name: value, metres) that is not finite and > 0."""
+    for name, value in lengths.items():
+        if not (_finite(value) and value > 0):
+            raise ValueError(f"{name} must be a finite length > 0 (m), got {value!r}")
 
 
 def _snap(value: float, origin: float, step: float) -> float:
@@ -136,8 +179,6 @@ def _freudenthal_tets(voxels: np.ndarray, node_counts: np.ndarray) -> np.ndarray
 
 def _apply_slit(slit: Slit, vertices: np.ndarray, tets: np.ndarray, axes: list[np.ndarray]):
     """Duplicate the nodes on the slit's faces and give the duplicates to the tets on its +x side."""
-    if slit.from_side not in (-1, 1):
-        raise ValueError(f"Slit.from_side must be -1 or +1, got {slit.from_side}")
     ix = int(np.argmin(np.abs(axes[0] - slit.x)))
     if ix in (0, len(axes[0]) - 1):
         raise ValueError(f"slit plane x={slit.x} must lie strictly inside the sponge")

@@ -58,7 +58,10 @@ class SoftBodyModel:
         self.material = material or NeoHookeanMaterial()
         self.device = dev = wp.get_device(device)
         self.num_envs, self.num_nodes, self.num_tets = int(num_envs), mesh.num_nodes, mesh.num_tets
-        self.gravity = wp.vec3d(*np.asarray(gravity, dtype=np.float64))
+        gravity = np.asarray(gravity, dtype=np.float64)
+        if gravity.shape != (3,) or not np.all(np.isfinite(gravity)):
+            raise ValueError(f"gravity must be 3 finite numbers (m/s^2), got {gravity.tolist()}")
+        self.gravity = wp.vec3d(*gravity)
         self.snh_constants = tuple(wp.float64(v) for v in self.material.stable_neo_hookean)
 
         rest = mesh.vertices.astype(np.float64)

@@ -35,9 +35,46 @@ def quat_conjugate(q: np.ndarray) -> np.ndarray:
 
 
 def rotation_angle(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
-    """Angle (radians, in [0, pi]) of the rotation from q0 to q1, both (..., 4) unit wxyz."""
+    """Angle (radians, in [0, pi]) of the rotation from q0 to q1, both (..., 4) unit wxyz: the short way,
+    whatever the quaternions' signs."""
     dot = np.abs(np.sum(q0 * q1, axis=-1))
     return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
+
+
+def signed_rotation_angle(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+    """Angle (radians, in [0, 2 pi]) of the turn from q0 to q1, both (..., 4) unit wxyz, reading the signs:
+    2 arccos(q0 . q1), so that q1 = -q0 is a full turn (and the same orientation)."""
+    return 2.0 * np.arccos(np.clip(np.sum(q0 * q1, axis=-1), -1.0, 1.0))
+
+
+MAX_TURN_DEGREES = 180.0
+"""The largest turn of a grasp in one solve when quaternion signs count (more is ambiguous as a pose)."""
+
+
+def check_turns(start: np.ndarray, target: np.ndarray) -> None:
+    """ValueError if a grasp would turn by more than :data:`MAX_TURN_DEGREES` from ``start`` to ``target``
+    ((E, G, 7) poses, unit quaternions) with the quaternions' signs read as part of the turn (see
+    :func:`signed_rotation_angle`), naming the first such grasp (and env), its angle and the limit."""
+    dot = np.sum(start[..., 3:] * target[..., 3:], axis=-1)
+    over = dot < -1e-12  # more than 180 degrees (by more than round-off)
+    if np.any(over):
+        env, grasp = (int(i) for i in np.argwhere(over)[0])
+        angle = np.degrees(signed_rotation_angle(start[env, grasp, 3:], target[env, grasp, 3:]))
+        raise ValueError(
+            f"grasp {grasp} (env {env}) would turn {angle:.1f} degrees in one solve, more than the limit of "
+            f"{MAX_TURN_DEGREES:.0f} degrees (the target quaternion's sign counts: SolverSettings."
+            f"signed_rotations): send the turn as several solves of at most {MAX_TURN_DEGREES:.0f} degrees, or "
+            f"negate the target quaternion if the short way of {360.0 - angle:.1f} degrees is meant")
+
+
+def align_quaternions(poses: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """``poses`` (..., 7) with each quaternion negated where it points away from the one of ``reference``
+    (same shape): the same orientations, each written as the short turn from its reference (e.g. a target
+    read back from another library, whose sign convention differs, against the current pose)."""
+    poses = np.array(poses, dtype=np.float64)
+    flip = np.sum(poses[..., 3:] * np.asarray(reference)[..., 3:], axis=-1) < 0
+    poses[..., 3:] = np.where(flip[..., None], -poses[..., 3:], poses[..., 3:])
+    return poses
 
 
 def interpolate_poses(p0: np.ndarray, p1: np.ndarray, s: float) -> np.ndarray:

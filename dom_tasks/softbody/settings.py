@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 
 
@@ -31,6 +33,39 @@ class SolverSettings:
         contact_stiffness: penalty stiffness per surface node, N/m; None: 20 E h (E Young's modulus,
             h the mean edge length). A property of the model: :class:`~dom_tasks.softbody.sim.SoftBodySim`
             passes it to :class:`~dom_tasks.softbody.model.SoftBodyModel`; the solver does not read it.
+        max_substeps: bound of the retries. A solve whose envs do not all converge is tried again, for those
+            envs, from the state before it with twice the sub-steps (capped at this), until they converge,
+            the count reached this bound, or the time budget ran out. The first try uses the sub-steps the
+            limits above ask for, even more than this; so a solve that converges the first time is the same
+            as without retries.
+        time_budget: wall seconds a solve may take (all tries together), checked before every Newton step:
+            once it is spent, the try ends, its envs count as not converged ("time budget of ... s
+            exceeded") and no retry follows; so a solve ends within about one Newton step of the budget.
+            Time is measured, so a solve that comes near the budget may converge on one machine and not on
+            another. The default is far above a control step's solve (tens of ms on the CPU) and above the
+            slowest single-env solves that converge today (about 1.6 s for an env's jump to a stage target
+            at reset, 2-3 s for a grasp turned 180 degrees in one solve); it ends a failing solve at 5 s
+            where one try could take 3-10 s. Batches of envs on the CPU cost more per solve (about 2.4 s for
+            2 envs of the square-hole sponge with the table): raise it for them, or pass None (no budget).
+        signed_rotations: how a target quaternion's sign is read. False (SAPIEN's convention, q and -q are
+            one orientation): each solve turns each grasp the short way, at most 180 degrees, whatever the
+            sign, so that a target meant as a turn of 270 degrees ends as a turn of -90 and one of 360 as
+            none (a pose cannot say more). True: the sign is part of the command, the turn from the current
+            quaternion q0 to the target q1 being 2 arccos(q0 . q1) in [0, 360] degrees, and a solve that
+            would turn a grasp by more than 180 degrees is refused (ValueError naming the grasp, the angle
+            and the limit); the caller then sends the turn as several solves of at most 180 degrees. Needs
+            callers whose quaternions keep their sign from pose to pose (see
+            :func:`~dom_tasks.softbody.poses.align_quaternions`): the sponge envs' do not yet (their stage
+            targets come from pinocchio, their TCP poses from PhysX, with opposite signs for the same
+            orientation near q = (0, +-1, 0, 0)), which is why it is off by default.
+        fail_after, fail_count: fault injection for tests of the layers above, off (None) by default: the
+            solver's solves number ``fail_after + 1`` to ``fail_after + fail_count`` (counted from 1 over the
+            solver's life, see :attr:`QuasiStaticSolver.solve_count
+            <dom_tasks.softbody.solver.QuasiStaticSolver.solve_count>`; ``fail_count`` None: every solve
+            from there) fail at once: they check their input, change nothing (state, warm start,
+            factorisation) and report every env not converged with a message that starts with "injected
+            failure". :meth:`QuasiStaticSolver.inject_failure
+            <dom_tasks.softbody.solver.QuasiStaticSolver.inject_failure>` sets them relative to now.
     """
 
     residual_tol: float = 1e-5
@@ -46,6 +81,11 @@ class SolverSettings:
     min_volume_ratio: float = 1e-6
     max_line_search_halvings: int = 30
     contact_stiffness: float | None = None
+    max_substeps: int = 64
+    time_budget: float | None = 5.0
+    signed_rotations: bool = False
+    fail_after: int | None = None
+    fail_count: int | None = 1
 
     def __post_init__(self):
         if not 0 < self.residual_tol < 1:
@@ -62,3 +102,22 @@ class SolverSettings:
             raise ValueError(f"min_volume_ratio must lie in [0, 1), got {self.min_volume_ratio}")
         if self.contact_stiffness is not None and not self.contact_stiffness > 0:
             raise ValueError(f"contact_stiffness must be positive, got {self.contact_stiffness}")
+        if not _is_int(self.max_substeps) or self.max_substeps < 1:
+            raise ValueError(f"max_substeps must be an integer of at least 1, got {self.max_substeps!r}")
+        if self.time_budget is not None and not (self.time_budget > 0 and math.isfinite(self.time_budget)):
+            raise ValueError(f"time_budget must be None or a positive finite number of seconds, "
+                             f"got {self.time_budget!r}")
+        if self.fail_after is not None and not (_is_int(self.fail_after) and self.fail_after >= 0):
+            raise ValueError(f"fail_after must be None or an integer >= 0, got {self.fail_after!r}")
+        if self.fail_count is not None and not (_is_int(self.fail_count) and self.fail_count >= 1):
+            raise ValueError(f"fail_count must be None or an integer >= 1, got {self.fail_count!r}")
+
+    def injects_failure(self, solve_number: int) -> bool:
+        """Whether the fault injection makes solve number ``solve_number`` (from 1) fail."""
+        if self.fail_after is None or solve_number <= self.fail_after:
+            return False
+        return self.fail_count is None or solve_number <= self.fail_after + self.fail_count
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)

@@ -50,8 +50,14 @@ class SoftBodySim:
         self.model = SoftBodyModel(mesh, material, device, num_envs, gravity, obstacles, settings.contact_stiffness)
         self.state = self.model.state()
         self.solver = QuasiStaticSolver(self.model, settings)
-        self.mesh, self.material, self.settings, self.device = mesh, self.model.material, settings, self.model.device
+        self.mesh, self.material, self.device = mesh, self.model.material, self.model.device
         self.num_envs, self.num_nodes, self.num_tets = self.model.num_envs, mesh.num_nodes, mesh.num_tets
+
+    @property
+    def settings(self) -> SolverSettings:
+        """The solver's settings (those it uses now: :meth:`QuasiStaticSolver.inject_failure
+        <dom_tasks.softbody.solver.QuasiStaticSolver.inject_failure>` changes them)."""
+        return self.solver.settings
 
     @property
     def num_grasps(self) -> int:
@@ -71,8 +77,10 @@ class SoftBodySim:
     def solve(self, grasp_poses) -> SolveStatus:
         """Move the grasp frames to ``grasp_poses`` (num_envs, G, 7) and solve for equilibrium.
 
-        Large motions are split into sub-steps (pose interpolation). Envs that do not converge keep their
-        previous state and poses; the status says which. Never leaves NaN in the state.
+        Large motions are split into sub-steps (pose interpolation); a failed solve is tried again with more
+        sub-steps within the settings' ``max_substeps`` and ``time_budget``. Envs that still do not converge
+        keep their previous state and poses exactly; the status says which and why. Never leaves NaN in the
+        state. See :meth:`QuasiStaticSolver.solve <dom_tasks.softbody.solver.QuasiStaticSolver.solve>`.
         """
         return self.solver.solve(self.state, SoftBodyControl(grasp_poses))
 

@@ -7,19 +7,22 @@ rigidly. Per-step work is Warp kernels plus one sparse linear solve per Newton s
 
 from __future__ import annotations
 
+import math
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import NamedTuple
 
 import numpy as np
 import warp as wp
 
+from dom_tasks.softbody import contact
+from dom_tasks.softbody import elastic_kernels as ek
 from dom_tasks.softbody import node_kernels as nk
 from dom_tasks.softbody.control import SoftBodyControl
 from dom_tasks.softbody.line_search import line_search
-from dom_tasks.softbody.linear_solvers import make_linear_solver
+from dom_tasks.softbody.linear_solvers import WarpCG, make_linear_solver, warm_up_warp_cg
 from dom_tasks.softbody.model import SoftBodyModel
-from dom_tasks.softbody.poses import interpolate_poses, validate_poses
+from dom_tasks.softbody.poses import check_turns, interpolate_poses, validate_poses
 from dom_tasks.softbody.potential import Potential
 from dom_tasks.softbody.settings import SolverSettings
 from dom_tasks.softbody.state import SoftBodyState
@@ -40,11 +43,15 @@ class QuasiStaticSolver:
     follows depends only on that state. Adding a grasp to the model makes the next solve forget by itself.
 
     Attributes:
-        model, settings: as given.
+        model, settings: as given. ``settings`` is read at every solve and may be replaced between solves
+            (``dataclasses.replace``: another time budget, :meth:`inject_failure`), except its
+            ``linear_solver`` and ``max_linear_iterations``, read once here.
         potential: the :class:`~dom_tasks.softbody.potential.Potential` it evaluates (its buffers hold the
             gradient of the last evaluation).
         buffers: the :class:`NewtonBuffers` work arrays.
         warm_start: what the last solve left for the next one's initial guess.
+        solve_count: solves so far (those refused with a ValueError excepted), what
+            :attr:`SolverSettings.fail_after <dom_tasks.softbody.settings.SolverSettings.fail_after>` counts.
     """
 
     def __init__(self, model: SoftBodyModel, settings: SolverSettings | None = None):
@@ -55,7 +62,9 @@ class QuasiStaticSolver:
         self.warm_start = WarmStart(model)
         self._linear = make_linear_solver(self.settings.linear_solver, model.device,
                                           self.settings.max_linear_iterations)
+        self.solve_count = 0
         self.forget()
+        load_kernels(model.device, self._linear)  # now (seconds on a cold kernel cache), not in a timed solve
 
     def forget(self) -> None:
         """Make the next solve factorise a fresh Hessian (if the linear solver keeps one) and start from the
@@ -64,55 +73,112 @@ class QuasiStaticSolver:
         self._num_grasps = self.model.num_grasps  # the grasped nodes' rows of the factorisation
         self.warm_start.clear()
 
+    def inject_failure(self, after: int = 0, count: int | None = 1) -> None:
+        """Fault injection for tests of the layers above: the next ``after`` solves run as usual, then
+        ``count`` solves (None: all) fail without changing anything (see :attr:`SolverSettings.fail_after
+        <dom_tasks.softbody.settings.SolverSettings.fail_after>`, which this sets relative to
+        :attr:`solve_count`)."""
+        self.settings = replace(self.settings, fail_after=self.solve_count + after, fail_count=count)
+
     def solve(self, state: SoftBodyState, control: SoftBodyControl) -> SolveStatus:
         """Move the grasp frames of ``state`` to ``control.grasp_poses`` and solve for equilibrium, in place.
 
-        Large motions are split into sub-steps (pose interpolation). Envs that do not converge keep their
-        previous positions and poses; the status says which. Never leaves NaN in the state.
+        Large motions are split into sub-steps (pose interpolation). Envs that do not converge are tried
+        again from the state before the solve with twice the sub-steps, up to
+        :attr:`SolverSettings.max_substeps`, within :attr:`SolverSettings.time_budget` (checked before every
+        Newton step). Envs that still do not converge keep their previous positions and poses exactly (no
+        partial update), so that the caller can refuse the step; the status says which, why, how many tries
+        and sub-steps and how long. Never leaves NaN in the state. ValueError on bad targets (shape, NaN,
+        a zero quaternion, with :attr:`SolverSettings.signed_rotations` a turn of more than 180 degrees).
         """
         start_time = time.perf_counter()
         model, settings, b = self.model, self.settings, self.buffers
         if state.model is not model:
             raise ValueError("the state belongs to another model than the solver's")
         target = validate_poses(control.grasp_poses, (model.num_envs, model.num_grasps))
+        x, start = state.node_positions, state.grasp_poses
+        if settings.signed_rotations:
+            check_turns(start, target)
+        self.solve_count += 1
+        if settings.injects_failure(self.solve_count):
+            return self._injected_failure(state, start_time)
         if self._num_grasps != model.num_grasps:
             self.forget()
-        x, start = state.node_positions, state.grasp_poses
+        deadline = math.inf if settings.time_budget is None else start_time + settings.time_budget
         substeps = count_substeps(model, settings, start, target)
         wp.copy(b.backup, x)
         motion = model.grasps.node_positions(target) - model.grasps.node_positions(start)  # (E, K, 3)
         if substeps == 1:
             self.warm_start.apply(self.potential, x, motion, b.trial)
-        active = np.ones(model.num_envs, dtype=bool)
+        tries = [self._try(x, start, target, substeps, np.ones(model.num_envs, dtype=bool), deadline)]
+        converged, residual = tries[0].converged, tries[0].residual
+        while not converged.all() and not tries[-1].timed_out and substeps < settings.max_substeps:
+            # again from the state before the solve, for the envs that failed, with twice the sub-steps
+            substeps = min(2 * substeps, settings.max_substeps)
+            retry = ~converged
+            nk.select_envs(b.backup, retry, model.num_nodes, x)
+            self._needs_factorization = True  # not the matrix of where the failed try ended
+            tries.append(self._try(x, np.where(converged[:, None, None], target, start), target, substeps, retry,
+                                   deadline))
+            converged = converged | tries[-1].converged
+            residual = np.where(retry, tries[-1].residual, residual)
+        if not converged.all():
+            nk.select_envs(b.backup, ~converged, model.num_nodes, x)
+            self._needs_factorization = True
+        state.grasp_poses = np.where(converged[:, None, None], target, start)
+        _, min_ratio = self.potential.energy(x)
+        self.warm_start.remember(x, b.backup, np.where(converged[:, None, None], motion, 0.0), min_ratio)
+        if converged.all():
+            message = ""
+        elif len(tries) == 1:
+            message = tries[0].message
+        else:
+            message = "; ".join(f"try {i + 1} ({t.substeps} sub-steps): {t.message}" for i, t in enumerate(tries))
+        return SolveStatus(converged=converged, residual=residual, min_volume_ratio=min_ratio.copy(),
+                           iterations=sum(t.iterations for t in tries),
+                           linear_iterations=sum(t.linear_iterations for t in tries), substeps=substeps,
+                           wall_time=time.perf_counter() - start_time, message=message, tries=len(tries))
+
+    def _try(self, x: wp.array, start: np.ndarray, target: np.ndarray, substeps: int, envs: np.ndarray,
+             deadline: float) -> TryResult:
+        """One try of a solve: the grasps of the ``envs`` (E,) bool moved from ``start`` to ``target`` (E, G, 7)
+        in ``substeps`` sub-steps, Newton iterations on ``x`` (in place) after each; an env stops at the first
+        sub-step it fails (its ``x`` is then left there: the caller restores it)."""
+        model, settings = self.model, self.settings
+        active = envs.copy()
         residual = np.zeros(model.num_envs)
         iterations = linear_iterations = 0
-        messages = []
+        messages, timed_out = [], False
         for s in range(1, substeps + 1):
             tol = settings.residual_tol if s == substeps else min(1e-2, 100 * settings.residual_tol)
             poses = wp.array(interpolate_poses(start, target, s / substeps).reshape(-1, 7), dtype=wp.float64,
                              device=model.device)
-            result = self._newton(x, poses, tol, active)
+            result = self._newton(x, poses, tol, active, deadline)
             residual = result.residual
             iterations += result.iterations
             linear_iterations += result.linear_iterations
             if result.message:
                 messages.append(f"sub-step {s}/{substeps}: {result.message}")
             active &= result.converged
+            timed_out = result.timed_out
             if not active.any():
                 break
-        converged = active
-        if not converged.all():
-            nk.select_envs(b.backup, ~converged, model.num_nodes, x)
-        state.grasp_poses = np.where(converged[:, None, None], target, start)
-        _, min_ratio = self.potential.energy(x)
-        self.warm_start.remember(x, b.backup, np.where(converged[:, None, None], motion, 0.0), min_ratio)
-        return SolveStatus(converged=converged, residual=residual, min_volume_ratio=min_ratio.copy(),
-                           iterations=iterations, linear_iterations=linear_iterations, substeps=substeps,
-                           wall_time=time.perf_counter() - start_time, message="; ".join(messages))
+        return TryResult(active, residual, iterations, linear_iterations, substeps, "; ".join(messages), timed_out)
 
-    def _newton(self, x: wp.array, poses: wp.array, tol: float, active: np.ndarray) -> NewtonResult:
+    def _injected_failure(self, state: SoftBodyState, start_time: float) -> SolveStatus:
+        """The status of a solve that :attr:`SolverSettings.fail_after` makes fail: nothing changed."""
+        model = self.model
+        _, min_ratio = self.potential.energy(state.node_positions)
+        message = (f"injected failure (SolverSettings.fail_after={self.settings.fail_after}, "
+                   f"fail_count={self.settings.fail_count}): solve {self.solve_count} of this solver")
+        return SolveStatus(converged=np.zeros(model.num_envs, dtype=bool), residual=np.full(model.num_envs, np.nan),
+                           min_volume_ratio=min_ratio, iterations=0, linear_iterations=0, substeps=0,
+                           wall_time=time.perf_counter() - start_time, message=message, tries=0)
+
+    def _newton(self, x: wp.array, poses: wp.array, tol: float, active: np.ndarray, deadline: float) -> NewtonResult:
         """Newton iterations on ``x`` (in place) towards the equilibrium with the grasps at ``poses``
-        (E * G, 7), for the ``active`` (E,) envs.
+        (E * G, 7), for the ``active`` (E,) envs, until ``time.perf_counter()`` passes ``deadline`` (checked
+        before every step: the envs not done then fail).
 
         With a linear solver that reuses its factorisation, steps are modified Newton steps with the old
         matrix (the converged state is the same: only the residual decides). The first such step in this call
@@ -126,7 +192,7 @@ class QuasiStaticSolver:
         failed = ~active
         residual = np.full(model.num_envs, np.nan)
         linear_iterations = 0
-        message = ""
+        message, timed_out = "", False
         previous, old_matrix_step = residual, False  # the last step's residual, and whether it reused a matrix
         full_newton, slow_steps = not self._linear.reuses_factorization, 0
         for iteration in range(settings.max_iterations + 1):
@@ -142,6 +208,8 @@ class QuasiStaticSolver:
                 # (while all grasps still move, no residual is needed: their step comes first)
                 potential.evaluate_gradient(x)
                 residual = potential.residuals()
+                if np.any(~np.isfinite(residual) & ~failed):
+                    message = "non-finite force residual"
                 failed |= ~np.isfinite(residual)
                 done = ~failed & ~moving & (residual <= tol)
                 if np.all(done | failed):
@@ -153,6 +221,10 @@ class QuasiStaticSolver:
                 if old_matrix_step and np.any(slow):
                     slow_steps += 1
                     self._needs_factorization, full_newton = True, slow_steps > 1
+            if time.perf_counter() > deadline:
+                message, timed_out = f"time budget of {settings.time_budget:g} s exceeded", True
+                failed |= ~done
+                break
             fresh = full_newton or self._needs_factorization
             if fresh:
                 potential.evaluate_hessian(x, b.step)
@@ -178,7 +250,7 @@ class QuasiStaticSolver:
                 message = "line search failed (no admissible step)"
                 failed |= stuck
             previous, old_matrix_step = residual, not fresh and not np.any(moving)
-        return NewtonResult(done & ~failed, residual, iteration, linear_iterations, message)
+        return NewtonResult(done & ~failed, residual, iteration, linear_iterations, message, timed_out)
 
     def _old_matrix_rhs(self, x: wp.array, moving: np.ndarray) -> None:
         """Right-hand side of a Newton step with the reused factorisation, whose matrix has no columns of the
@@ -200,6 +272,23 @@ class QuasiStaticSolver:
                   inputs=[gradient, self.potential.lift, b.step, m.grasps.fixed, m.num_nodes, b.rhs], device=m.device)
 
 
+def load_kernels(device, linear_solver) -> None:
+    """Compile (on a cold kernel cache: seconds) and load the solver's Warp modules for ``device``, and, for
+    a :class:`~dom_tasks.softbody.linear_solvers.WarpCG` ``linear_solver``, the kernels of Warp's own that
+    it needs, so that a solve's time budget does not pay for that. Once per process and device."""
+    device = str(wp.get_device(device))
+    if device not in _LOADED:
+        for module in (nk, ek, contact):
+            wp.load_module(module, device=device)
+        _LOADED.add(device)
+    if isinstance(linear_solver, WarpCG) and f"{device} warp_cg" not in _LOADED:
+        warm_up_warp_cg(device)
+        _LOADED.add(f"{device} warp_cg")
+
+
+_LOADED: set[str] = set()
+
+
 class NewtonResult(NamedTuple):
     """Outcome of the Newton iterations of one sub-step.
 
@@ -209,6 +298,7 @@ class NewtonResult(NamedTuple):
         iterations: Newton iterations.
         linear_iterations: CG iterations, summed over the Newton steps (0 for a direct solver).
         message: empty, or why some env failed.
+        timed_out: the time budget ended the iterations.
     """
 
     converged: np.ndarray
@@ -216,6 +306,20 @@ class NewtonResult(NamedTuple):
     iterations: int
     linear_iterations: int
     message: str
+    timed_out: bool
+
+
+class TryResult(NamedTuple):
+    """Outcome of one try of a solve (all its sub-steps), as :class:`NewtonResult`, plus its ``substeps``;
+    ``converged`` only for the envs it ran."""
+
+    converged: np.ndarray
+    residual: np.ndarray
+    iterations: int
+    linear_iterations: int
+    substeps: int
+    message: str
+    timed_out: bool
 
 
 @dataclass

@@ -33,7 +33,9 @@ def overload_target(case):
 
 @pytest.mark.parametrize("case", ["pull 2x", "compress 50%", "twist 180"])
 def test_overload_keeps_tets_positive_energy_finite_and_reports_status(case):
-    sim = two_grasp_sim()
+    # one try and no clock: these overloads in one solve take seconds (near the default time budget on a busy
+    # machine); retries and the budget are tested in test_failed_solves.py
+    sim = two_grasp_sim(settings=SolverSettings(max_substeps=1, time_budget=None))
     before = sim.positions
     status = sim.solve(overload_target(case))
     assert status.wall_time < 60.0
