@@ -86,14 +86,15 @@ class FeatureReader:
         return self._roi(self.keypoints(obs, info))
 
     def target_features(self, info: Mapping[str, Any], stage: int) -> np.ndarray:
-        """Target features ``p*`` ``(3n,)`` m of ``stage``, extracted from the reset info's target data."""
+        """Target features ``p*`` ``(3n,)`` m of ``stage``, extracted from the reset info's target data (for the
+        oracle: the recorded target material points themselves, without the oracle's reading noise, if any)."""
         oracle = self.extractor.input_key == "material_points"
         key = "target_material_points" if oracle else "target_clouds"
         if key not in info:
             raise ValueError(f"the reset info has no {key!r}: {type(self.extractor).__name__} needs it "
                              "(target clouds need a rendering env with obs_mode='pointcloud')")
-        if oracle:
-            return self._roi(self.extractor(info[key][0][stage].numpy()))
+        if oracle:  # the recorded points, not a reading: the oracle's noise_mm is jitter of the scene in view
+            return self._roi(np.asarray(info[key][0][stage].numpy(), dtype=np.float32))
         return self._roi(self.cloud_keypoints(np.asarray(info[key][stage], dtype=np.float32), self.target_resamples))
 
     def _roi(self, keypoints: np.ndarray) -> np.ndarray:

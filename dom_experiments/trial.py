@@ -115,16 +115,18 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
               progress: bool = True) -> dict[str, np.ndarray]:
     """Run one closed-loop episode of ``config``; returns the :class:`TrialLog` arrays.
 
-    Calibrates first (:func:`calibrate`) if the controller needs it. A failed FEM solve (in the calibration
-    or the loop) raises :class:`~dom_experiments.failures.FemFailure` with the log up to it. The episode ends after
-    ``config.duration_s``, or once the task has succeeded for ``config.hold_s`` in a row with the feature
-    error settled (its norm varying by less than :data:`SETTLED_M` over that time).
+    Calibrates first (:func:`calibrate`) if the controller needs it. The perception is reseeded with the trial's
+    seed first (:meth:`~perception.KeypointExtractor.reseed`: the oracle's reading noise). A failed FEM solve (in
+    the calibration or the loop) raises :class:`~dom_experiments.failures.FemFailure` with the log up to it. The
+    episode ends after ``config.duration_s``, or once the task has succeeded for ``config.hold_s`` in a row with the
+    feature error settled (its norm varying by less than :data:`SETTLED_M` over that time).
     """
     seed, stage_switch = config.seed, config.stage_switch
     task = env.unwrapped
     if task.task_options.stage_switch != stage_switch:
         raise ValueError(f"stage_switch={stage_switch!r} needs the env made with stage_switch={stage_switch!r}, "
                          f"not {task.task_options.stage_switch!r}")
+    reader.extractor.reseed(seed)
     obs, info = env.reset(seed=seed)
     reader.select_roi(obs, info)
     if controller.needs_calibration:

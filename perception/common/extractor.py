@@ -73,6 +73,11 @@ class KeypointExtractor(abc.ABC):
         track keypoints take their reference here; stateless ones need nothing."""
         return None
 
+    def reseed(self, seed: int) -> None:
+        """Hook: a trial (an episode) with seed ``seed`` begins. Extractors that draw random numbers of their own
+        (the oracle with reading noise) restart them from it, so equal seeds read alike; the others need nothing."""
+        return None
+
     def check_trained_for(self, task_name: str, force: bool = False) -> str:
         """Check that the extractor's training data was of task ``task_name`` (``ValueError`` on a mismatch unless
         ``force``); returns what the check found. Extractors not trained on data pass any task."""
