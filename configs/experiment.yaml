@@ -4,6 +4,7 @@ defaults:
   - task: slit_open
   - perception: oracle
   - controller: ppc
+  - filter: none  # feature filter between perception and controller: none | ema | kalman (configs/filter/)
   - _self_
 
 seed: 0                 # trial i uses seed + i

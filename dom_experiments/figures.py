@@ -1,4 +1,5 @@
-"""Figures of a trial, like the paper's Figs. 7-9: error norm, keypoint trajectories, per-axis errors."""
+"""Figures of a trial, like the paper's Figs. 7-9: error norm, keypoint trajectories, per-axis errors; and, with a
+feature filter, raw against filtered features."""
 
 from __future__ import annotations
 
@@ -11,12 +12,17 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 AXES = "xyz"
+FILTER_COORDINATES = 3
+"""How many feature coordinates ``filter.png`` shows (those that move most)."""
 
 
 def trial_figures(log: dict[str, np.ndarray], out_dir: Path, title: str) -> list[Path]:
-    """Write ``error_norm.png``, ``trajectories.png`` and ``axis_errors.png`` into ``out_dir``."""
-    paths = [draw(log, out_dir / f"{name}.png", title) for name, draw in
-             (("error_norm", _error_norm), ("trajectories", _trajectories), ("axis_errors", _axis_errors))]
+    """Write ``error_norm.png``, ``trajectories.png`` and ``axis_errors.png`` into ``out_dir``, and ``filter.png``
+    (raw against filtered features) when the log's ``p_raw`` differs from its ``p`` (a feature filter ran)."""
+    figures = [("error_norm", _error_norm), ("trajectories", _trajectories), ("axis_errors", _axis_errors)]
+    if "p_raw" in log and not np.array_equal(log["p_raw"], log["p"]):
+        figures.append(("filter", _filter))
+    paths = [draw(log, out_dir / f"{name}.png", title) for name, draw in figures]
     plt.close("all")
     return paths
 
@@ -44,6 +50,25 @@ def _trajectories(log, path: Path, title: str) -> Path:
         ax.scatter(*p[0, k], color=line.get_color(), marker="o", s=12)
         ax.scatter(*targets[-1, k], color=line.get_color(), marker="*", s=40)
     ax.set(xlabel="x (cm)", ylabel="y (cm)", zlabel="z (cm)", title=f"{title}: keypoints (o start, * target)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    return path
+
+
+def _filter(log, path: Path, title: str) -> Path:
+    """The :data:`FILTER_COORDINATES` feature coordinates that move most: raw (the perception's) and filtered (what
+    the controller saw), with their targets."""
+    raw, filtered, target = (log[key] * 100 for key in ("p_raw", "p", "p_star"))
+    shown = np.argsort(-np.ptp(filtered, axis=0), kind="stable")[:FILTER_COORDINATES]
+    fig, axes = plt.subplots(len(shown), 1, figsize=(6, 2.2 * len(shown) + 0.6), sharex=True, squeeze=False)
+    for ax, i in zip(axes[:, 0], shown, strict=True):
+        ax.plot(log["t"], raw[:, i], color="0.6", lw=0.8, label="raw (perception)")
+        ax.plot(log["t"], filtered[:, i], color="C0", lw=1.4, label="filtered (controller)")
+        ax.plot(log["t"], target[:, i], "k--", lw=0.8, label="target")
+        ax.set_ylabel(f"p{i // 3}_{AXES[i % 3]} (cm)")
+    axes[0, 0].set_title(f"{title}: raw vs filtered features")
+    axes[0, 0].legend(fontsize=7)
+    axes[-1, 0].set_xlabel("time (s)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     return path

@@ -20,6 +20,11 @@ def trial_metrics(log: dict[str, np.ndarray], threshold: float) -> dict[str, flo
       steps of the last :data:`STEADY_WINDOW_S` (a noisy perceived error crosses the threshold back and forth,
       so one step would be a coin toss); ``bound_violations``: total count.
     * ``controller_notices``: what the controller reported (the log's ``notices``, e.g. widened bounds).
+    * with the feature filter's columns (logs since the filter stage; ``p_raw`` the perception's features, ``p``
+      what the controller saw): ``raw_steady_state_error_cm``, the steady-state error of ``p_raw`` against the
+      targets (with ``filter=none`` the same as ``steady_state_error_cm``), and ``filter_lag_s``, the log's
+      record of the trial filter's lag on a ramp from rest (:func:`~dom_experiments.filters.ramp_lag`; 0 without
+      a filter).
     * ``fem_failures``: failed FEM solves (0 or 1: the env ends the episode on one); ``outcome``:
       ``"failed"`` if there was one (then neither success holds), else ``"success"`` or ``"no_success"``.
     """
@@ -31,6 +36,11 @@ def trial_metrics(log: dict[str, np.ndarray], threshold: float) -> dict[str, flo
     converged_at = 0 if len(above) == 0 else above[-1] + 1
     fem_failures = int(np.sum(log["fem_failure"])) if "fem_failure" in log else 0  # older logs lack the column
     success = bool(log["success"][-1]) and not fem_failures
+    filtered = {}
+    if "p_raw" in log:
+        raw_norm = np.linalg.norm(log["p_raw"] - log["p_star"], axis=1)
+        filtered = {"raw_steady_state_error_cm": float(raw_norm[-window:].mean() * 100),
+                    "filter_lag_s": float(log["filter_lag_s"]) if "filter_lag_s" in log else float("nan")}
     return {
         "outcome": "failed" if fem_failures else "success" if success else "no_success",
         "fem_failures": fem_failures,
@@ -38,6 +48,7 @@ def trial_metrics(log: dict[str, np.ndarray], threshold: float) -> dict[str, flo
         "duration_s": float(t[-1] + dt),
         "steady_state_error_cm": float(norm[-window:].mean() * 100),
         "true_steady_state_error_cm": float(log["true_error_norm"][-window:].mean() * 100),
+        **filtered,
         "convergence_time_s": float(t[converged_at]) if converged_at < len(t) else float("nan"),
         "success": success,
         "perceived_success": bool(np.mean(log["perceived_success"][-window:]) >= 0.5) and not fem_failures,
@@ -56,7 +67,8 @@ def failed_metrics(message: str) -> dict[str, float | bool | int | str]:
 def summarize(metrics: list[dict]) -> dict[str, dict[str, float]]:
     """Over the trials that ran (not the crashed ones): the mean and std of each numeric metric over those
     that did not fail (NaNs ignored), the success rates over all of them (a failed trial counts as no
-    success), and ``fem_failed``, how many failed; {} if none."""
+    success), and ``fem_failed``, how many failed; {} if none. The feature filter's metrics
+    (``raw_steady_state_error_cm``, ``filter_lag_s``) are summarised over the trials that have them."""
     if not metrics:
         return {}
     finished = [m for m in metrics if m.get("outcome") != "failed"]
@@ -67,6 +79,11 @@ def summarize(metrics: list[dict]) -> dict[str, dict[str, float]]:
         finite = values[np.isfinite(values)]
         summary[key] = {"mean": float(finite.mean()) if len(finite) else float("nan"),
                         "std": float(finite.std()) if len(finite) else float("nan"), "n": int(len(finite))}
+    for key in ("raw_steady_state_error_cm", "filter_lag_s"):  # logs since the filter stage have them
+        values = np.array([m[key] for m in finished if key in m], dtype=float)
+        finite = values[np.isfinite(values)]
+        if len(finite):
+            summary[key] = {"mean": float(finite.mean()), "std": float(finite.std()), "n": int(len(finite))}
     for key in ("success", "perceived_success"):
         summary[f"{key}_rate"] = {"mean": float(np.mean([m.get(key, False) for m in metrics])), "n": len(metrics)}
     return summary

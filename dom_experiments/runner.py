@@ -42,8 +42,9 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
     ``cfg`` is the resolved experiment config (task, perception, controller groups plus ``seed``,
     ``trials``, ``duration_s``, ``hold_s``, ``calibration`` with ``samples`` and ``hold_steps``,
     ``cloud_resamples``, ``target_resamples``, ``stage_switch``, ``force_task_mismatch``: run an extractor
-    trained on another task's data). Finished trials found in ``run_dir`` (their
-    ``metrics.json``) are kept and skipped; a trial that raises is recorded in ``error.txt`` and the others go on.
+    trained on another task's data; ``filter``: the feature filter group, absent meaning none). Finished trials
+    found in ``run_dir`` (their ``metrics.json``) are kept and skipped; a trial that raises is recorded in
+    ``error.txt`` and the others go on.
     Every trial's :class:`TrialConfig` is built (and so validated) before anything is made or written.
     """
     trials = cfg["trials"]
@@ -91,7 +92,7 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
                 metrics = {"seed": seed, **trial_metrics(log, threshold)}
                 if failure is not None:
                     metrics["failure"] = failure
-                title = f"{task_cfg['name']} / {cfg['perception']['name']} / {cfg['controller']['name']}, seed {seed}"
+                title = f"{_setup(cfg)}, seed {seed}"
                 metrics["figures"] = [str(p) for p in trial_figures(log, trial_dir, title)]
             if failure is not None:
                 tqdm.write(f"seed {seed}: {failure}")
@@ -161,13 +162,30 @@ def summary_table(cfg: Mapping[str, Any], summary: dict) -> str:
                     f"| {100 * s['success_rate']['mean']:.0f} % | {100 * s['perceived_success_rate']['mean']:.0f} % "
                     f"| {s['bound_violations']['mean']:.1f} |")
     fem_failed = s.get("fem_failed", {}).get("count", 0) if s else 0
-    head = (f"{cfg['task']['name']} / {cfg['perception']['name']} / {cfg['controller']['name']}: "
-            f"{len(summary['trials'])} trials, {fem_failed} failed (FEM), {summary['crashed']} crashed\n\n")
+    head = (f"{_setup(cfg)}: {len(summary['trials'])} trials, {fem_failed} failed (FEM), "
+            f"{summary['crashed']} crashed\n\n")
     foot = ("\nsuccess: ground-truth ROI error below the threshold and the task's check (Task A: marker seen); "
             "paper protocol: the perceived feature error instead of the ground truth, on at least half of the last "
             f"{STEADY_WINDOW_S:g} s. A failed trial (its FEM solve gave out; metrics.json says why) is no success "
             "and is left out of the error and time means.\n")
+    if _filter_name(cfg) != "none" and "filter_lag_s" in s:
+        raw, lag = s["raw_steady_state_error_cm"], s["filter_lag_s"]
+        foot += (f"Feature filter: the steady-state error is of the filtered features (what the controller saw); "
+                 f"of the raw ones {raw['mean']:.2f} +- {raw['std']:.2f} cm; the filter lags the raw features by "
+                 f"{lag['mean']:.2f} +- {lag['std']:.2f} s (cross-correlation).\n")
     return head + "\n".join(rows) + "\n" + foot
+
+
+def _setup(cfg: Mapping[str, Any]) -> str:
+    """``task / perception / controller``, plus ``/ filter <name>`` when a feature filter runs."""
+    filtered = _filter_name(cfg)
+    return (f"{cfg['task']['name']} / {cfg['perception']['name']} / {cfg['controller']['name']}"
+            + (f" / filter {filtered}" if filtered != "none" else ""))
+
+
+def _filter_name(cfg: Mapping[str, Any]) -> str:
+    """The feature filter of an experiment config (``"none"`` when it has no ``filter``: it predates them)."""
+    return (cfg.get("filter") or {}).get("name", "none")
 
 
 def _yes(flag: bool | None) -> str:
@@ -185,6 +203,9 @@ def check_resume(cfg: Mapping[str, Any], run_dir: Path) -> None:
                                 "resume=; runs/ holds the run directories)")
     recorded = yaml.safe_load(path.read_text())
     asked = yaml.safe_load(yaml.safe_dump(plain(cfg), sort_keys=True))
+    for config in (recorded, asked):  # a config from before the feature filter stage existed runs without one
+        if isinstance(config, dict):
+            config.setdefault("filter", {"name": "none"})
     differences = config_differences(recorded, asked)
     if differences:
         listed = "; ".join(f"{key}: {_show(recorded, key)} -> {_show(asked, key)}" for key in differences)

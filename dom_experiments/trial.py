@@ -12,12 +12,13 @@ from control_plugins import Controller, ControlObservation
 from dom_experiments.env_calibration import calibrate
 from dom_experiments.failures import FemFailure, fem_failure
 from dom_experiments.features import FeatureReader
+from dom_experiments.filters import FilterConfig, ramp_lag, trial_filter
 from dom_tasks.tasks.options import STAGE_SWITCHES, StageSwitch
 
 SETTLED_M = 1e-3
 """m: a trial may end early only once its error norm varies by less than this over ``hold_s``."""
 
-LOG_KEYS = ("t", "q", "q_dot", "p", "p_star", "e", "error_norm", "true_error_norm", "bound", "stage",
+LOG_KEYS = ("t", "q", "q_dot", "p", "p_raw", "p_star", "e", "error_norm", "true_error_norm", "bound", "stage",
             "violations", "success", "perceived_success", "fem_failure")
 
 
@@ -25,20 +26,25 @@ LOG_KEYS = ("t", "q", "q_dot", "p", "p_star", "e", "error_norm", "true_error_nor
 class TrialLog:
     """Per-step arrays of a trial (``T`` control steps).
 
-    ``t (T,)`` s since the episode start; ``q, q_dot (T, 12)`` rad, rad/s; ``p, p_star, e (T, 3n)`` m;
-    ``error_norm (T,)`` m (perceived features); ``true_error_norm (T,)`` m (ground-truth ROI, from the
-    env); ``bound (T, 3n)`` m (the controller's upper bound, NaN if it has none); ``stage (T,)``;
-    ``violations (T,)`` bound components violated; ``success (T,)`` the env's task success (ground-truth ROI
-    error below the task's threshold, plus the task's own check: Task A's marker seen); ``perceived_success (T,)``
-    the paper's protocol, which has no ground truth: the *perceived* feature error below the threshold in the
-    last stage, plus the same task check; ``fem_failure (T,)`` the FEM solve of the step commanded on this row
-    failed (then it is the last row: the env refused the step and ended the episode). Besides the columns,
-    ``notices (M,)``: what the controller reported on the way (``last_info["notice"]``, e.g. PPC widening
-    its bounds for a stage that starts outside them), each prefixed with its time.
+    ``t (T,)`` s since the episode start; ``q, q_dot (T, 12)`` rad, rad/s; ``p, p_raw, p_star, e (T, 3n)`` m:
+    ``p`` the features the controller saw (after the feature filter, :mod:`dom_experiments.filters`), ``p_raw``
+    the perception's features before it (``p_raw == p`` with ``filter=none``), ``e = p - p_star``;
+    ``error_norm (T,)`` m (``|e|``: the perceived features, as the controller saw them); ``true_error_norm (T,)`` m
+    (ground-truth ROI, from the env); ``bound (T, 3n)`` m (the controller's upper bound, NaN if it has none);
+    ``stage (T,)``; ``violations (T,)`` bound components violated; ``success (T,)`` the env's task success
+    (ground-truth ROI error below the task's threshold, plus the task's own check: Task A's marker seen);
+    ``perceived_success (T,)`` the paper's protocol, which has no ground truth: the *perceived* feature error
+    (``error_norm``) below the threshold in the last stage, plus the same task check; ``fem_failure (T,)`` the FEM
+    solve of the step commanded on this row failed (then it is the last row: the env refused the step and ended
+    the episode). Besides the columns, ``notices (M,)``: what the controller reported on the way
+    (``last_info["notice"]``, e.g. PPC widening its bounds for a stage that starts outside them), each prefixed
+    with its time; ``filter_lag_s ()``: the feature filter's lag, s, on a ramp from rest
+    (:func:`~dom_experiments.filters.ramp_lag`; 0 for ``filter=none``).
     """
 
     columns: dict[str, list] = field(default_factory=lambda: {key: [] for key in LOG_KEYS})
     notices: list[str] = field(default_factory=list)
+    filter_lag_s: float = 0.0
 
     def append(self, **row) -> None:
         for key in LOG_KEYS:
@@ -50,7 +56,7 @@ class TrialLog:
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {**{key: np.asarray(values) for key, values in self.columns.items()},
-                "notices": np.asarray(self.notices, dtype=str)}
+                "notices": np.asarray(self.notices, dtype=str), "filter_lag_s": np.asarray(self.filter_lag_s)}
 
 
 @dataclass(frozen=True)
@@ -68,6 +74,8 @@ class TrialConfig:
             feature error is below the task's threshold (the paper's protocol: the trial calls the env's
             ``advance_stage()``), ``"ground_truth"`` leaves it to the env's ground-truth ROI error (the env's
             default).
+        filter: the feature filter between perception and controller (:class:`~dom_experiments.filters.FilterConfig`;
+            the default passes the features through unchanged).
     """
 
     seed: int
@@ -76,6 +84,7 @@ class TrialConfig:
     calibration_samples: int = 100
     calibration_hold_steps: int = 1
     stage_switch: StageSwitch = "perceived"
+    filter: FilterConfig = field(default_factory=FilterConfig)
 
     def __post_init__(self):
         for name in ("seed", "calibration_samples", "calibration_hold_steps"):
@@ -94,16 +103,20 @@ class TrialConfig:
         _at_least("hold_s", self.hold_s, 0)
         if self.stage_switch not in STAGE_SWITCHES:
             raise ValueError(f"stage_switch must be one of {STAGE_SWITCHES}, got {self.stage_switch!r}")
+        if not isinstance(self.filter, FilterConfig):
+            raise ValueError(f"filter must be a FilterConfig, got {self.filter!r}")
 
     @classmethod
     def from_experiment(cls, cfg: Mapping, index: int) -> TrialConfig:
         """Trial ``index`` (seed ``cfg["seed"] + index``) of a resolved experiment config (``seed``,
-        ``duration_s``, ``hold_s``, ``calibration.samples``, ``calibration.hold_steps``, ``stage_switch``)."""
+        ``duration_s``, ``hold_s``, ``calibration.samples``, ``calibration.hold_steps``, ``stage_switch``, and
+        ``filter``: absent means none)."""
         seed = cfg["seed"]
         seed = seed + index if isinstance(seed, int) and not isinstance(seed, bool) else seed  # else refused below
         return cls(seed=seed, duration_s=cfg["duration_s"], hold_s=cfg["hold_s"],
                    calibration_samples=cfg["calibration"]["samples"],
-                   calibration_hold_steps=cfg["calibration"]["hold_steps"], stage_switch=cfg["stage_switch"])
+                   calibration_hold_steps=cfg["calibration"]["hold_steps"], stage_switch=cfg["stage_switch"],
+                   filter=FilterConfig.from_mapping(cfg.get("filter")))
 
 
 def _at_least(name: str, value, minimum) -> None:
@@ -115,11 +128,14 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
               progress: bool = True) -> dict[str, np.ndarray]:
     """Run one closed-loop episode of ``config``; returns the :class:`TrialLog` arrays.
 
-    Calibrates first (:func:`calibrate`) if the controller needs it. The perception is reseeded with the trial's
-    seed first (:meth:`~perception.KeypointExtractor.reseed`: the oracle's reading noise). A failed FEM solve (in
-    the calibration or the loop) raises :class:`~dom_experiments.failures.FemFailure` with the log up to it. The
-    episode ends after ``config.duration_s``, or once the task has succeeded for ``config.hold_s`` in a row with the
-    feature error settled (its norm varying by less than :data:`SETTLED_M` over that time).
+    Calibrates first (:func:`calibrate`) if the controller needs it, or the feature filter (``filter=kalman`` sizes
+    its process noise from the calibration motions; the controller then gets no calibration it does not ask for).
+    The perception is reseeded with the trial's seed first (:meth:`~perception.KeypointExtractor.reseed`: the
+    oracle's reading noise). The feature filter (``config.filter``) is built on the start scene after the last reset,
+    starts at the first reading and hears of every stage switch. A failed FEM solve (in the calibration
+    or the loop) raises :class:`~dom_experiments.failures.FemFailure` with the log up to it. The episode ends after
+    ``config.duration_s``, or once the task has succeeded for ``config.hold_s`` in a row with the feature
+    error settled (its norm varying by less than :data:`SETTLED_M` over that time).
     """
     seed, stage_switch = config.seed, config.stage_switch
     task = env.unwrapped
@@ -129,21 +145,26 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
     reader.extractor.reseed(seed)
     obs, info = env.reset(seed=seed)
     reader.select_roi(obs, info)
-    if controller.needs_calibration:
-        controller.calibrate(calibrate(env, reader, config.calibration_samples, config.calibration_hold_steps,
-                                       seed=seed))
+    calibration = None
+    if controller.needs_calibration or config.filter.needs_motions:
+        calibration = calibrate(env, reader, config.calibration_samples, config.calibration_hold_steps, seed=seed)
+        if controller.needs_calibration:
+            controller.calibrate(calibration)
         obs, info = env.reset(seed=seed)
         reader.select_roi(obs, info)
     targets = [reader.target_features(info, stage) for stage in range(len(task.targets))]
     dt = task.control_timestep
+    feature_filter = trial_filter(config.filter, reader, obs, info, calibration, dt, config.calibration_hold_steps,
+                                  seed=seed)
     threshold, last_stage = task.task_spec.success_threshold, len(task.targets) - 1
     stage, stage_start, held = 0, 0, 0  # stage_start: the step index the current stage began at
     controller.reset({"stage": stage})
-    log = TrialLog()
+    log = TrialLog(filter_lag_s=ramp_lag(feature_filter, len(targets[0]), dt))
     steps = max(1, int(round(config.duration_s / dt)))
     for step in tqdm(range(steps), desc=f"seed {seed}", leave=False, disable=not progress):
         t = step * dt
-        p = reader.features(obs, info)
+        p_raw = reader.features(obs, info)
+        p = feature_filter.reset(p_raw) if step == 0 else feature_filter.update(p_raw)
         control = ControlObservation(t=(step - stage_start) * dt, dt=dt, q=info["q"][0].numpy(), p=p,
                                      p_star=targets[stage], stage=stage)
         q_dot = controller.act(control)
@@ -153,7 +174,7 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
             log.notices.append(f"t = {t:.1f} s: {diagnostics['notice']}")
             tqdm.write(f"seed {seed}, {log.notices[-1]}")
         error_norm = float(np.linalg.norm(control.error))
-        log.append(t=t, q=control.q, q_dot=q_dot, p=p, p_star=control.p_star, e=control.error,
+        log.append(t=t, q=control.q, q_dot=q_dot, p=p, p_raw=p_raw, p_star=control.p_star, e=control.error,
                    error_norm=error_norm, true_error_norm=float(info["error_norm"][0]),
                    bound=bound, stage=stage, violations=int(diagnostics.get("bound_violation", 0)),
                    success=bool(info["success"][0]),
@@ -169,6 +190,7 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
         if int(info["stage"][0]) != stage:
             stage, stage_start = int(info["stage"][0]), step + 1
             controller.reset({"stage": stage})
+            feature_filter.stage_switched()
         held = held + 1 if bool(info["success"][0]) else 0
         recent = log.columns["error_norm"][-max(1, int(round(config.hold_s / dt))):]
         if held * dt >= config.hold_s and max(recent) - min(recent) < SETTLED_M:

@@ -1,0 +1,6 @@
+# Constant-velocity Kalman filter per feature coordinate (dom_experiments/filters/kalman.py). Its noise levels are
+# measured per trial, not set here: the reading noise from readings of the static start scene, the process noise
+# from the calibration's random motions at the joint speed limit (run for the filter if the controller does not
+# calibrate).
+name: kalman
+jitter_readings: 16  # readings of the start scene that measure the perception's jitter
