@@ -35,6 +35,7 @@ class Registry(Generic[T]):
         self.family = family
         self.entry_point_group = entry_point_group
         self._factories: dict[str, Callable[..., T]] = {}
+        self._origins: dict[str, str] = {}
         self._discovered = False
 
     def register(self, name: str) -> Callable[[Callable[..., T]], Callable[..., T]]:
@@ -86,12 +87,13 @@ class Registry(Generic[T]):
         return sorted(self._factories)
 
     def _add(self, name: str, factory: Callable[..., T], origin: str) -> None:
-        if name in self._factories:
+        if name in self._factories:  # both sources named: the one that holds the name and the newcomer
             raise RegistryError(
-                f"{self.family} {name!r} is registered twice (again by {origin}); "
+                f"{self.family} {name!r} is registered twice (again by {origin}), first by {self._origins[name]}; "
                 f"taken names: {', '.join(sorted(self._factories))}"
             )
         self._factories[name] = factory
+        self._origins[name] = origin
 
     def _discover(self) -> None:
         if self._discovered:
