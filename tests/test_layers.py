@@ -2,7 +2,8 @@
 
 Layers, bottom first: ``dom_tasks`` (tasks, agents, scene, soft body; ``dom_tasks.common`` the leaf helpers),
 the plugin families ``perception`` and ``control_plugins``, the experiment layer ``dom_experiments``, then
-``tools/``. Checked twice: statically (every import statement of every module, function-level ones included)
+``tools/`` and dom's Hydra plugin ``hydra_plugins/dom_searchpath`` (above the experiment layer: nothing of dom
+imports it). Checked twice: statically (every import statement of every module, function-level ones included)
 and dynamically (what importing a package really loads, in a fresh interpreter).
 """
 
@@ -18,12 +19,13 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("dom_tasks", "perception", "control_plugins", "dom_experiments")
+PACKAGES = ("dom_tasks", "perception", "control_plugins", "dom_experiments", "hydra_plugins")
 ALLOWED = {
     "dom_tasks": {"dom_tasks"},
     "perception": {"perception", "dom_tasks.common"},
     "control_plugins": {"control_plugins", "dom_tasks.common"},
     "dom_experiments": {"dom_experiments", "dom_tasks", "perception", "control_plugins"},
+    "hydra_plugins": {"hydra_plugins", "dom_experiments", "dom_tasks", "perception", "control_plugins"},
 }
 """Which of dom's packages each package may import (a prefix allows its submodules)."""
 PLUGIN_SHARED = {"perception": ("common", "registry"), "control_plugins": ("common", "registry")}

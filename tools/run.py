@@ -31,7 +31,7 @@ def main(cfg: DictConfig) -> None:
     print(OmegaConf.to_yaml(cfg, resolve=True))
     print(f"perception plugins: {', '.join(perception.available())}")
     print(f"controller plugins: {', '.join(control_plugins.available())}")
-    experiment = OmegaConf.to_container(cfg, resolve=True)
+    experiment = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
     resume = experiment.pop("resume")
     try:
         summary = run_experiment(experiment, run_dir)

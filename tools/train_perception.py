@@ -28,7 +28,7 @@ def main(cfg: DictConfig) -> None:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     dataset = CloudDataset.load(cfg.dataset)
     torch.manual_seed(cfg.seed)
-    extractor = perception.make(OmegaConf.to_container(cfg.perception))
+    extractor = perception.make(OmegaConf.to_container(cfg.perception, throw_on_missing=True))
     if not isinstance(extractor, LearnedExtractor):
         raise ValueError(f"perception={cfg.perception.name} has nothing to train")
     env_id = dataset.config.get("generating_config", {}).get("env_id")  # tools/collect.py records it

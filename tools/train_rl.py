@@ -26,7 +26,7 @@ register_resolvers()
 @hydra.main(config_path=str(CONFIG_DIR), config_name="train_rl", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
-    config = OmegaConf.to_container(cfg, resolve=True)
+    config = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
     config.pop("resume")
     torch.set_num_threads(config.pop("torch_threads"))
     print(OmegaConf.to_yaml(config))
