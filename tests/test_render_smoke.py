@@ -41,6 +41,6 @@ def test_main_entry_point_runs_end_to_end(renderer, tmp_path):
     )
     assert out.returncode == 0, out.stderr
     assert "controller plugins: " in out.stdout and "ppc" in out.stdout
-    assert "slit_open / oracle / ppc: 1 trials, 0 crashed" in out.stdout
+    assert "slit_open / oracle / ppc: 1 trials, 0 failed (FEM), 0 crashed" in out.stdout
     metrics = json.loads((run_dir / "trial_000_seed0" / "metrics.json").read_text())
     assert metrics["steps"] == 10 and np.isfinite(metrics["steady_state_error_cm"])
