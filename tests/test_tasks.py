@@ -119,9 +119,9 @@ def test_bad_actions_and_options():
     env = gym.make("DOM-SlitOpen-v1", **STATE)
     try:
         env.reset(seed=0)
-        with pytest.raises(ValueError, match="NaN"):
+        with pytest.raises(ValueError, match=r"non-finite \(NaN or inf\)"):
             env.step(np.r_[np.zeros(11), np.nan])
-        with pytest.raises(ValueError, match=r"shape \(12,\)"):
+        with pytest.raises(ValueError, match=r"shape \(12,\) or \(1, 12\).*got an array of shape \(5,\)"):
             env.step(np.zeros(5))
         _, _, _, _, info = env.step(np.r_[np.full(3, 1.0), np.zeros(9)])
         assert info["clipped_actions"].item() == 3
@@ -165,6 +165,11 @@ def test_more_than_one_env_is_refused_at_construction(no_heavy_work):
     ("target_scale", -0.5, ">= 0"),
     ("stage_switch", "nope", r"one of \('ground_truth', 'perceived'\)"),
     ("stage_switch", "external", "one of"),
+    ("fem_max_substeps", 0, "a positive integer"),
+    ("fem_max_substeps", 8.0, "a positive integer"),
+    ("fem_time_budget_s", 0.0, r"a positive finite number of seconds, or None \(no budget\)"),
+    ("fem_time_budget_s", float("inf"), "a positive finite number of seconds"),
+    ("fem_time_budget_s", "1s", "a positive finite number of seconds"),
 ])
 def test_a_bad_option_value_is_refused_naming_the_option_the_value_and_what_is_allowed(
         option, value, allowed, no_heavy_work):
@@ -186,6 +191,9 @@ def test_an_unknown_option_is_refused_with_the_valid_ones(no_heavy_work):
 def test_task_options_are_typed_frozen_and_reach_the_env():
     defaults = SpongeTaskOptions()
     assert (defaults.joint_speed_clip, defaults.control_freq, defaults.stage_switch) == (0.03, 10, "ground_truth")
+    assert (defaults.fem_max_substeps, defaults.fem_time_budget_s, defaults.fem_reset_time_budget_s) == (64, 1.0, 5.0)
+    assert SpongeTaskOptions(fem_time_budget_s=None).fem_reset_time_budget_s is None
+    assert SpongeTaskOptions(fem_time_budget_s=8).solver_settings().time_budget == 8.0
     assert STAGE_SWITCHES == ("ground_truth", "perceived")
     env = gym.make("DOM-SlitOpen-v1", joint_speed_clip=0.05, target_scale=0.5, stage_switch="perceived", **STATE)
     try:

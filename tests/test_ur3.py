@@ -18,9 +18,11 @@ from dom_tasks.agents import (
     DualArmLayout,
     FlatDualArmAction,
     action_dict,
+    arms_state,
     flat_qpos,
     flat_qvel,
     reset_arms,
+    restore_arms,
     tcp_poses,
 )
 from dom_tasks.agents.ur3 import READY_TCP_POSITION
@@ -284,8 +286,30 @@ def test_bad_flat_input_raises(env):
         action_dict(agent, np.zeros(11))
     with pytest.raises(ValueError, match="NaN"):
         env.step(np.full(12, np.nan))
-    with pytest.raises(ValueError, match="NaN"):
+    with pytest.raises(ValueError, match=r"non-finite \(NaN or inf\)"):
         reset_arms(agent, np.full(12, np.nan), DualUR3TestEnv.layout)
+    with pytest.raises(ValueError, match="beyond float32's range"):  # finite: not called NaN or inf
+        action_dict(agent, np.r_[1e300, np.zeros(11)])
+    with pytest.raises(TypeError, match="action must be an array of real numbers, got str"):
+        action_dict(agent, "fast")
+    with pytest.raises(TypeError, match="qpos must be an array of real numbers, got NoneType"):
+        reset_arms(agent, None, DualUR3TestEnv.layout)
     with pytest.raises(ValueError, match="two UR3s"):
         flat_qpos(agent.agents[0])
     assert torch.is_tensor(action_dict(agent, np.zeros(12))["ur3-1"])
+
+
+def test_restore_arms_undoes_control_steps(env):
+    agent = env.unwrapped.agent
+    env.reset(seed=0)
+    env.step(np.full(12, 0.02))
+    saved, q, q_dot, tcp = arms_state(agent), flat_qpos(agent).clone(), flat_qvel(agent).clone(), tcp_poses(agent)
+    for _ in range(3):
+        env.step(np.full(12, -0.03))
+    assert (flat_qpos(agent) - q).abs().max() > 0.005
+    restore_arms(agent, saved)
+    torch.testing.assert_close(flat_qpos(agent), q, rtol=0, atol=0)
+    torch.testing.assert_close(flat_qvel(agent), q_dot, rtol=0, atol=0)
+    torch.testing.assert_close(tcp_poses(agent), tcp, rtol=0, atol=1e-6)  # the links follow the joints
+    drives = torch.cat([arm.robot.get_drive_velocities() for arm in agent.agents], dim=-1)
+    torch.testing.assert_close(drives, torch.full((1, 12), 0.02), rtol=0, atol=1e-7)  # the command before

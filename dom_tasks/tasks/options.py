@@ -14,7 +14,7 @@ from dataclasses import dataclass, fields
 from typing import Any, Literal, get_args
 
 from dom_tasks.agents import PAPER_JOINT_SPEED_CLIP, UR3
-from dom_tasks.softbody import NeoHookeanMaterial
+from dom_tasks.softbody import NeoHookeanMaterial, SolverSettings
 
 StageSwitch = Literal["ground_truth", "perceived"]
 STAGE_SWITCHES: tuple[str, ...] = get_args(StageSwitch)
@@ -48,6 +48,14 @@ class SpongeTaskOptions:
             the target.
         stage_switch: one of :data:`STAGE_SWITCHES`: ``"ground_truth"`` (the env switches) or ``"perceived"``
             (only ``advance_stage()`` does).
+        fem_max_substeps: a positive integer, the bound of the solver's retries: a control step's solve that
+            fails is tried again with twice the sub-steps, up to this many
+            (:attr:`~dom_tasks.softbody.SolverSettings.max_substeps`).
+        fem_time_budget_s: s, wall time a control step's solve may take, all retries included (a positive
+            finite number, or None for no budget): past it the solve fails, so a step ends within about one
+            Newton step of it. The solves at reset (the start equilibrium, each stage's target) get
+            :attr:`fem_reset_time_budget_s`. A solve that does not converge within its retries and budget ends
+            the episode (see :class:`~dom_tasks.tasks.sponge_env.SpongeTaskEnv`).
     """
 
     joint_speed_clip: float = PAPER_JOINT_SPEED_CLIP
@@ -60,16 +68,21 @@ class SpongeTaskOptions:
     density: float = 40.0
     target_scale: float = 1.0
     stage_switch: StageSwitch = "ground_truth"
+    fem_max_substeps: int = SolverSettings.max_substeps
+    fem_time_budget_s: float | None = 1.0
 
     def __post_init__(self):
         for name in ("joint_speed_clip", "youngs_modulus", "poisson_ratio", "density", "target_scale"):
             value = getattr(self, name)
             if not (_is_number(value, numbers.Real) and math.isfinite(value)):
                 raise _invalid(name, value, "a finite number")
-        for name in ("control_freq", "camera_width", "camera_height"):
+        for name in ("control_freq", "camera_width", "camera_height", "fem_max_substeps"):
             value = getattr(self, name)
             if not (_is_number(value, numbers.Integral) and value > 0):
                 raise _invalid(name, value, "a positive integer")
+        budget = self.fem_time_budget_s
+        if budget is not None and not (_is_number(budget, numbers.Real) and math.isfinite(budget) and budget > 0):
+            raise _invalid("fem_time_budget_s", budget, "a positive finite number of seconds, or None (no budget)")
         if self.target_scale < 0:
             raise _invalid("target_scale", self.target_scale, ">= 0")
         if not (isinstance(self.fem_device, str) and FEM_DEVICE.fullmatch(self.fem_device)):
@@ -96,6 +109,22 @@ class SpongeTaskOptions:
     def material(self) -> NeoHookeanMaterial:
         """The sponge's material."""
         return NeoHookeanMaterial(self.youngs_modulus, self.poisson_ratio, self.density)
+
+    @property
+    def fem_reset_time_budget_s(self) -> float | None:
+        """s, the time budget of the solves at reset: the larger of :attr:`fem_time_budget_s` and the solver's
+        default (:attr:`SolverSettings.time_budget <dom_tasks.softbody.SolverSettings.time_budget>`, sized
+        for a jump to a stage target); None if :attr:`fem_time_budget_s` is None."""
+        default = SolverSettings.time_budget
+        if self.fem_time_budget_s is None or default is None:
+            return None
+        return max(float(self.fem_time_budget_s), default)
+
+    def solver_settings(self) -> SolverSettings:
+        """The FEM solver's settings for a control step: the solver's defaults with this ``fem_max_substeps``
+        and ``fem_time_budget_s``."""
+        budget = None if self.fem_time_budget_s is None else float(self.fem_time_budget_s)
+        return SolverSettings(max_substeps=int(self.fem_max_substeps), time_budget=budget)
 
 
 def _is_number(value: Any, kind: type) -> bool:

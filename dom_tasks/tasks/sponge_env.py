@@ -10,10 +10,18 @@ stage, success, whether the FEM converged (its full status, with timings, is ``e
 ``info`` also holds, per stage, ``target_clouds`` (the camera's sponge points (M, 3) m at the target, when
 rendering) and ``target_material_points`` (1, stages, 32, 3) m.
 
-Actions: ManiSkill's dict ``{"ur3-0": (6,), "ur3-1": (6,)}`` or a flat (12,) array (left arm first).
-NaN raises ``ValueError``; components beyond the speed limit are clipped and counted in
-``info["clipped_actions"]``. ``env.step_timings`` holds the last step's wall times, s: ``physx``, ``fem``,
+Actions: a flat (12,) or (1, 12) array (left arm first) or ManiSkill's dict ``{"ur3-0": (6,), "ur3-1": (6,)}``,
+rad/s. Checked before anything is counted or sent (:func:`~dom_tasks.agents.dual_arm.check_action`): another
+type (a string, None) raises TypeError; another shape or key set, a NaN or inf ("non-finite") or a component
+more than 1e6 times the speed limit raises ValueError, naming what was received, the shapes allowed and the
+limit. Components beyond the limit by less are clipped and counted in ``info["clipped_actions"]`` (the
+episode's total). ``env.step_timings`` holds the last step's wall times, s: ``physx``, ``fem``,
 ``render_mesh`` and ``total`` (the rest of ``total`` is evaluation, rendering and observations).
+
+A failed FEM solve ends the episode (:meth:`SpongeTaskEnv.step`): the solver retries it with more sub-steps
+within ``fem_max_substeps`` and ``fem_time_budget_s``; if it still fails, the step is undone (arms back to
+where they were, the sponge unchanged), ``info["fail"]`` is True (so ``terminated``), ``info["fem_converged"]``
+False and ``info["fem_message"]`` the solver's message; a further step raises RuntimeError until ``reset``.
 
 Task options (:class:`~dom_tasks.tasks.options.SpongeTaskOptions`, ``gym.make`` keywords) are
 ``env.task_options``. One env per process: ``num_envs`` must be 1 (see :data:`ONLY_ENV`).
@@ -23,6 +31,9 @@ from __future__ import annotations
 
 import inspect
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import replace
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -35,12 +46,22 @@ from mani_skill.sensors.camera import CameraConfig
 from mani_skill.utils import sapien_utils
 from mani_skill.utils.structs.types import SimConfig
 
-from dom_tasks.agents import READY_QPOS, DualArmLayout, action_dict, flat_qpos, reset_arms, tcp_poses
+from dom_tasks.agents import (
+    READY_QPOS,
+    DualArmLayout,
+    action_dict,
+    arms_state,
+    check_action,
+    flat_qpos,
+    reset_arms,
+    restore_arms,
+    tcp_poses,
+)
 from dom_tasks.agents.ur3 import READY_TCP_POSITION
 from dom_tasks.common.point_ops import farthest_point_sample, outermost_point
 from dom_tasks.scene.camera import CAMERA_UID, capture_object_cloud, select_points, top_camera_config
 from dom_tasks.scene.sponge_render import SpongeRenderMesh
-from dom_tasks.softbody import SoftBodySim, TablePlane
+from dom_tasks.softbody import SoftBodySim, SolveStatus, TablePlane
 from dom_tasks.tasks.options import SpongeTaskOptions
 from dom_tasks.tasks.placement import place_between_clamps
 from dom_tasks.tasks.spec import SpongeTaskSpec
@@ -72,8 +93,8 @@ class SpongeTaskEnv(BaseEnv):
     Task options: the keyword arguments of ``gym.make`` besides ManiSkill's own, the fields of
     :class:`~dom_tasks.tasks.options.SpongeTaskOptions` (``joint_speed_clip``, ``control_freq``,
     ``camera_width``, ``camera_height``, ``fem_device``, ``youngs_modulus``, ``poisson_ratio``, ``density``,
-    ``target_scale``, ``stage_switch``), validated at construction and kept as :attr:`task_options`. An
-    unknown keyword raises TypeError with the valid ones.
+    ``target_scale``, ``stage_switch``, ``fem_max_substeps``, ``fem_time_budget_s``), validated at construction
+    and kept as :attr:`task_options`. An unknown keyword raises TypeError with the valid ones.
 
     ManiSkill builds the env in its hooks: :meth:`_load_agent` places the sponge between the clamps (which
     fixes where the arms stand) and loads the arms; :meth:`_load_scene` the table, the task's objects, the FEM
@@ -89,6 +110,10 @@ class SpongeTaskEnv(BaseEnv):
 
     task_options: SpongeTaskOptions
     """This env's task options (frozen)."""
+    fem_status: SolveStatus | None = None
+    """The last control step's solve (None at reset): converged, message, tries, sub-steps, wall time."""
+    fem_failure: tuple[int, str] | None = None
+    """(step, solver's message) of the failed solve that ended this episode, None while it goes on."""
 
     def __init__(self, *, num_envs: int = 1, robot_uids=("ur3", "ur3"), **kwargs):
         if num_envs != 1:
@@ -174,7 +199,8 @@ class SpongeTaskEnv(BaseEnv):
         self.table = builder.build_static(name="table")
         self._load_task_objects()
         self.sponge_sim = SoftBodySim(self.mesh, self.task_options.material, device=self.task_options.fem_device,
-                                      obstacles=(TablePlane(0.0), *self._obstacles()))
+                                      obstacles=(TablePlane(0.0), *self._obstacles()),
+                                      settings=self.task_options.solver_settings())
         self._start_positions = None  # a new sponge: _after_reconfigure grasps it and solves its start
         self.sponge_render = None
         if self.render_backend_enabled:
@@ -195,7 +221,8 @@ class SpongeTaskEnv(BaseEnv):
         poses = tcp_poses(self.agent)[ONLY_ENV].cpu().numpy()
         for ids, pose in zip(self.grasp_ids, poses, strict=True):
             self.sponge_sim.add_grasp(ids, pose)
-        status = self.sponge_sim.solve(poses[None])
+        with self._reset_time_budget():
+            status = self.sponge_sim.solve(poses[None])
         if not status.converged.all():
             raise RuntimeError(f"the sponge found no equilibrium at the start pose: {status}")
         self._start_positions = self.sponge_sim.positions
@@ -212,7 +239,8 @@ class SpongeTaskEnv(BaseEnv):
         sim.set_positions(self._start_positions)
         self._iks = [ArmIK(arm, pose) for arm, pose in zip(self.agent.agents, self.layout.base_poses(), strict=True)]
         self.target_redraws = 0
-        self.targets = [self._stage_target(stage, START_QPOS) for stage in self.task_spec.stages]
+        with self._reset_time_budget():
+            self.targets = [self._stage_target(stage, START_QPOS) for stage in self.task_spec.stages]
         reset_arms(self.agent, START_QPOS, self.layout)
         sim.reset()
         sim.set_positions(self._start_positions)
@@ -220,7 +248,22 @@ class SpongeTaskEnv(BaseEnv):
         self.stage = 0
         self.clipped_actions = 0
         self.fem_status = None
+        self.fem_failure = None
         self.step_timings: dict[str, float] = {}
+
+    @contextmanager
+    def _reset_time_budget(self) -> Iterator[None]:
+        """The solves inside get :attr:`SpongeTaskOptions.fem_reset_time_budget_s
+        <dom_tasks.tasks.options.SpongeTaskOptions.fem_reset_time_budget_s>` (a jump to a target takes longer
+        than a control step's solve); the control steps' budget is back afterwards. Only the budget is
+        swapped: the solver's other settings (its fault injection included) stay as they are."""
+        solver = self.sponge_sim.solver
+        step_budget = solver.settings.time_budget
+        solver.settings = replace(solver.settings, time_budget=self.task_options.fem_reset_time_budget_s)
+        try:
+            yield
+        finally:
+            solver.settings = replace(solver.settings, time_budget=step_budget)
 
     def _stage_target(self, stage, start_qpos: np.ndarray) -> dict[str, Any]:
         """Sample the stage's TCP targets, solve IK, and record the sponge's equilibrium there.
@@ -281,17 +324,29 @@ class SpongeTaskEnv(BaseEnv):
 
     # ------------------------------------------------------------------ stepping
     def step(self, action):
-        if action is not None:
-            flat = torch.cat([torch.as_tensor(a) for a in action.values()], -1) if isinstance(action, dict) \
-                else torch.as_tensor(action, dtype=torch.float32)
-            if not torch.isfinite(flat).all():
-                raise ValueError(f"action contains NaN or inf: {action}")
-            self.clipped_actions += int((flat.abs() > self.task_options.joint_speed_clip).sum())
-            if not isinstance(action, dict):
-                action = action_dict(self.agent, flat)
+        """One control step: ``action`` (12,) rad/s (see the module docstring for what is accepted) -> PhysX
+        -> the FEM solve at the new TCP poses -> evaluation and observations.
+
+        A solve that fails (after the solver's retries, within ``fem_max_substeps`` and ``fem_time_budget_s``)
+        is an event, not a state: the step is refused as a whole (the arms' joint positions, velocities and
+        drive targets are put back to what they were before it, the solver left the sponge as it was, the
+        stage does not change), and the episode ends: ``terminated`` with ``info["fail"]`` True,
+        ``info["fem_converged"]`` False and ``info["fem_message"]`` the solver's message (str). A further step
+        before ``reset`` raises RuntimeError. :attr:`fem_failure` is then (the step, the message).
+        """
+        if self.fem_failure is not None:
+            step, message = self.fem_failure
+            raise RuntimeError(f"{type(self).__name__}: the episode ended on a failed FEM solve at step {step} "
+                               f"({message}); reset the env")
+        checked = check_action(self.agent, action)  # refusals come before anything is counted or sent
+        self.clipped_actions += checked.beyond_bounds
+        self._arms_before_step = arms_state(self.agent)
         start = time.perf_counter()
-        result = super().step(action)
+        result = super().step(action_dict(self.agent, checked.flat))
         self.step_timings["total"] = time.perf_counter() - start
+        status = self.fem_status
+        if not status.all_converged:
+            self.fem_failure = (int(self.elapsed_steps[ONLY_ENV]), status.message)
         return result
 
     def _before_control_step(self):
@@ -302,6 +357,11 @@ class SpongeTaskEnv(BaseEnv):
         poses = tcp_poses(self.agent).cpu().numpy()
         self.fem_status = self.sponge_sim.solve(poses)
         fem_done = time.perf_counter()
+        if not self.fem_status.all_converged:  # the sponge kept its state: the arms go back to theirs
+            restore_arms(self.agent, self._arms_before_step)
+            self.step_timings = {"physx": physx_done - self._control_start, "fem": fem_done - physx_done,
+                                 "render_mesh": 0.0}
+            return
         self._show_sponge()
         self.step_timings = {"physx": physx_done - self._control_start, "fem": fem_done - physx_done,
                              "render_mesh": time.perf_counter() - fem_done}
@@ -338,18 +398,21 @@ class SpongeTaskEnv(BaseEnv):
         stage_reached = norm < self.task_spec.success_threshold
         last_stage = self.stage == len(self.targets) - 1
         status = self.fem_status
+        failed = status is not None and not status.all_converged  # this step's solve: the episode ends
         info = dict(  # each entry (1, ...): ManiSkill's batch of the one env
             stage=torch.tensor([self.stage]),
             error_norm=torch.tensor([norm]),
             axis_error=torch.from_numpy(np.abs(error).max(axis=0))[None],
             stage_success=torch.tensor([stage_reached]),
-            success=torch.tensor([last_stage and self.task_success(stage_reached)]),
+            success=torch.tensor([not failed and last_stage and self.task_success(stage_reached)]),
+            fail=torch.tensor([failed]),
             material_points=torch.from_numpy(points)[None],
             features=torch.from_numpy(points[self.roi].reshape(-1))[None],
             target_features=torch.from_numpy(self.targets[self.stage]["material_points"][self.roi].reshape(-1))[None],
             q=flat_qpos(self.agent),
             clipped_actions=torch.tensor([self.clipped_actions]),
-            fem_converged=torch.tensor([True if status is None else bool(status.converged.all())]),
+            fem_converged=torch.tensor([not failed]),
+            fem_message="" if status is None else status.message,
         )
         return info
 
