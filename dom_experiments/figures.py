@@ -66,7 +66,7 @@ def _filter(log, path: Path, title: str) -> Path:
         ax.plot(log["t"], filtered[:, i], color="C0", lw=1.4, label="filtered (controller)")
         ax.plot(log["t"], target[:, i], "k--", lw=0.8, label="target")
         ax.set_ylabel(f"p{i // 3}_{AXES[i % 3]} (cm)")
-    axes[0, 0].set_title(f"{title}: raw vs filtered features")
+    axes[0, 0].set_title(f"{title}: raw vs filtered features", fontsize=9)
     axes[0, 0].legend(fontsize=7)
     axes[-1, 0].set_xlabel("time (s)")
     fig.tight_layout()
