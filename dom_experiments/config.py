@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, OmegaConf
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
@@ -76,11 +77,15 @@ def register_resolvers() -> None:
 
 def compose_experiment(overrides: Sequence[str]) -> dict:
     """The experiment config ``tools/run.py`` would run for these command-line ``overrides``, resolved, as a
-    plain dict (Hydra's own ``hydra.*`` overrides and flags are left out)."""
+    plain dict (Hydra's own ``hydra.*`` overrides and flags are left out). Inside a running Hydra app over dom's
+    ``configs/`` (``tools/study.py``) it composes through that app's Hydra, which cannot be initialised twice."""
     register_resolvers()
     kept = [o for o in overrides if not o.startswith(("-", "hydra.", "hydra/", "+hydra", "~hydra"))]
-    with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
+    if GlobalHydra.instance().is_initialized():
         cfg = compose(EXPERIMENT, overrides=kept)
+    else:
+        with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
+            cfg = compose(EXPERIMENT, overrides=kept)
     return OmegaConf.to_container(cfg, resolve=True)
 
 

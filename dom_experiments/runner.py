@@ -46,60 +46,106 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
     found in ``run_dir`` (their ``metrics.json``) are kept and skipped; a trial that raises is recorded in
     ``error.txt`` and the others go on.
     Every trial's :class:`TrialConfig` is built (and so validated) before anything is made or written.
+    The steps (:func:`open_run`, :func:`make_env`, :func:`run_one_trial`, :func:`finish_run`) are what a study
+    (:mod:`dom_experiments.study`) runs too, one trial at a time on its workers.
     """
+    configs, extractor = open_run(cfg, run_dir)
+    env = make_env(cfg)
+    try:
+        results = [run_one_trial(cfg, run_dir, index, config, env, extractor, progress)
+                   for index, config in enumerate(tqdm(configs, desc="trials", disable=not progress))]
+    finally:
+        env.close()
+    return finish_run(cfg, run_dir, results)
+
+
+def trial_configs(cfg: Mapping[str, Any]) -> list[TrialConfig]:
+    """The :class:`TrialConfig` of each of the ``cfg["trials"]`` trials, validated (ValueError naming a bad key)."""
     trials = cfg["trials"]
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise ValueError(f"trials must be an integer >= 1, got {trials!r}")
-    configs = [TrialConfig.from_experiment(cfg, index) for index in range(trials)]
+    return [TrialConfig.from_experiment(cfg, index) for index in range(trials)]
+
+
+def open_run(cfg: Mapping[str, Any], run_dir: Path) -> tuple[list[TrialConfig], perception.KeypointExtractor]:
+    """Validate ``cfg``, make its extractor and check it is trained (for this task), then record the experiment
+    in ``run_dir`` (made if new) or check that the directory holds the same one; returns the trials' configs and
+    the extractor. Nothing is written before every check has passed."""
+    configs = trial_configs(cfg)
+    extractor = make_extractor(cfg)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    _check_same_experiment(cfg, run_dir)
+    return configs, extractor
+
+
+def make_extractor(cfg: Mapping[str, Any]) -> perception.KeypointExtractor:
+    """The experiment's keypoint extractor, refused if it has no trained weights or (unless
+    ``force_task_mismatch``) was trained on another task; prints what it was checked against."""
     extractor = perception.make(cfg["perception"])
     if extractor.untrained:
         raise ValueError(f"perception={cfg['perception']['name']} has no trained weights: pass "
                          "perception.weights=<extractor.pt> (models/perception/ holds the committed ones; "
                          "tools/train_perception.py makes more)")
     print(extractor.check_trained_for(cfg["task"]["name"], force=cfg["force_task_mismatch"]))
-    run_dir.mkdir(parents=True, exist_ok=True)
-    _check_same_experiment(cfg, run_dir)
+    return extractor
+
+
+def make_env(cfg: Mapping[str, Any]) -> gym.Env:
+    """The experiment's env (one per process: ``physx_cpu`` holds one), made with its ``stage_switch``."""
     task_cfg = cfg["task"]
-    env = gym.make(task_cfg["env_id"], **task_cfg["env_kwargs"], stage_switch=cfg["stage_switch"])
-    threshold = env.unwrapped.task_spec.success_threshold
-    results = []
+    return gym.make(task_cfg["env_id"], **task_cfg["env_kwargs"], stage_switch=cfg["stage_switch"])
+
+
+def trial_dir(run_dir: Path, index: int, seed: int) -> Path:
+    """Where trial ``index`` (seed ``seed``) of a run keeps its files."""
+    return run_dir / f"trial_{index:03d}_seed{seed}"
+
+
+def crashed_result(seed: int) -> dict:
+    """The result of a trial that crashed (its traceback in ``error.txt``): no metrics."""
+    return {"seed": seed, "outcome": "crashed", "crashed": True, "success": False}
+
+
+def run_one_trial(cfg: Mapping[str, Any], run_dir: Path, index: int, config: TrialConfig, env: gym.Env,
+                  extractor: perception.KeypointExtractor, progress: bool = True) -> dict:
+    """Run trial ``index`` of an opened run (:func:`open_run`) on ``env`` (:func:`make_env` of ``cfg``) into its
+    :func:`trial_dir`; returns its metrics. A finished trial (``metrics.json``) is read, not rerun; a trial that
+    raises is recorded in ``error.txt`` (:func:`crashed_result`); a failed FEM solve is a failed trial."""
+    seed = config.seed
+    trial = trial_dir(run_dir, index, seed)
+    done = trial / "metrics.json"
+    if done.exists():
+        return read_json(done)
+    trial.mkdir(exist_ok=True)
+    (trial / "error.txt").unlink(missing_ok=True)
+    failure = None
     try:
-        for index, config in enumerate(tqdm(configs, desc="trials", disable=not progress)):
-            seed = config.seed
-            trial_dir = run_dir / f"trial_{index:03d}_seed{seed}"
-            done = trial_dir / "metrics.json"
-            if done.exists():
-                results.append(read_json(done))
-                continue
-            trial_dir.mkdir(exist_ok=True)
-            (trial_dir / "error.txt").unlink(missing_ok=True)
-            failure = None
-            try:
-                reader = FeatureReader(extractor, env, resamples=cfg["cloud_resamples"],
-                                       target_resamples=cfg["target_resamples"], seed=seed)
-                log = run_trial(env, reader, control_plugins.make(cfg["controller"]),
-                                config, progress)
-            except FemFailure as err:  # the physics gave out: a failed trial, recorded as such
-                log, failure = err.log, err.message
-            except Exception:  # a crash in one trial is recorded; the rest go on
-                write_text(trial_dir / "error.txt", traceback.format_exc())
-                results.append({"seed": seed, "outcome": "crashed", "crashed": True, "success": False})
-                continue
-            if log is None:
-                metrics = {"seed": seed, **failed_metrics(failure)}
-            else:
-                write_npz(trial_dir / "log.npz", log)
-                metrics = {"seed": seed, **trial_metrics(log, threshold)}
-                if failure is not None:
-                    metrics["failure"] = failure
-                title = f"{_setup(cfg)}, seed {seed}"
-                metrics["figures"] = [str(p) for p in trial_figures(log, trial_dir, title)]
-            if failure is not None:
-                tqdm.write(f"seed {seed}: {failure}")
-            write_json(done, metrics)
-            results.append(metrics)
-    finally:
-        env.close()
+        reader = FeatureReader(extractor, env, resamples=cfg["cloud_resamples"],
+                               target_resamples=cfg["target_resamples"], seed=seed)
+        log = run_trial(env, reader, control_plugins.make(cfg["controller"]), config, progress)
+    except FemFailure as err:  # the physics gave out: a failed trial, recorded as such
+        log, failure = err.log, err.message
+    except Exception:  # a crash in one trial is recorded; the rest go on
+        write_text(trial / "error.txt", traceback.format_exc())
+        return crashed_result(seed)
+    if log is None:
+        metrics = {"seed": seed, **failed_metrics(failure)}
+    else:
+        write_npz(trial / "log.npz", log)
+        metrics = {"seed": seed, **trial_metrics(log, env.unwrapped.task_spec.success_threshold)}
+        if failure is not None:
+            metrics["failure"] = failure
+        title = f"{_setup(cfg)}, seed {seed}"
+        metrics["figures"] = [str(p) for p in trial_figures(log, trial, title)]
+    if failure is not None:
+        tqdm.write(f"seed {seed}: {failure}")
+    write_json(done, metrics)
+    return metrics
+
+
+def finish_run(cfg: Mapping[str, Any], run_dir: Path, results: list[dict]) -> dict:
+    """Write the run's ``summary.json`` and ``summary.md`` from its trials' ``results`` (in trial order);
+    returns the summary."""
     summary = {"trials": results, "summary": summarize([r for r in results if not r.get("crashed")]),
                "crashed": sum(bool(r.get("crashed")) for r in results)}
     write_json(run_dir / "summary.json", summary)
