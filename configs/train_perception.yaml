@@ -20,6 +20,7 @@ train:  # perception.common.training.TrainConfig
   device: auto
   progress: true
   time_limit_s: null  # stop (checkpoint + extractor.pt) after this many seconds; rerun to continue
+  consistency_weight: 0.0  # sampling-consistency term (needs a dataset collected with subsets > 0)
 
 hydra:
   run:

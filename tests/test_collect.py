@@ -26,7 +26,7 @@ CAMERA = dict(obs_mode="pointcloud", sim_backend="physx_cpu", render_backend="sa
 REACH = 0.15
 SPEED = 0.03
 TINY = CollectionConfig(
-    env_id=TASK, env_kwargs=CAMERA, num_points=256, seed=3,
+    env_id=TASK, env_kwargs=CAMERA, num_points=256, seed=3, subsets=2,
     sets=(SetSpec("train", episodes=2, steps=3, motion={"kind": "waypoints", "reach": REACH, "max_hold": 3}),
           SetSpec("eval", episodes=1, steps=5, motion={"kind": "smooth"}, sequences=True)),
 )
@@ -53,6 +53,10 @@ def test_datasets_load_in_the_perception_format_with_their_config(collected, tas
     assert train.clouds.shape == (6, 256, 3) and evaluation.clouds.shape == (5, 256, 3)
     assert train.material_points.shape == (6, mesh.num_nodes, 3)
     assert train.sequence is None
+    assert train.subsets.shape == (6, 2, 256, 3) and evaluation.subsets.shape == (5, 2, 256, 3)
+    assert all(not np.array_equal(np.sort(a, axis=0), np.sort(b, axis=0))  # three different samplings a frame
+               for cloud, (one, two) in zip(train.clouds, train.subsets, strict=True)
+               for a, b in ((cloud, one), (cloud, two), (one, two)))
     np.testing.assert_array_equal(evaluation.sequence, np.zeros(5))
     assert [s.indices(5) for s in evaluation.sequences()] == [(0, 5, 1)]
     np.testing.assert_array_equal(evaluation.rest_material_points, mesh.vertices)
@@ -76,12 +80,14 @@ def test_every_cloud_point_lies_on_the_deformed_fem_surface(collected, task):
     mesh = task.unwrapped.mesh
     for name in ("train", "eval"):
         data = CloudDataset.load(collected / f"{name}.npz")
-        for cloud, nodes in zip(data.clouds, data.material_points, strict=True):
-            distance, _ = cKDTree(surface_samples(nodes, mesh.surface)).query(cloud)
-            assert distance.max() < 2.5e-3
-            top = nodes[mesh.surface_node_ids]
-            extent = np.ptp(cloud[:, :2], axis=0) / np.ptp(top[:, :2], axis=0)
-            assert extent.min() > 0.9
+        for samplings, nodes in zip(np.concatenate([data.clouds[:, None], data.subsets], 1), data.material_points,
+                                    strict=True):
+            surface = cKDTree(surface_samples(nodes, mesh.surface))
+            for cloud in samplings:
+                assert surface.query(cloud)[0].max() < 2.5e-3
+                top = nodes[mesh.surface_node_ids]
+                extent = np.ptp(cloud[:, :2], axis=0) / np.ptp(top[:, :2], axis=0)
+                assert extent.min() > 0.9
 
 
 def test_material_points_q_and_features_match_a_replay_on_the_env(collected, task):
@@ -167,6 +173,17 @@ def test_an_episode_whose_fem_fails_is_restarted_and_counted(task):
     assert record.restarts == 1 and env.resets == 2
     assert record.clouds.shape == (3, 64, 3) and record.q_dot.shape == (3, 12)
     assert progress == [1, -1, 1, 1, 1]  # one frame recorded, then withdrawn with the failed attempt
+
+
+def test_extra_subsets_leave_the_motion_unchanged(task):
+    """The subsets' random starts have a stream of their own: the same seed gives the same episode with or
+    without them."""
+    options = {"num_points": 64}
+    plain_record = record_episode(task, {"kind": "smooth"}, steps=2, seed=(0, 4), cloud_options=options)
+    with_subsets = record_episode(task, {"kind": "smooth"}, steps=2, seed=(0, 4), cloud_options=options, subsets=3)
+    assert plain_record.subsets.shape == (2, 0, 64, 3) and with_subsets.subsets.shape == (2, 3, 64, 3)
+    for name in ("q", "q_dot", "p", "clouds", "nodes"):
+        np.testing.assert_array_equal(getattr(plain_record, name), getattr(with_subsets, name))
 
 
 def test_prepare_cloud_drops_isolated_points_and_keeps_a_spread_subset():

@@ -5,7 +5,9 @@ directory gets, once every episode is recorded::
 
     <set>.npz / <set>.json                 perception.common.dataset.CloudDataset (clouds (S, N, 3); material_points
                                            (S, P, 3) = all P FEM nodes; rest_material_points (P, 3) = the
-                                           undeformed mesh; eval: sequence (S,) = episode index)
+                                           undeformed mesh; eval: sequence (S,) = episode index; with
+                                           ``subsets`` K > 0: subsets (S, K, N, 3), more farthest-point
+                                           subsets of each camera cloud, for a sampling-consistency loss)
     <set>_motions.npz / <set>_motions.json control_plugins.gdoom.motion_data.MotionSequences of the same episodes
                                            (q, q_dot, and p = the 6 ROI material points, the oracle's features)
 
@@ -69,6 +71,7 @@ class CollectionConfig:
         voxel, radius, min_neighbours: voxel thinning (m) and radius outlier filter (m, count) of
             :func:`dom_experiments.collection.clouds.prepare_cloud`.
         max_restarts: FEM-failure restarts allowed per episode.
+        subsets: extra farthest-point subsets ``K`` of each camera cloud, from random starts (0: none).
     """
 
     env_id: str
@@ -80,11 +83,19 @@ class CollectionConfig:
     radius: float = 0.005
     min_neighbours: int = 4
     max_restarts: int = 5
+    subsets: int = 0
+
+    def __post_init__(self) -> None:
+        if self.subsets < 0:
+            raise ValueError(f"subsets must be >= 0, got {self.subsets}")
 
     def generating_config(self, spec: SetSpec) -> dict[str, Any]:
-        """The JSON-able config that determines the contents of set ``spec``."""
+        """The JSON-able config that determines the contents of set ``spec`` (``subsets`` only when > 0, so
+        that sets collected before the option existed still match)."""
         everything = asdict(self)
         del everything["sets"]
+        if not self.subsets:
+            del everything["subsets"]
         return {**everything, "env_kwargs": self.collection_env_kwargs(), "set": asdict(spec)}
 
     def collection_env_kwargs(self) -> dict[str, Any]:
@@ -150,7 +161,7 @@ def _collect_set(env, config: CollectionConfig, spec: SetSpec, out_dir: Path, ep
     with bar:
         for index in todo:
             record = record_episode(env, spec.motion, spec.steps, (config.seed, stream, index), cloud_options,
-                                    config.max_restarts, on_step=bar.update)
+                                    config.max_restarts, on_step=bar.update, subsets=config.subsets)
             record.save(paths[index])
             restarts += record.restarts
             bar.set_postfix(fem_restarts=restarts)
@@ -175,7 +186,9 @@ def _merge(task, records: list[EpisodeRecord], spec: SetSpec, generating: dict[s
     motions.save(out_dir / f"{spec.name}_motions.npz")
     (out_dir / f"{spec.name}_motions.json").write_text(json.dumps(meta, indent=2, sort_keys=True))
     sequence = np.repeat(np.arange(len(records)), spec.steps) if spec.sequences else None
+    subsets = np.concatenate([r.subsets for r in records])
     dataset = CloudDataset(clouds=np.concatenate([r.clouds for r in records]),
                            material_points=np.concatenate([r.nodes for r in records]), config=meta,
+                           subsets=subsets if subsets.shape[1] else None,
                            sequence=sequence, rest_material_points=task.mesh.vertices.astype(np.float32))
     dataset.save(out_dir / spec.name)

@@ -12,8 +12,10 @@ from typing import Any
 
 import numpy as np
 
-from dom_experiments.collection.clouds import prepare_cloud
+from dom_experiments.collection.clouds import prepare_cloud, resampled_clouds
 from dom_experiments.collection.motions import make_motion
+
+SUBSET_STREAM = 1  # appended to an attempt's seed for the random starts of its extra cloud subsets
 
 
 @dataclass(frozen=True)
@@ -22,6 +24,8 @@ class EpisodeRecord:
 
     Attributes:
         clouds: ``(T, N, 3)`` float32, m: the prepared sponge cloud after each step.
+        subsets: ``(T, K, N, 3)`` float32, m: ``K`` more farthest-point subsets of the same camera cloud, each
+            from a random start (:func:`~dom_experiments.collection.clouds.resampled_clouds`); ``K`` may be 0.
         nodes: ``(T, P, 3)`` float32, m: all FEM node positions after each step.
         q: ``(T + 1, 12)`` rad: joint positions at the start and after each step.
         q_dot: ``(T, 12)`` rad/s: the commanded joint velocities.
@@ -30,6 +34,7 @@ class EpisodeRecord:
     """
 
     clouds: np.ndarray
+    subsets: np.ndarray
     nodes: np.ndarray
     q: np.ndarray
     q_dot: np.ndarray
@@ -51,7 +56,7 @@ class EpisodeRecord:
 
 
 def record_episode(env, motion: dict[str, Any], steps: int, seed: tuple[int, ...], cloud_options: dict[str, Any],
-                   max_restarts: int = 5, on_step=None) -> EpisodeRecord:
+                   max_restarts: int = 5, on_step=None, subsets: int = 0) -> EpisodeRecord:
     """Run one episode of ``steps`` motions on ``env`` (a sponge task with ``obs_mode="pointcloud"``).
 
     Args:
@@ -63,15 +68,18 @@ def record_episode(env, motion: dict[str, Any], steps: int, seed: tuple[int, ...
         max_restarts: attempts beyond the first before giving up (``RuntimeError``).
         on_step: called after each recorded step (e.g. a progress bar's ``update``), and with ``-k`` when an
             attempt of ``k`` recorded steps is discarded.
+        subsets: extra farthest-point subsets ``K`` of each camera cloud (their random starts come from a stream
+            of their own, so the motion is the same for every ``K``).
     """
     task = env.unwrapped
     speed, dt = task.task_options.joint_speed_clip, task.control_timestep
     for attempt in range(max_restarts + 1):
         rng = np.random.default_rng([*seed, attempt])
+        subset_rng = np.random.default_rng([*seed, attempt, SUBSET_STREAM])
         obs, info = env.reset(seed=int(seed[-1]))
         q, p = _state(info)
         command = make_motion(motion, rng, q, dt, speed)
-        qs, ps, commands, clouds, nodes = [q], [p], [], [], []
+        qs, ps, commands, clouds, extra, nodes = [q], [p], [], [], [], []
         for step in range(steps):
             q_dot = command(step, q)
             obs, _, _, _, info = env.step(q_dot)
@@ -81,13 +89,16 @@ def record_episode(env, motion: dict[str, Any], steps: int, seed: tuple[int, ...
             qs.append(q)
             ps.append(p)
             commands.append(q_dot)
-            clouds.append(prepare_cloud(task.sponge_cloud(obs), **cloud_options))
+            cloud = task.sponge_cloud(obs)
+            clouds.append(prepare_cloud(cloud, **cloud_options))
+            extra.append(resampled_clouds(cloud, count=subsets, rng=subset_rng, **cloud_options) if subsets
+                         else np.empty((0, *clouds[-1].shape), np.float32))
             nodes.append(task.sponge_sim.positions[0].astype(np.float32))
             if on_step is not None:
                 on_step(1)
         else:
-            return EpisodeRecord(clouds=np.stack(clouds), nodes=np.stack(nodes), q=np.stack(qs),
-                                 q_dot=np.stack(commands), p=np.stack(ps), restarts=attempt)
+            return EpisodeRecord(clouds=np.stack(clouds), subsets=np.stack(extra), nodes=np.stack(nodes),
+                                 q=np.stack(qs), q_dot=np.stack(commands), p=np.stack(ps), restarts=attempt)
         if on_step is not None:
             on_step(-len(commands))
     raise RuntimeError(f"the FEM did not converge in {max_restarts + 1} attempts of episode seed {seed}: "

@@ -6,7 +6,9 @@ A dataset is two files side by side:
   float32 (positions of P fixed material points of the same frames, metres, for metrics only) and, for
   evaluation sets, ``sequence (S,)`` int64 (the sequence each frame belongs to; a sequence's frames are
   consecutive and in time order) and ``rest_material_points (P, 3)`` float32 (the material points' rest
-  positions, metres);
+  positions, metres) and, optionally, ``subsets (S, K, N, 3)`` float32 (``K`` more farthest-point subsets of the
+  camera cloud each frame's ``clouds`` entry was sampled from, metres: a sampling-consistency loss asks a network
+  to give the same keypoints for every subset of one frame);
 * ``<name>.json``: the config that generated it (task, seeds, motion parameters, ...).
 
 :func:`file_hash` (SHA-256 of the ``.npz``) names the data a model was trained on.
@@ -32,6 +34,7 @@ class CloudDataset:
     config: dict[str, Any] = field(default_factory=dict)
     sequence: np.ndarray | None = None
     rest_material_points: np.ndarray | None = None
+    subsets: np.ndarray | None = None
 
     def __post_init__(self):
         self.clouds = np.asarray(self.clouds, dtype=np.float32)
@@ -53,6 +56,14 @@ class CloudDataset:
             if self.rest_material_points.shape != self.material_points.shape[1:]:
                 raise ValueError(f"rest_material_points must be {self.material_points.shape[1:]}, "
                                  f"got {self.rest_material_points.shape}")
+        if self.subsets is not None:
+            self.subsets = np.asarray(self.subsets, dtype=np.float32)
+            frames, points = self.clouds.shape[:2]
+            if self.subsets.ndim != 4 or self.subsets.shape[::2] != (frames, points) or self.subsets.shape[-1] != 3 \
+                    or self.subsets.shape[1] == 0:
+                raise ValueError(f"subsets must be ({frames}, K, {points}, 3) with K >= 1, got {self.subsets.shape}")
+            if not np.isfinite(self.subsets).all():
+                raise ValueError("dataset subsets contain NaN or inf")
 
     def save(self, path: str | Path) -> Path:
         """Write ``<path>.npz`` and ``<path>.json``; returns the ``.npz`` path."""
@@ -63,6 +74,8 @@ class CloudDataset:
             arrays["sequence"] = self.sequence
         if self.rest_material_points is not None:
             arrays["rest_material_points"] = self.rest_material_points
+        if self.subsets is not None:
+            arrays["subsets"] = self.subsets
         np.savez(path, **arrays)
         path.with_suffix(".json").write_text(json.dumps(self.config, indent=2, sort_keys=True))
         return path

@@ -154,6 +154,18 @@ class LearnedExtractor(KeypointExtractor):
         x, _, _ = normalise(cloud.to(self.device))
         return self.net.losses(x)
 
+    def consistency_loss(self, cloud: torch.Tensor, other: torch.Tensor) -> torch.Tensor:
+        """Mean distance between the keypoints of two point samplings ``cloud, other (B, N, 3)`` m of the same
+        ``B`` frames, in ``cloud``'s normalised units: the sampling-consistency training term (both batches go
+        through the encoder together, so BatchNorm sees one batch). The network's mode is left to the caller."""
+        if cloud.shape != other.shape:
+            raise ValueError(f"the two samplings must have one shape, got {tuple(cloud.shape)}, {tuple(other.shape)}")
+        x, centre, scale = normalise(cloud.to(self.device))
+        y, other_centre, other_scale = normalise(other.to(self.device))
+        keypoints = self.net.encoder(torch.cat([x, y])).keypoints
+        in_metres = keypoints[:len(x)] * scale + centre, keypoints[len(x):] * other_scale + other_centre
+        return ((in_metres[0] - in_metres[1]) / scale).norm(dim=-1).mean()
+
     def save(self, path: str | Path, dataset_hash: str | None = None, trained_on: str | None = None) -> None:
         """Write weights, full config, plugin name, training-set hash and the task whose data it was trained on
         (these two default to the ones loaded) to ``path``."""

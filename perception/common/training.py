@@ -11,6 +11,13 @@ would). A run directory holds:
 * ``extractor.pt`` — the trained extractor (:meth:`LearnedExtractor.save`, with the dataset hash and the task the
   data is of), at the end.
 
+With ``consistency_weight > 0`` and each frame given as several farthest-point samplings of its camera cloud
+(``clouds`` plus ``subsets``, :class:`perception.common.dataset.CloudDataset`), each step draws two different
+samplings of every frame in the batch: the network's own losses are taken on the first, and
+``consistency_weight`` times :meth:`LearnedExtractor.consistency_loss` of the two is added. Self-supervised:
+the keypoints of one frame must not depend on which of its points the network sees (at run time the cloud is
+sampled afresh every step).
+
 With ``time_limit_s`` a session stops after that many seconds of training, checkpoints and writes
 ``extractor.pt`` from the step it reached; rerunning resumes towards ``steps``.
 """
@@ -45,6 +52,7 @@ class TrainConfig:
         device: ``"auto"`` (CUDA when present), ``"cpu"`` or ``"cuda"``.
         progress: show a progress bar with the loss.
         time_limit_s: stop this session after this many seconds of training (None: run to ``steps``).
+        consistency_weight: weight of the sampling-consistency term (0: off; needs ``subsets``).
     """
 
     steps: int = 2000
@@ -57,11 +65,15 @@ class TrainConfig:
     device: str = "auto"
     progress: bool = True
     time_limit_s: float | None = None
+    consistency_weight: float = 0.0
 
 
 def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config: TrainConfig, run_dir: str | Path,
-          dataset_hash: str | None = None, trained_on: str | None = None) -> list[dict[str, float]]:
+          dataset_hash: str | None = None, trained_on: str | None = None,
+          subsets: np.ndarray | torch.Tensor | None = None) -> list[dict[str, float]]:
     """Train ``extractor`` in place on ``clouds (S, N, 3)`` (metres); returns the logged history.
+
+    ``subsets (S, K, N, 3)`` m: more samplings of each frame, for ``config.consistency_weight > 0``.
 
     ``dataset_hash`` (:func:`perception.common.dataset.file_hash`) and ``trained_on`` (the name of the task the
     clouds are of) go into ``extractor.pt`` and onto ``extractor`` (each, when given; else the extractor's own);
@@ -81,6 +93,19 @@ def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config
         raise ValueError(f"{len(clouds)} clouds are fewer than one batch of {config.batch_size}")
     if config.time_limit_s is not None and config.time_limit_s <= 0:
         raise ValueError(f"time_limit_s must be positive (or None), got {config.time_limit_s}")
+    if config.consistency_weight < 0:
+        raise ValueError(f"consistency_weight must be >= 0, got {config.consistency_weight}")
+    views = None
+    if config.consistency_weight > 0:
+        if subsets is None:
+            raise ValueError("consistency_weight > 0 needs subsets: more samplings of each frame (collect the data "
+                             "with subsets > 0, tools/collect.py)")
+        subsets = torch.as_tensor(np.asarray(subsets, dtype=np.float32))
+        if subsets.ndim != 4 or subsets.shape[1] < 1 or subsets.shape[::2] != clouds.shape[:2] \
+                or subsets.shape[-1] != 3:
+            raise ValueError(f"subsets must be ({len(clouds)}, K, {clouds.shape[1]}, 3) with K >= 1, got "
+                             f"{tuple(subsets.shape)}")
+        views = torch.cat([clouds[:, None], subsets], dim=1)
     if config.optimiser not in OPTIMISERS:
         raise ValueError(f"unknown optimiser {config.optimiser!r}; choose from {sorted(OPTIMISERS)}")
     device = torch.device("cuda" if config.device == "auto" and torch.cuda.is_available()
@@ -108,8 +133,12 @@ def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config
         while step < config.steps:
             epoch, position = divmod(step, batches_per_epoch)
             order = torch.randperm(len(clouds), generator=torch.Generator().manual_seed(config.seed * 100_003 + epoch))
-            batch = clouds[order[position * config.batch_size:(position + 1) * config.batch_size]].to(device)
-            losses = extractor.losses(batch)
+            frames = order[position * config.batch_size:(position + 1) * config.batch_size]
+            if views is None:
+                losses = extractor.losses(clouds[frames].to(device))
+            else:
+                losses = _consistent_losses(extractor, views[frames], config.consistency_weight,
+                                            torch.Generator().manual_seed(config.seed * 100_003 + step))
             if not torch.isfinite(losses["loss"]):
                 raise FloatingPointError(f"{extractor.plugin_name}: loss is {losses['loss'].item()} at step {step}")
             optimiser.zero_grad(set_to_none=True)
@@ -132,6 +161,21 @@ def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config
     extractor.trained_on = trained_on if trained_on is not None else extractor.trained_on
     extractor.save(run_dir / "extractor.pt")
     return history
+
+
+def _consistent_losses(extractor: LearnedExtractor, views: torch.Tensor, weight: float,
+                       generator: torch.Generator) -> dict[str, torch.Tensor]:
+    """The losses of a batch given as ``views (B, V, N, 3)`` m (``V >= 2`` samplings per frame): the network's
+    own on one random view per frame, plus ``weight`` times the consistency of another."""
+    rows = torch.arange(len(views))
+    first = torch.randint(views.shape[1], (len(views),), generator=generator)
+    second = (first + torch.randint(1, views.shape[1], (len(views),), generator=generator)) % views.shape[1]
+    device = extractor.device
+    cloud, other = views[rows, first].to(device), views[rows, second].to(device)
+    losses = extractor.losses(cloud)
+    losses["consistency"] = extractor.consistency_loss(cloud, other)
+    losses["loss"] = losses["loss"] + weight * losses["consistency"]
+    return losses
 
 
 def _write_checkpoint(path: Path, identity: dict, extractor: LearnedExtractor, optimiser: torch.optim.Optimizer,

@@ -78,3 +78,17 @@ def test_dataset_rejects_bad_arrays():
         CloudDataset(clouds=np.zeros((3, 5, 3)), material_points=np.zeros((3, 4, 3)), sequence=[0, 1, 0])
     with pytest.raises(ValueError, match="NaN"):
         CloudDataset(clouds=np.full((1, 5, 3), np.nan), material_points=np.zeros((1, 4, 3)))
+    with pytest.raises(ValueError, match="subsets must be"):
+        CloudDataset(clouds=np.zeros((2, 5, 3)), material_points=np.zeros((2, 4, 3)), subsets=np.zeros((2, 1, 4, 3)))
+    with pytest.raises(ValueError, match="subsets contain NaN"):
+        CloudDataset(clouds=np.zeros((2, 5, 3)), material_points=np.zeros((2, 4, 3)),
+                     subsets=np.full((2, 1, 5, 3), np.inf))
+
+
+def test_dataset_subsets_round_trip(tmp_path):
+    rng = np.random.default_rng(0)
+    dataset = CloudDataset(clouds=rng.random((3, 5, 3)), material_points=rng.random((3, 4, 3)),
+                           subsets=rng.random((3, 2, 5, 3)))
+    loaded = CloudDataset.load(dataset.save(tmp_path / "train"))
+    np.testing.assert_array_equal(loaded.subsets, dataset.subsets.astype(np.float32))
+    assert CloudDataset(clouds=dataset.clouds, material_points=dataset.material_points).subsets is None

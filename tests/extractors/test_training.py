@@ -81,3 +81,49 @@ def test_a_time_limit_stops_with_a_usable_extractor_and_a_rerun_goes_on(build_sm
 def test_a_non_positive_time_limit_is_rejected(build_small, boxes, tmp_path):
     with pytest.raises(ValueError, match="time_limit_s"):
         train(build_small("keygrid"), boxes(4), TrainConfig(batch_size=2, time_limit_s=0), tmp_path)
+
+
+def farthest_point_views(dense: np.ndarray, points: int, views: int, seed: int = 0) -> np.ndarray:
+    """``(S, views, points, 3)``: farthest-point subsets of each of ``dense (S, M, 3)``, each from a random start."""
+    from dom_tasks.common.point_ops import farthest_point_sample
+
+    rng = np.random.default_rng(seed)
+    clouds = torch.from_numpy(dense)
+    out = []
+    for _ in range(views):
+        start = torch.from_numpy(rng.integers(0, dense.shape[1], len(dense)))
+        out.append(np.take_along_axis(dense, farthest_point_sample(clouds, points, start).numpy()[..., None], 1))
+    return np.stack(out, axis=1)
+
+
+def test_the_consistency_term_makes_keypoints_independent_of_the_sampling(build_small, boxes, tmp_path):
+    views = farthest_point_views(boxes(6, points=512, seed=13), points=128, views=3)
+    config = TrainConfig(steps=40, batch_size=3, lr=3e-3, log_every=1, progress=False)
+
+    def spread(extractor) -> float:
+        extractor.net.eval()
+        with torch.no_grad():
+            return extractor.consistency_loss(torch.from_numpy(views[:, 0]), torch.from_numpy(views[:, 1])).item()
+
+    plain_run, consistent = build_small("keygrid"), build_small("keygrid")
+    assert spread(plain_run) == spread(consistent) > 0  # the same initial weights
+    train(plain_run, views[:, 0], config, tmp_path / "plain")
+    history = train(consistent, views[:, 0], TrainConfig(**{**vars(config), "consistency_weight": 5.0}),
+                    tmp_path / "consistent", subsets=views[:, 1:])
+    print(f"keypoint spread between samplings: without the term {spread(plain_run):.4f}, with {spread(consistent):.4f}")
+    assert spread(consistent) < 0.6 * spread(plain_run)
+    assert {"consistency", "reconstruction", "keypoints"} <= set(history[-1])
+    assert history[-1]["reconstruction"] < history[0]["reconstruction"]  # still learns the shape
+
+
+def test_the_consistency_term_needs_matching_subsets(build_small, boxes, tmp_path):
+    clouds = boxes(4)
+    weighted = TrainConfig(steps=1, batch_size=2, progress=False, consistency_weight=1.0)
+    with pytest.raises(ValueError, match="needs subsets"):
+        train(build_small("pointnet2"), clouds, weighted, tmp_path)
+    with pytest.raises(ValueError, match="subsets must be"):
+        train(build_small("pointnet2"), clouds, weighted, tmp_path, subsets=clouds[:, None, :10])
+    with pytest.raises(ValueError, match=">= 0"):
+        train(build_small("pointnet2"), clouds, TrainConfig(batch_size=2, consistency_weight=-1.0), tmp_path)
+    identical = torch.from_numpy(clouds)
+    assert build_small("pointnet2").consistency_loss(identical, identical).item() == 0.0
