@@ -1,0 +1,219 @@
+"""A study's results as the paper's Table III: one row per task and method, from the cells' own files.
+
+Each cell's numbers are :func:`~dom_experiments.metrics.summarize` over its trials' ``metrics.json`` (crashed
+trials, those with an ``error.txt`` only, counted apart): the same numbers as the cell's ``summary.json``. Works
+on a study still running or interrupted (trials not yet run are counted as ``pending``). Writes ``table.md``,
+``table.csv``, ``table.json`` (and the figure, :mod:`dom_experiments.study.figure`) into the study directory.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from dom_experiments.files import read_json, write_json, write_text
+from dom_experiments.metrics import summarize
+from dom_experiments.runner import crashed_result, trial_dir
+from dom_experiments.study.grid import Cell, StudySpec, read_study
+from dom_experiments.study.paper import METHOD_NAMES, PAPER_TRIALS, PaperResult, paper_result
+
+TASK_LETTERS = {"slit_open": "A", "square_grab": "B", "letter_shape": "C"}
+"""dom's task configs -> the paper's task letters."""
+
+
+@dataclass(frozen=True)
+class Stat:
+    """A mean and std over ``n`` trials (NaN when ``n`` is 0), in the unit of its field."""
+
+    mean: float
+    std: float
+    n: int
+
+
+@dataclass(frozen=True)
+class TableRow:
+    """One task and method of a study (one cell).
+
+    Attributes:
+        cell: the cell's directory name; ``task``: its task config; ``method``: its controller, plus the values
+            of the study's other axes (perception, filter, ...) where the grid has more than one.
+        trials: trials in the cell; ``ran``: of them, finished or failed (not crashed, not pending);
+        pending: not run yet; ``crashed``: crashed (error.txt); ``fem_failed``: ended by a failed FEM solve.
+        error_cm, true_error_cm: steady-state error of the perceived features and of the ground truth, cm.
+        convergence_s: convergence time, s (over the trials that converged: its ``n``).
+        successes, perceived_successes: trials that succeeded by the ground truth / by the paper's protocol (of
+            ``ran``; a failed trial is no success).
+        violations: bound violations per trial (mean, std).
+        paper: Table III's real-robot result for the task and controller, if the paper has one.
+    """
+
+    cell: str
+    task: str
+    method: str
+    trials: int
+    ran: int
+    pending: int
+    crashed: int
+    fem_failed: int
+    error_cm: Stat
+    true_error_cm: Stat
+    convergence_s: Stat
+    successes: int
+    perceived_successes: int
+    violations: Stat
+    paper: PaperResult | None
+
+
+def cell_results(spec: StudySpec, study_dir: Path, cell: Cell) -> tuple[list[dict], int]:
+    """A cell's trial results in seed order (metrics.json, or :func:`crashed_result` for an error.txt alone)
+    and how many of its trials have neither (pending)."""
+    results, pending = [], 0
+    for index in range(spec.seeds):
+        trial = trial_dir(study_dir / cell.name, index, spec.seed + index)
+        if (trial / "metrics.json").exists():
+            results.append(read_json(trial / "metrics.json"))
+        elif (trial / "error.txt").exists():
+            results.append(crashed_result(spec.seed + index))
+        else:
+            pending += 1
+    return results, pending
+
+
+def table_rows(spec: StudySpec, study_dir: Path) -> list[TableRow]:
+    """One :class:`TableRow` per cell, in the grid's order."""
+    varied = [key for key, values in spec.axes if key not in ("task", "controller") and len(values) > 1]
+    rows = []
+    for cell in spec.cells():
+        results, pending = cell_results(spec, study_dir, cell)
+        ran = [r for r in results if not r.get("crashed")]
+        summary = summarize(ran)
+        task = cell.label("task") or _fixed(spec, "task")
+        controller = cell.label("controller") or _fixed(spec, "controller")
+        extra = ", ".join(f"{key}={cell.label(key)}" for key in varied)
+        method = f"{controller} ({extra})" if extra else str(controller)
+        rows.append(TableRow(
+            cell=cell.name, task=str(task), method=method, trials=spec.seeds, ran=len(ran), pending=pending,
+            crashed=len(results) - len(ran), fem_failed=sum(r.get("outcome") == "failed" for r in ran),
+            error_cm=_stat(summary, "steady_state_error_cm"),
+            true_error_cm=_stat(summary, "true_steady_state_error_cm"),
+            convergence_s=_stat(summary, "convergence_time_s"), successes=sum(bool(r.get("success")) for r in ran),
+            perceived_successes=sum(bool(r.get("perceived_success")) for r in ran),
+            violations=_stat(summary, "bound_violations"), paper=paper_result(task, controller)))
+    return rows
+
+
+def _fixed(spec: StudySpec, key: str) -> str | None:
+    """A key set for every cell by the study's overrides (``task=...``), else None."""
+    for override in spec.overrides:
+        name, _, value = override.partition("=")
+        if name == key:
+            return value
+    return None
+
+
+def _stat(summary: dict, key: str) -> Stat:
+    if key not in summary:
+        return Stat(math.nan, math.nan, 0)
+    return Stat(summary[key]["mean"], summary[key]["std"], summary[key]["n"])
+
+
+def _pm(stat: Stat, digits: int) -> str:
+    return "-" if stat.n == 0 else f"{stat.mean:.{digits}f} +- {stat.std:.{digits}f}"
+
+
+def _rate(count: int, n: int) -> str:
+    return "-" if n == 0 else f"{count}/{n} ({100 * count / n:.0f} %)"
+
+
+def task_label(task: str) -> str:
+    """``"A (slit_open)"`` for the paper's tasks, else the config name."""
+    return f"{TASK_LETTERS[task]} ({task})" if task in TASK_LETTERS else task
+
+
+def method_label(method: str) -> str:
+    """The paper's name of a row's controller (``"PPC (ours)"``), then its other axes."""
+    controller, _, rest = method.partition(" ")
+    return f"{METHOD_NAMES.get(controller, controller)} {rest}".strip()
+
+
+def markdown_table(spec: StudySpec, rows: list[TableRow]) -> str:
+    """Table III's shape: per task and method, dom's simulated results beside the paper's real-robot ones."""
+    head = ("| task | method | steady-state error (cm) | true error (cm) | convergence (s) | success | "
+            "success, paper protocol | violations / trial | FEM failed | crashed | pending "
+            "| paper: error (cm) | paper: time (s) | paper: success |")
+    lines = [f"Study {spec.name}: {len(rows)} cells x {spec.seeds} seeds (from {spec.seed}); overrides: "
+             f"{' '.join(spec.overrides) or 'none'}", "", head, "|" + " --- |" * 14]
+    for r in rows:
+        p = r.paper
+        paper = ("| - | - | - |" if p is None else
+                 f"| {p.error_cm:.1f} +- {p.error_std_cm:.1f} | {p.time_s:.0f} +- {p.time_std_s:.0f} | "
+                 f"{100 * p.success_rate:.0f} % |")
+        time = "-" if r.convergence_s.n == 0 else f"{_pm(r.convergence_s, 1)} (n={r.convergence_s.n})"
+        lines.append(f"| {task_label(r.task)} | {method_label(r.method)} | {_pm(r.error_cm, 2)} | "
+                     f"{_pm(r.true_error_cm, 2)} | {time} | {_rate(r.successes, r.ran)} | "
+                     f"{_rate(r.perceived_successes, r.ran)} | "
+                     f"{_pm(r.violations, 1)} | {r.fem_failed} | {r.crashed} | {r.pending} {paper}")
+    lines += ["", "dom: simulation, mean +- std over the trials that ran (a FEM-failed trial is left out of the error "
+              "and time means and is no success; convergence over the trials that converged, n). success: the "
+              "ground-truth ROI error below the task's threshold (and Task A's marker seen); paper protocol: the "
+              "perceived feature error instead. paper: Table III of the paper, the real robot with Key-Grid "
+              f"perception, {PAPER_TRIALS} trials each."]
+    return "\n".join(lines) + "\n"
+
+
+CSV_COLUMNS = ("cell", "task", "method", "trials", "ran", "pending", "crashed", "fem_failed", "error_cm_mean",
+               "error_cm_std", "true_error_cm_mean", "true_error_cm_std", "convergence_s_mean", "convergence_s_std",
+               "convergence_n", "success_rate", "perceived_success_rate", "violations_mean", "paper_error_cm",
+               "paper_error_std_cm", "paper_time_s", "paper_time_std_s", "paper_success_rate")
+"""Columns of ``table.csv`` (units in their names; rates are fractions of ``ran``)."""
+
+
+def csv_table(rows: list[TableRow]) -> str:
+    """The rows as CSV (:data:`CSV_COLUMNS`); empty cells where a value does not exist."""
+    out = io.StringIO()
+    writer = csv.writer(out)
+    writer.writerow(CSV_COLUMNS)
+    for r in rows:
+        p = r.paper
+        writer.writerow([r.cell, r.task, r.method, r.trials, r.ran, r.pending, r.crashed, r.fem_failed,
+                         *_csv(r.error_cm), *_csv(r.true_error_cm), *_csv(r.convergence_s), r.convergence_s.n,
+                         _fraction(r.successes, r.ran), _fraction(r.perceived_successes, r.ran),
+                         _csv(r.violations)[0],
+                         *(("",) * 5 if p is None else (p.error_cm, p.error_std_cm, p.time_s, p.time_std_s,
+                                                         p.success_rate))])
+    return out.getvalue()
+
+
+def _csv(stat: Stat) -> tuple[str | float, str | float]:
+    return ("", "") if stat.n == 0 else (round(stat.mean, 6), round(stat.std, 6))
+
+
+def _fraction(count: int, n: int) -> str | float:
+    return "" if n == 0 else round(count / n, 6)
+
+
+def write_tables(study_dir: Path) -> tuple[list[TableRow], list[Path]]:
+    """Aggregate the study in ``study_dir`` (read-only on its cells) and write ``table.md``, ``table.csv``,
+    ``table.json`` and ``table.png`` into it; returns the rows and the files written."""
+    from dom_experiments.study.figure import study_figure
+
+    spec = read_study(study_dir)
+    rows = table_rows(spec, study_dir)
+    paths = [study_dir / name for name in ("table.md", "table.csv", "table.json")]
+    write_text(paths[0], markdown_table(spec, rows))
+    write_text(paths[1], csv_table(rows))
+    write_json(paths[2], {"study": spec.record(), "rows": [_json(asdict(r)) for r in rows]})
+    paths.append(study_figure(spec, rows, study_dir / "table.png"))
+    return rows, paths
+
+
+def _json(value):
+    """NaN -> None, so that table.json is strict JSON."""
+    if isinstance(value, dict):
+        return {k: _json(v) for k, v in value.items()}
+    if isinstance(value, float) and math.isnan(value):
+        return None
+    return value

@@ -1,0 +1,340 @@
+"""Running a study's trials as Ray tasks: one trial per task, on workers that each hold one env.
+
+Each worker is a Ray actor (a process: ``physx_cpu`` holds one env per process) that keeps its env and extractors
+between trials and runs one trial per call through the runner's own :func:`~dom_experiments.runner.run_one_trial`
+(the same code, files and logs as ``tools/run.py``). The driver hands an idle worker a trial of the env it holds
+when one is left (an env is made again only when a worker moves to another task), writes each cell's summary once
+its trials are in, and records a worker that dies mid-trial (killed, out of memory) as that trial's crash in its
+``error.txt``; a fresh worker takes its place and the others go on.
+
+Why Ray's core API and not Hydra's Ray launcher: the launcher (hydra-ray-launcher 1.2.2, 2022) pins Ray versions
+long gone and launches whole Hydra jobs (one experiment per process, no resume); a study needs a task per trial,
+a long-lived env per worker, a resume that keeps finished trials and a crash record per trial.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections import deque
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from dom_experiments.files import write_text
+from dom_experiments.runner import crashed_result, finish_run, open_run, trial_dir
+from dom_experiments.study.grid import Cell, StudySpec, record_study
+
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+"""Environment variables that cap a worker's BLAS/OpenMP threads (set to ``threads_per_worker``)."""
+
+
+@dataclass(frozen=True)
+class ExecutionOptions:
+    """Where and how wide a study runs (``study.workers``, ``study.threads_per_worker``, ``study.ray_address``).
+
+    Attributes:
+        workers: trials run at once (>= 1); None: every CPU Ray has (this machine's cores, or the cluster's)
+            divided by ``threads_per_worker``. Never more than the trials left.
+        threads_per_worker: CPU threads of each worker (torch, OpenMP, BLAS; >= 1): with the default 1, N workers
+            keep N cores busy without oversubscribing them.
+        ray_address: None: start a local Ray on this machine (``ray.init()``); ``"auto"`` or ``"host:port"``: join a
+            cluster started with ``ray start --head`` / ``ray start --address=...``. Every node needs this checkout
+            and its venv at the same path (the workers import dom and read models/ relative to it).
+    """
+
+    workers: int | None = None
+    threads_per_worker: int = 1
+    ray_address: str | None = None
+
+    def __post_init__(self):
+        for name in ("workers", "threads_per_worker"):
+            value = getattr(self, name)
+            if value is None and name == "workers":
+                continue
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"study.{name} must be an integer >= 1{' or null' if name == 'workers' else ''}, "
+                                 f"got {value!r}")
+
+    @classmethod
+    def from_mapping(cls, cfg: Mapping[str, Any]) -> ExecutionOptions:
+        """From the resolved ``study`` config node (its ``workers``, ``threads_per_worker``, ``ray_address``)."""
+        return cls(workers=cfg.get("workers"), threads_per_worker=cfg.get("threads_per_worker", 1),
+                   ray_address=cfg.get("ray_address"))
+
+
+@dataclass(frozen=True)
+class TrialJob:
+    """One trial of a study: trial ``index`` (seed ``seed``) of cell ``cell``, whose experiment is ``cfg``."""
+
+    cell: Cell
+    cfg: dict
+    run_dir: Path
+    index: int
+    seed: int
+
+    @property
+    def env_key(self) -> str:
+        """What makes the env: jobs with equal keys can share a worker's env."""
+        task = self.cfg["task"]
+        return json.dumps([task["env_id"], task["env_kwargs"], self.cfg["stage_switch"]], sort_keys=True)
+
+
+@dataclass(frozen=True)
+class StudyEvent:
+    """What the driver reports of a trial: ``"started"`` on a worker, ``"finished"`` (its result holds the
+    metrics, or a FEM failure's), ``"crashed"`` (an exception, or the worker died: ``error`` says which)."""
+
+    kind: Literal["started", "finished", "crashed"]
+    job: TrialJob
+    worker_pid: int
+    result: dict | None = None
+    error: str | None = None
+
+
+@dataclass
+class StudyRun:
+    """What a study run did.
+
+    Attributes:
+        study_dir: the study directory.
+        trials: trials in the grid; ``already_done``: found finished (resume) and kept; ``ran``: run now;
+        crashed: of those run now, how many crashed (worker deaths included); ``workers``: Ray workers used
+        (0 when nothing was left to run); ``wall_s``: wall time of the run, s (Ray's start included);
+        summaries: the summary of each cell completed in this run (cell name -> its ``summary.json``).
+    """
+
+    study_dir: Path
+    trials: int
+    already_done: int
+    ran: int = 0
+    crashed: int = 0
+    workers: int = 0
+    wall_s: float = 0.0
+    summaries: dict[str, dict] = field(default_factory=dict)
+
+
+class TrialWorker:
+    """A Ray actor's state: one env (remade only for another task) and the extractors it has made.
+
+    Args:
+        threads: CPU threads for torch (the BLAS/OpenMP ones are capped by the actor's environment variables).
+        cwd: the driver's working directory (relative paths in configs, e.g. models/, are read from it).
+    """
+
+    def __init__(self, threads: int, cwd: str):
+        import torch
+
+        os.chdir(cwd)
+        torch.set_num_threads(threads)
+        self.env, self.env_key = None, None
+        self.extractors: dict[str, Any] = {}
+
+    def pid(self) -> int:
+        """The worker's process id."""
+        return os.getpid()
+
+    def run(self, job: TrialJob) -> dict:
+        """Run one trial (:func:`~dom_experiments.runner.run_one_trial`, progress off); returns its metrics."""
+        import perception
+        from dom_experiments.runner import make_env, run_one_trial, trial_configs
+
+        if self.env_key != job.env_key:
+            if self.env is not None:
+                self.env.close()
+                self.env, self.env_key = None, None
+            self.env, self.env_key = make_env(job.cfg), job.env_key
+        key = json.dumps(job.cfg["perception"], sort_keys=True)
+        if key not in self.extractors:  # the driver's open_run checked it is trained, for this task
+            self.extractors[key] = perception.make(job.cfg["perception"])
+        config = trial_configs(job.cfg)[job.index]
+        return run_one_trial(job.cfg, job.run_dir, job.index, config, self.env, self.extractors[key],
+                             progress=False)
+
+
+def open_study(spec: StudySpec, study_dir: Path) -> tuple[list[TrialJob], dict[str, list[dict | None]]]:
+    """Compose every cell's experiment (failing before anything is written on a bad option), record the grid in
+    ``study_dir`` (or check a resumed one holds the same) and open each cell's run directory
+    (:func:`~dom_experiments.runner.open_run`: a cell holding another experiment is refused naming the keys).
+    Returns the trials left to run, cell by cell, and per cell the results found (None where a trial is left)."""
+    cells = spec.cells()
+    experiments = [spec.experiment(cell) for cell in cells]
+    record_study(spec, study_dir)
+    jobs, found = [], {}
+    for cell, cfg in zip(cells, experiments, strict=True):
+        run_dir = study_dir / cell.name
+        configs, _ = open_run(cfg, run_dir)
+        found[cell.name] = []
+        for index, config in enumerate(configs):
+            done = trial_dir(run_dir, index, config.seed) / "metrics.json"
+            if done.exists():
+                found[cell.name].append(json.loads(done.read_text()))
+            else:
+                found[cell.name].append(None)
+                jobs.append(TrialJob(cell=cell, cfg=cfg, run_dir=run_dir, index=index, seed=config.seed))
+    return jobs, found
+
+
+def run_study(spec: StudySpec, study_dir: Path, options: ExecutionOptions = ExecutionOptions(),
+              progress: bool = True, on_event: Callable[[StudyEvent], None] | None = None) -> StudyRun:
+    """Run every trial of ``spec`` not yet finished in ``study_dir`` on Ray workers; write each cell's summary
+    (``summary.json``, ``summary.md``, as ``tools/run.py`` does) once its trials are in.
+
+    ``progress``: the bar over all trials and a line per finished cell (:class:`StudyProgress`); ``on_event`` hears
+    of every trial started, finished or crashed (:class:`StudyEvent`). Uses the running Ray if there is one (then
+    leaves it running), else starts one (``options.ray_address``) and shuts it down at the end.
+    """
+    import ray
+
+    from dom_experiments.study.progress import StudyProgress
+
+    start = time.perf_counter()
+    jobs, found = open_study(spec, study_dir)
+    run = StudyRun(study_dir=study_dir, trials=sum(len(r) for r in found.values()),
+                   already_done=sum(r is not None for results in found.values() for r in results))
+    cfgs = {job.cell.name: job.cfg for job in jobs}
+    if not jobs:
+        run.wall_s = time.perf_counter() - start
+        return run
+    started_ray = not ray.is_initialized()
+    if started_ray:
+        _init_ray(options)
+    bar = StudyProgress(run.trials, run.already_done, disable=not progress)
+    try:
+        run.workers = _worker_count(options, len(jobs))
+        pool = _WorkerPool(options, run.workers)
+        queue = deque(jobs)
+        in_flight: dict[Any, tuple[Any, TrialJob]] = {}
+        while queue or in_flight:
+            for worker in pool.idle():
+                if not queue:
+                    break
+                job = _take(queue, pool.env_key(worker))
+                in_flight[pool.submit(worker, job)] = (worker, job)
+                _report(bar, on_event, StudyEvent("started", job, pool.pid(worker)))
+            ready, _ = ray.wait(list(in_flight), num_returns=1)
+            worker, job = in_flight.pop(ready[0])
+            event = _collect(ray, ready[0], worker, job, pool)
+            run.ran += 1
+            run.crashed += event.kind == "crashed"
+            found[job.cell.name][job.index] = event.result
+            _report(bar, on_event, event)
+            results = found[job.cell.name]
+            if all(r is not None for r in results):
+                summary = finish_run(cfgs[job.cell.name], job.run_dir, results)
+                run.summaries[job.cell.name] = summary
+                bar.cell(job.cell.name, summary)
+    finally:
+        bar.close()
+        if started_ray:
+            ray.shutdown()
+    run.wall_s = time.perf_counter() - start
+    return run
+
+
+def _init_ray(options: ExecutionOptions) -> None:
+    import ray
+
+    if options.ray_address is None:
+        cpus = (options.workers or max(1, (os.cpu_count() or 1) // options.threads_per_worker)) \
+            * options.threads_per_worker
+        ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=True)
+    else:
+        ray.init(address=options.ray_address, log_to_driver=True)
+
+
+def _worker_count(options: ExecutionOptions, jobs: int) -> int:
+    import ray
+
+    if options.workers is not None:
+        return min(options.workers, jobs)
+    cpus = int(ray.cluster_resources().get("CPU", 1))
+    return max(1, min(jobs, cpus // options.threads_per_worker))
+
+
+def _take(queue: deque[TrialJob], env_key: str | None) -> TrialJob:
+    """The next job for a worker holding ``env_key``'s env: the first of the same env, else the first."""
+    for i, job in enumerate(queue):
+        if job.env_key == env_key:
+            del queue[i]
+            return job
+    return queue.popleft()
+
+
+def _collect(ray, ref, worker, job: TrialJob, pool: _WorkerPool) -> StudyEvent:
+    """The event of a returned trial; a trial whose worker died, or whose call raised outside the runner's own
+    crash record, is recorded as crashed (``error.txt``), and a dead worker is replaced."""
+    pid = pool.pid(worker)
+    try:
+        result = ray.get(ref)
+    except ray.exceptions.RayActorError as err:
+        pool.replace(worker)
+        return _crash(job, pid, f"the worker (pid {pid}) died during this trial: {err}")
+    except ray.exceptions.RayTaskError as err:  # e.g. the env could not be made: the worker lives on
+        pool.done(worker, None)
+        return _crash(job, pid, str(err))
+    pool.done(worker, job)
+    kind = "crashed" if result.get("crashed") else "finished"
+    error = None
+    if kind == "crashed":
+        error = (trial_dir(job.run_dir, job.index, job.seed) / "error.txt").read_text()
+    return StudyEvent(kind, job, pid, result=result, error=error)
+
+
+def _crash(job: TrialJob, pid: int, error: str) -> StudyEvent:
+    trial = trial_dir(job.run_dir, job.index, job.seed)
+    trial.mkdir(exist_ok=True)
+    write_text(trial / "error.txt", error + "\n")
+    return StudyEvent("crashed", job, pid, result=crashed_result(job.seed), error=error)
+
+
+def _report(bar, on_event: Callable[[StudyEvent], None] | None, event: StudyEvent) -> None:
+    bar.event(event)
+    if on_event is not None:
+        on_event(event)
+
+
+class _WorkerPool:
+    """The Ray actors of a study, their process ids and the env each holds; a dead one is replaced."""
+
+    def __init__(self, options: ExecutionOptions, size: int):
+        import ray
+
+        threads = str(options.threads_per_worker)
+        self._actor = ray.remote(TrialWorker).options(
+            num_cpus=options.threads_per_worker, max_restarts=0,
+            runtime_env={"env_vars": {name: threads for name in THREAD_VARIABLES}})
+        self._args = (options.threads_per_worker, os.getcwd())
+        self._workers: dict[Any, dict] = {}
+        self._start(size)
+
+    def _start(self, count: int) -> None:
+        """Start ``count`` workers at once (their imports overlap) and wait until each is up."""
+        import ray
+
+        actors = [self._actor.remote(*self._args) for _ in range(count)]
+        for actor, pid in zip(actors, ray.get([actor.pid.remote() for actor in actors]), strict=True):
+            self._workers[actor] = {"pid": pid, "env_key": None, "busy": False}
+
+    def idle(self) -> list:
+        return [worker for worker, state in self._workers.items() if not state["busy"]]
+
+    def pid(self, worker) -> int:
+        return self._workers[worker]["pid"]
+
+    def env_key(self, worker) -> str | None:
+        return self._workers[worker]["env_key"]
+
+    def submit(self, worker, job: TrialJob):
+        self._workers[worker]["busy"] = True
+        return worker.run.remote(job)
+
+    def done(self, worker, job: TrialJob | None) -> None:
+        """``worker`` is free again, holding ``job``'s env (None: unknown, after a call that raised)."""
+        self._workers[worker].update(busy=False, env_key=None if job is None else job.env_key)
+
+    def replace(self, worker) -> None:
+        del self._workers[worker]
+        self._start(1)

@@ -1,0 +1,181 @@
+"""Studies: the grid, a tiny study end to end on a local Ray (2 workers) with a worker killed mid-study and a
+resume, its table against the cells' own metrics, the same logs as the runner's, a changed grid refused."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import ray
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from dom_experiments import run_experiment
+from dom_experiments.config import CONFIG_DIR, compose_experiment, register_resolvers
+from dom_experiments.study import ExecutionOptions, StudySpec, check_same_study, run_study, table_rows, write_tables
+from dom_experiments.study.execution import THREAD_VARIABLES
+from dom_experiments.study.grid import record_study
+
+ROOT = Path(__file__).resolve().parents[1]
+register_resolvers()
+
+
+def study_spec(*overrides: str) -> StudySpec:
+    """A study of configs/study/ as tools/study.py composes it."""
+    with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose("study", overrides=list(overrides))
+    return StudySpec.from_mapping(OmegaConf.to_container(cfg.study, resolve=True))
+
+
+def test_the_grid_is_the_product_of_the_axes_first_axis_slowest():
+    spec = StudySpec(name="g", axes=(("task", ("slit_open", "square_grab")), ("controller", ("ppc", "gmlc")),
+                                     ("perception.noise_mm", ("0", "2.8"))), seeds=3)
+    cells = spec.cells()
+    names = [c.name for c in cells[:3]]
+    assert names == ["slit_open_ppc_perception.noise_mm-0", "slit_open_ppc_perception.noise_mm-2.8",
+                     "slit_open_gmlc_perception.noise_mm-0"]
+    assert len(cells) == 8 and cells[-1].overrides == ["task=square_grab", "controller=gmlc", "perception.noise_mm=2.8"]
+    table3 = study_spec("study=table3_oracle")
+    assert len(table3.cells()) == 9 and table3.seeds == 20
+    cfg = table3.experiment(table3.cells()[-1])  # what tools/run.py composes for the same overrides
+    expected = compose_experiment(["task=letter_shape", "controller=gdoom", "perception=oracle", "seed=0", "trials=20"])
+    expected.pop("resume")
+    assert cfg == expected
+    assert cfg["task"]["name"] == "letter_shape" and cfg["controller"]["name"] == "gdoom" and cfg["trials"] == 20
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    (dict(seeds=0), "study.seeds must be an integer >= 1"),
+    (dict(overrides=("controller=ppc",)), "study.overrides sets \\['controller'\\]"),
+    (dict(overrides=("trials=3",)), "what the study sets itself"),
+    (dict(axes=(("controller", ("ppc", "ppc")),)), "repeats a value"),
+    (dict(name="a b"), "study.name must be"),
+])
+def test_a_bad_study_is_refused_naming_the_key(change, message):
+    good = dict(name="s", axes=(("controller", ("ppc",)),), seeds=2)
+    with pytest.raises(ValueError, match=message):
+        StudySpec(**{**good, **change})
+
+
+def test_a_changed_grid_is_refused_naming_the_difference(tmp_path):
+    spec = study_spec("study=tiny")
+    record_study(spec, tmp_path)
+    recorded = (tmp_path / "study.yaml").read_bytes()
+    check_same_study(spec, tmp_path)
+    with pytest.raises(ValueError, match=r"axes.controller: \['hold', 'pinv_p'\] -> \['hold'\]; seeds: 2 -> 3"):
+        check_same_study(study_spec("study=tiny", "study.axes.controller=[hold]", "study.seeds=3"), tmp_path)
+    with pytest.raises(FileNotFoundError, match="not a study directory"):
+        check_same_study(spec, tmp_path / "nope")
+    result = subprocess.run([sys.executable, str(ROOT / "tools" / "study.py"), "study=tiny", "study.seeds=3",
+                             f"resume={tmp_path}"], capture_output=True, text=True, cwd=ROOT)
+    assert result.returncode != 0 and "seeds: 2 -> 3" in result.stderr
+    assert (tmp_path / "study.yaml").read_bytes() == recorded and sorted(p.name for p in tmp_path.iterdir()) == [
+        "study.yaml"], "a refused resume writes nothing"
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield
+    ray.shutdown()
+
+
+@pytest.fixture(scope="module")
+def killed_and_resumed(local_ray, tmp_path_factory):
+    """The tiny study (2 cells x 2 seeds) on 2 workers, the worker of its last trial killed as it starts; then
+    resumed. Returns the spec, the study directory, both runs and the finished metrics' mtimes before the resume."""
+    spec, study_dir = study_spec("study=tiny"), tmp_path_factory.mktemp("study")
+    killed = []
+
+    def kill_last(event):
+        if event.kind == "started" and event.job.cell.name.endswith("pinv_p_oracle") and event.job.seed == 1:
+            os.kill(event.worker_pid, signal.SIGKILL)
+            killed.append(event.worker_pid)
+
+    first = run_study(spec, study_dir, ExecutionOptions(workers=2), progress=False, on_event=kill_last)
+    assert killed, "the last trial started"
+    stamps = {p: p.stat().st_mtime_ns for p in study_dir.glob("*/trial_*/metrics.json")}
+    second = run_study(spec, study_dir, ExecutionOptions(workers=2), progress=False)
+    return spec, study_dir, first, second, stamps
+
+
+def test_a_killed_worker_is_a_recorded_crash_the_others_go_on_and_a_resume_runs_the_rest(killed_and_resumed):
+    spec, study_dir, first, second, stamps = killed_and_resumed
+    assert (first.trials, first.ran, first.crashed, first.workers) == (4, 4, 1, 2)
+    assert len(stamps) == 3, "the other three trials finished"
+    summary = first.summaries["slit_open_pinv_p_oracle"]
+    assert summary["crashed"] == 1 and summary["trials"][1]["outcome"] == "crashed"
+    assert (second.already_done, second.ran, second.crashed) == (3, 1, 0)
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps, "finished trials are kept, not rerun"
+    trial = study_dir / "slit_open_pinv_p_oracle" / "trial_001_seed1"
+    assert (trial / "metrics.json").exists() and not (trial / "error.txt").exists()
+    for cell in spec.cells():  # each cell's directory is a run directory, as tools/run.py writes them
+        run_dir = study_dir / cell.name
+        assert {"experiment.yaml", "summary.json", "summary.md"} <= {p.name for p in run_dir.iterdir()}
+        assert json.loads((run_dir / "summary.json").read_text())["crashed"] == 0
+
+
+def test_the_table_is_the_cells_own_metrics(killed_and_resumed):
+    spec, study_dir, *_ = killed_and_resumed
+    rows, paths = write_tables(study_dir)
+    assert [r.method for r in rows] == ["hold", "pinv_p"] and all(r.task == "slit_open" for r in rows)
+    for row in rows:
+        metrics = [json.loads(p.read_text()) for p in sorted((study_dir / row.cell).glob("trial_*/metrics.json"))]
+        assert (row.ran, row.crashed, row.pending) == (2, 0, 0)
+        for stat, key in ((row.error_cm, "steady_state_error_cm"), (row.true_error_cm, "true_steady_state_error_cm")):
+            values = [m[key] for m in metrics]
+            assert (stat.mean, stat.std, stat.n) == pytest.approx((np.mean(values), np.std(values), 2))
+        assert row.successes == sum(m["success"] for m in metrics)
+        assert row.perceived_successes == sum(m["perceived_success"] for m in metrics)
+        summary = json.loads((study_dir / row.cell / "summary.json").read_text())["summary"]
+        assert row.error_cm.mean == summary["steady_state_error_cm"]["mean"]
+    table = paths[0].read_text()
+    assert "| A (slit_open) | pinv_p |" in table and "paper: error (cm)" in table
+    assert paths[1].read_text().splitlines()[0].startswith("cell,task,method")
+    assert json.loads(paths[2].read_text())["rows"][0]["cell"] == "slit_open_hold_oracle"
+    assert paths[3].stat().st_size > 10_000
+    again = table_rows(spec, study_dir)  # NaN (no convergence) != NaN: compare the rows' text
+    assert repr(again) == repr(rows), "aggregating again gives the same"
+
+
+def assert_same_logs(study_trials: Path, run_trials: Path, seeds: int, atol: float = 0.0) -> None:
+    """Every column of every trial's log.npz alike: equal, or within ``atol`` for the float columns."""
+    for seed in range(seeds):
+        name = f"trial_{seed:03d}_seed{seed}"
+        ours, theirs = np.load(study_trials / name / "log.npz"), np.load(run_trials / name / "log.npz")
+        assert sorted(ours.files) == sorted(theirs.files)
+        for key in ours.files:
+            if atol and ours[key].dtype.kind == "f":
+                np.testing.assert_allclose(ours[key], theirs[key], rtol=0, atol=atol, err_msg=f"{name}: {key}")
+            else:
+                np.testing.assert_array_equal(ours[key], theirs[key], err_msg=f"{name}: {key}")
+
+
+def test_the_study_trial_gives_the_logs_of_the_runner_for_the_same_seed(killed_and_resumed, tmp_path):
+    """The study's trials (on workers that ran other cells' trials before) against the runner's
+    (``run_experiment``, what tools/run.py calls) for the same overrides, one trial after another in one env. This
+    process runs BLAS on more threads than the study's workers (1), which changes the last bits of the controller's
+    linear algebra (1e-14 rad/s): the slow test below runs tools/run.py with the workers' threads, bit for bit."""
+    spec, study_dir, *_ = killed_and_resumed
+    cell = spec.cells()[1]  # pinv_p: calibrates, so the env's random motions count too
+    cfg = compose_experiment([*spec.overrides, *cell.overrides, "seed=0", f"trials={spec.seeds}"])
+    cfg.pop("resume")
+    run_experiment(cfg, tmp_path, progress=False)
+    assert (tmp_path / "experiment.yaml").read_text() == (study_dir / cell.name / "experiment.yaml").read_text()
+    assert_same_logs(study_dir / cell.name, tmp_path, spec.seeds, atol=1e-9)
+
+
+@pytest.mark.slow
+def test_tools_run_with_the_workers_threads_gives_the_study_logs_bit_for_bit(killed_and_resumed, tmp_path):
+    spec, study_dir, *_ = killed_and_resumed
+    cell = spec.cells()[1]
+    threads = {name: "1" for name in THREAD_VARIABLES}
+    result = subprocess.run([sys.executable, str(ROOT / "tools" / "run.py"), *spec.overrides, *cell.overrides,
+                             "seed=0", f"trials={spec.seeds}", f"hydra.run.dir={tmp_path}"],
+                            capture_output=True, text=True, cwd=ROOT, env={**os.environ, **threads})
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert_same_logs(study_dir / cell.name, tmp_path, spec.seeds)

@@ -1,0 +1,85 @@
+"""Run a study, a grid of experiments over seeds, as Ray tasks (Hydra): ``python tools/study.py study=<name>``.
+
+``configs/study/<name>.yaml`` names the grid (tasks x controllers x perceptions x any other override lists, and
+the seeds); ``study.workers``, ``study.threads_per_worker`` and ``study.ray_address`` (``auto`` joins a cluster
+started with ``ray start``) say where it runs. Each study gets a new directory under runs/studies/ holding one run
+directory per cell, as ``tools/run.py`` writes them, then ``table.md``, ``table.csv``, ``table.json`` and
+``table.png`` (the paper's Table III beside). ``resume=<study dir>`` keeps every finished trial and runs the rest;
+a resume with another grid is refused naming the keys, before anything is written.
+
+``python tools/study.py aggregate=<study dir> [aggregate=<study dir> ...]`` runs nothing: it rewrites the table
+and figure of finished (or partly finished) studies from their cells' files and prints the tables.
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+
+import hydra
+from hydra import compose, initialize_config_dir
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from dom_experiments.config import CONFIG_DIR, register_resolvers
+from dom_experiments.study import ExecutionOptions, StudySpec, check_same_study, run_study, write_tables
+from dom_experiments.study.grid import STUDY_FILE
+
+STUDY = "study"
+register_resolvers()
+
+
+@hydra.main(config_path=str(CONFIG_DIR), config_name=STUDY, version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    study_dir = Path(HydraConfig.get().runtime.output_dir)
+    config = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
+    resume = config.pop("resume")
+    print(OmegaConf.to_yaml(cfg.study, resolve=True))
+    try:
+        spec, options = StudySpec.from_mapping(config["study"]), ExecutionOptions.from_mapping(config["study"])
+        run = run_study(spec, study_dir, options)
+    except BaseException:
+        if not resume and not (study_dir / STUDY_FILE).exists():
+            shutil.rmtree(study_dir, ignore_errors=True)  # nothing of the study was written: leave no directory
+        raise
+    _, paths = write_tables(study_dir)
+    print(paths[0].read_text())
+    print(f"{run.trials} trials: {run.already_done} kept, {run.ran} run now ({run.crashed} crashed) on "
+          f"{run.workers} workers in {run.wall_s:.0f} s")
+    print("tables and figure: " + ", ".join(str(p) for p in paths))
+    print(f"study directory: {study_dir}")
+
+
+def refuse_bad_resume(overrides: list[str]) -> None:
+    """Exit with a message, before Hydra writes into the directory, if ``resume=`` names no study directory or one
+    holding another grid."""
+    with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(STUDY, overrides=[o for o in overrides if not o.startswith(("hydra.", "-"))])
+    config = OmegaConf.to_container(cfg, resolve=True)
+    try:
+        check_same_study(StudySpec.from_mapping(config["study"]), Path(config["resume"]))
+    except (FileNotFoundError, ValueError) as err:
+        sys.exit(f"tools/study.py: {err}")
+
+
+def aggregate(study_dirs: list[Path]) -> None:
+    """Rewrite the tables and figure of each study directory from its cells' files; print the tables."""
+    for study_dir in study_dirs:
+        try:
+            _, paths = write_tables(study_dir)
+        except FileNotFoundError as err:
+            sys.exit(f"tools/study.py: {err}")
+        print(f"{study_dir}\n{paths[0].read_text()}")
+
+
+if __name__ == "__main__":
+    arguments = sys.argv[1:]
+    if any(arg.startswith("aggregate=") for arg in arguments):
+        if not all(arg.startswith("aggregate=") for arg in arguments):
+            sys.exit("tools/study.py: aggregate=<study dir> runs nothing and takes no other arguments")
+        aggregate([Path(arg.partition("=")[2]) for arg in arguments])
+    else:
+        if any(arg.startswith("resume=") for arg in arguments):
+            refuse_bad_resume(arguments)
+        main()
