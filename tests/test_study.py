@@ -106,6 +106,7 @@ def killed_and_resumed(local_ray, tmp_path_factory):
 def test_a_killed_worker_is_a_recorded_crash_the_others_go_on_and_a_resume_runs_the_rest(killed_and_resumed):
     spec, study_dir, first, second, stamps = killed_and_resumed
     assert (first.trials, first.ran, first.crashed, first.workers) == (4, 4, 1, 2)
+    assert len(first.trial_wall_s) == 4 and all(t > 0 for t in first.trial_wall_s)
     assert len(stamps) == 3, "the other three trials finished"
     summary = first.summaries["slit_open_pinv_p_oracle"]
     assert summary["crashed"] == 1 and summary["trials"][1]["outcome"] == "crashed"

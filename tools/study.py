@@ -46,7 +46,7 @@ def main(cfg: DictConfig) -> None:
     _, paths = write_tables(study_dir)
     print(paths[0].read_text())
     print(f"{run.trials} trials: {run.already_done} kept, {run.ran} run now ({run.crashed} crashed) on "
-          f"{run.workers} workers in {run.wall_s:.0f} s")
+          f"{run.workers} workers in {run.wall_s:.1f} s; the trials took {sum(run.trial_wall_s):.1f} s in all")
     print("tables and figure: " + ", ".join(str(p) for p in paths))
     print(f"study directory: {study_dir}")
 

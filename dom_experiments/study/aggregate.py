@@ -144,8 +144,10 @@ def markdown_table(spec: StudySpec, rows: list[TableRow]) -> str:
     head = ("| task | method | steady-state error (cm) | true error (cm) | convergence (s) | success | "
             "success, paper protocol | violations / trial | FEM failed | crashed | pending "
             "| paper: error (cm) | paper: time (s) | paper: success |")
-    lines = [f"Study {spec.name}: {len(rows)} cells x {spec.seeds} seeds (from {spec.seed}); overrides: "
-             f"{' '.join(spec.overrides) or 'none'}", "", head, "|" + " --- |" * 14]
+    same = "".join(f"; {key}={values[0]}" for key, values in spec.axes
+                   if len(values) == 1 and key not in ("task", "controller"))
+    lines = [f"Study {spec.name}: {len(rows)} cells x {spec.seeds} seeds (from {spec.seed}){same}; "
+             f"overrides: {' '.join(spec.overrides) or 'none'}", "", head, "|" + " --- |" * 14]
     for r in rows:
         p = r.paper
         paper = ("| - | - | - |" if p is None else

@@ -104,6 +104,8 @@ class StudyRun:
         crashed: of those run now, how many crashed (worker deaths included); ``workers``: Ray workers used
         (0 when nothing was left to run); ``wall_s``: wall time of the run, s (Ray's start included);
         summaries: the summary of each cell completed in this run (cell name -> its ``summary.json``).
+        trial_wall_s: wall time of each trial run now, s, from its hand-over to a worker to its result (an env
+            made for it included).
     """
 
     study_dir: Path
@@ -114,6 +116,7 @@ class StudyRun:
     workers: int = 0
     wall_s: float = 0.0
     summaries: dict[str, dict] = field(default_factory=dict)
+    trial_wall_s: list[float] = field(default_factory=list)
 
 
 class TrialWorker:
@@ -206,17 +209,18 @@ def run_study(spec: StudySpec, study_dir: Path, options: ExecutionOptions = Exec
         run.workers = _worker_count(options, len(jobs))
         pool = _WorkerPool(options, run.workers)
         queue = deque(jobs)
-        in_flight: dict[Any, tuple[Any, TrialJob]] = {}
+        in_flight: dict[Any, tuple[Any, TrialJob, float]] = {}
         while queue or in_flight:
             for worker in pool.idle():
                 if not queue:
                     break
                 job = _take(queue, pool.env_key(worker))
-                in_flight[pool.submit(worker, job)] = (worker, job)
+                in_flight[pool.submit(worker, job)] = (worker, job, time.perf_counter())
                 _report(bar, on_event, StudyEvent("started", job, pool.pid(worker)))
             ready, _ = ray.wait(list(in_flight), num_returns=1)
-            worker, job = in_flight.pop(ready[0])
+            worker, job, handed_over = in_flight.pop(ready[0])
             event = _collect(ray, ready[0], worker, job, pool)
+            run.trial_wall_s.append(time.perf_counter() - handed_over)
             run.ran += 1
             run.crashed += event.kind == "crashed"
             found[job.cell.name][job.index] = event.result
