@@ -49,10 +49,19 @@ class FeatureReader:
     def keypoints(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
         """All keypoints ``(K, 3)`` m of the current observation."""
         if self.extractor.input_key == "material_points":
-            return self.extractor(info["material_points"][0].numpy())
+            return self.reading(None, info["material_points"][0].numpy())
+        return self.reading(self._camera_cloud(obs), None)
+
+    def reading(self, cloud: np.ndarray | None, material_points: np.ndarray | None,
+                resamples: int | None = None) -> np.ndarray:
+        """All keypoints ``(K, 3)`` m of a recorded frame: its camera cloud ``(M, 3)`` m or, for an extractor of
+        material points, those ``(P, 3)`` m (only the one the extractor reads is needed); ``resamples`` as in
+        :meth:`cloud_keypoints`."""
+        if self.extractor.input_key == "material_points":
+            return self.extractor(material_points)
         if self.extractor.input_key != "point_cloud":
             raise ValueError(f"unknown extractor input_key {self.extractor.input_key!r}")
-        return self.cloud_keypoints(self._camera_cloud(obs))
+        return self.cloud_keypoints(cloud, resamples)
 
     def _camera_cloud(self, obs: Any) -> np.ndarray:
         cloud = self.task.sponge_cloud(obs)
@@ -71,10 +80,17 @@ class FeatureReader:
     def select_roi(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
         """Choose the ROI keypoints from a start observation; returns their indices ``(n,)``. A tracking
         extractor's sequence starts here (:meth:`~perception.KeypointExtractor.start_sequence`)."""
+        cloud = self._camera_cloud(obs) if self.extractor.input_key == "point_cloud" else None
+        return self.select_roi_of(cloud, info["material_points"][0].numpy(), info["features"][0].numpy())
+
+    def select_roi_of(self, cloud: np.ndarray | None, material_points: np.ndarray | None,
+                      roi_material: np.ndarray) -> np.ndarray:
+        """:meth:`select_roi` for a recorded start frame (see :meth:`reading`) and its ROI material points
+        ``(3n,)`` m."""
         if self.extractor.input_key == "point_cloud":
-            self.extractor.start_sequence(prepare_cloud(self._camera_cloud(obs), self.num_points))
-        keypoints = self.keypoints(obs, info)
-        roi_points = info["features"][0].numpy().reshape(-1, 3)
+            self.extractor.start_sequence(prepare_cloud(cloud, self.num_points))
+        keypoints = self.reading(cloud, material_points)
+        roi_points = np.asarray(roi_material).reshape(-1, 3)
         if len(keypoints) < len(roi_points):
             raise ValueError(f"{len(keypoints)} keypoints cannot cover {len(roi_points)} ROI points")
         cost = np.linalg.norm(roi_points[:, None] - keypoints[None], axis=-1)
@@ -83,7 +99,7 @@ class FeatureReader:
 
     def features(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
         """Current features ``p`` ``(3n,)`` m."""
-        return self._roi(self.keypoints(obs, info))
+        return self.roi_features(self.keypoints(obs, info))
 
     def target_features(self, info: Mapping[str, Any], stage: int) -> np.ndarray:
         """Target features ``p*`` ``(3n,)`` m of ``stage``, extracted from the reset info's target data (for the
@@ -94,10 +110,12 @@ class FeatureReader:
             raise ValueError(f"the reset info has no {key!r}: {type(self.extractor).__name__} needs it "
                              "(target clouds need a rendering env with obs_mode='pointcloud')")
         if oracle:  # the recorded points, not a reading: the oracle's noise_mm is jitter of the scene in view
-            return self._roi(np.asarray(info[key][0][stage].numpy(), dtype=np.float32))
-        return self._roi(self.cloud_keypoints(np.asarray(info[key][stage], dtype=np.float32), self.target_resamples))
+            return self.roi_features(np.asarray(info[key][0][stage].numpy(), dtype=np.float32))
+        cloud = np.asarray(info[key][stage], dtype=np.float32)
+        return self.roi_features(self.cloud_keypoints(cloud, self.target_resamples))
 
-    def _roi(self, keypoints: np.ndarray) -> np.ndarray:
+    def roi_features(self, keypoints: np.ndarray) -> np.ndarray:
+        """The features ``(3n,)`` m of all keypoints ``(K, 3)`` m: the ROI ones, flattened."""
         if self.roi is None:
             raise RuntimeError("select_roi() must run at the episode start first")
         return keypoints[self.roi].reshape(-1).astype(np.float64)

@@ -13,8 +13,13 @@ import numpy as np
 
 def write_text(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` atomically."""
+    write_bytes(path, text.encode())
+
+
+def write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically."""
     temporary = path.with_name(f".{path.name}.tmp")
-    temporary.write_text(text)
+    temporary.write_bytes(data)
     temporary.replace(path)
 
 
