@@ -118,6 +118,10 @@ def test_a_killed_worker_is_a_recorded_crash_the_others_go_on_and_a_resume_runs_
         run_dir = study_dir / cell.name
         assert {"experiment.yaml", "summary.json", "summary.md"} <= {p.name for p in run_dir.iterdir()}
         assert json.loads((run_dir / "summary.json").read_text())["crashed"] == 0
+    (study_dir / spec.cells()[0].name / "summary.json").unlink()  # as if the driver had stopped before writing it
+    third = run_study(spec, study_dir, ExecutionOptions(workers=2), progress=False)
+    assert (third.ran, third.workers, list(third.summaries)) == (0, 0, [spec.cells()[0].name])
+    assert (study_dir / spec.cells()[0].name / "summary.json").exists()
 
 
 def test_the_table_is_the_cells_own_metrics(killed_and_resumed):

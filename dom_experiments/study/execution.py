@@ -157,11 +157,13 @@ class TrialWorker:
                              progress=False)
 
 
-def open_study(spec: StudySpec, study_dir: Path) -> tuple[list[TrialJob], dict[str, list[dict | None]]]:
+def open_study(spec: StudySpec, study_dir: Path
+               ) -> tuple[list[TrialJob], dict[str, list[dict | None]], dict[str, dict]]:
     """Compose every cell's experiment (failing before anything is written on a bad option), record the grid in
     ``study_dir`` (or check a resumed one holds the same) and open each cell's run directory
     (:func:`~dom_experiments.runner.open_run`: a cell holding another experiment is refused naming the keys).
-    Returns the trials left to run, cell by cell, and per cell the results found (None where a trial is left)."""
+    Returns the trials left to run, cell by cell, per cell the results found (None where a trial is left), and
+    each cell's experiment config (by cell name)."""
     cells = spec.cells()
     experiments = [spec.experiment(cell) for cell in cells]
     record_study(spec, study_dir)
@@ -177,7 +179,7 @@ def open_study(spec: StudySpec, study_dir: Path) -> tuple[list[TrialJob], dict[s
             else:
                 found[cell.name].append(None)
                 jobs.append(TrialJob(cell=cell, cfg=cfg, run_dir=run_dir, index=index, seed=config.seed))
-    return jobs, found
+    return jobs, found, {cell.name: cfg for cell, cfg in zip(cells, experiments, strict=True)}
 
 
 def run_study(spec: StudySpec, study_dir: Path, options: ExecutionOptions = ExecutionOptions(),
@@ -194,10 +196,12 @@ def run_study(spec: StudySpec, study_dir: Path, options: ExecutionOptions = Exec
     from dom_experiments.study.progress import StudyProgress
 
     start = time.perf_counter()
-    jobs, found = open_study(spec, study_dir)
+    jobs, found, cfgs = open_study(spec, study_dir)
     run = StudyRun(study_dir=study_dir, trials=sum(len(r) for r in found.values()),
                    already_done=sum(r is not None for results in found.values() for r in results))
-    cfgs = {job.cell.name: job.cfg for job in jobs}
+    for name, results in found.items():  # finished before its summary was written (the driver stopped there)
+        if all(r is not None for r in results) and not (study_dir / name / "summary.json").exists():
+            run.summaries[name] = finish_run(cfgs[name], study_dir / name, results)
     if not jobs:
         run.wall_s = time.perf_counter() - start
         return run
