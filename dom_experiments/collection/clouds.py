@@ -1,9 +1,12 @@
 """Camera clouds to fixed-size network inputs: voxel thinning, radius outlier removal, farthest points.
 
 The paper filters outliers and farthest-point samples every cloud to 2048 points. The camera gives ~30k sponge
-points (about one per 0.9 mm); farthest-point sampling all of them costs ~2 s per cloud on one CPU core, so the
-cloud is first thinned to one point per ``voxel`` cube (the first camera point in each; with 1.5 mm voxels,
-well below the ~4 mm spacing of 2048 points on the sponge, 3-6x fewer points). The outlier filter uses
+points (about one per 0.9 mm); farthest-point sampling all of them with the plain loop cost ~2 s per cloud on one
+CPU core, so the cloud is first thinned to one point per ``voxel`` cube (the first camera point in each; with
+1.5 mm voxels, well below the ~4 mm spacing of 2048 points on the sponge, 3-6x fewer points). The training data
+were prepared so, and every step here gives the same points as the plain algorithms (``tests/test_cloud_speed.py``):
+:func:`prepare_cloud` costs ~18 ms of one core for a Task A camera cloud (voxel key ~3, outliers ~6, farthest
+points ~9), 114 ms before the faster paths. The outlier filter uses
 the cloud alone (no ground truth), so the same function serves at run time: radius outlier removal drops a
 point with fewer than ``min_neighbours`` other points within ``radius`` m (isolated returns, e.g. depth noise or
 flying pixels at the silhouette). The statistical filter (mean kNN distance beyond mean + k std) was rejected:
@@ -37,7 +40,7 @@ def resampled_clouds(cloud: np.ndarray, num_points: int, count: int, rng: np.ran
     For averaging a network's output over the choice of points: which ~2048 of the ~9000 cleaned points a
     network sees moves learned keypoints by ~2 mm. The subsets keep the even coverage of farthest-point
     sampling that the training clouds have (random subsets would not, and shift the keypoints); they cost
-    ~90 ms each here (one batch).
+    ~8 ms each here (one batch).
     """
     if count < 1:
         raise ValueError(f"count must be >= 1, got {count}")
@@ -60,22 +63,56 @@ def clean_cloud(cloud: np.ndarray, num_points: int, voxel: float = 0.0015, radiu
 
 
 def voxel_thin(cloud: np.ndarray, voxel: float) -> np.ndarray:
-    """The first point of ``cloud (M, 3)`` in each occupied cube of side ``voxel`` m, in cloud order."""
+    """The first point of ``cloud (M, 3)`` in each occupied cube of side ``voxel`` m, in cloud order.
+
+    Each cube's three integer coordinates are numbered as one int64 (so ``np.unique`` sorts numbers, not rows);
+    ``ValueError`` if the cloud spans more cubes than an int64 numbers."""
     cloud = _check_cloud(cloud)
     if not voxel > 0:
         raise ValueError(f"voxel must be > 0 m, got {voxel}")
-    _, first = np.unique(np.floor(cloud / voxel).astype(np.int64), axis=0, return_index=True)
+    if len(cloud) == 0:
+        return cloud
+    cells = np.floor(cloud / voxel).astype(np.int64)
+    cells -= cells.min(axis=0)
+    shape = cells.max(axis=0) + 1
+    if np.prod(shape.astype(np.float64)) >= 2.0**63:
+        raise ValueError(f"voxel {voxel} m is too small for this cloud: {shape.tolist()} cubes per axis")
+    _, first = np.unique(np.ravel_multi_index(tuple(cells.T), tuple(shape)), return_index=True)
     return cloud[np.sort(first)]
 
 
 def inlier_mask(cloud: np.ndarray, radius: float = 0.005, min_neighbours: int = 4) -> np.ndarray:
     """Boolean mask ``(M,)`` of the points of ``cloud (M, 3)`` with at least ``min_neighbours`` other points
-    within ``radius`` m."""
+    within ``radius`` m.
+
+    Most points of a camera cloud have that many among their :data:`ORDER_REACH` neighbours on either side in
+    cloud order (along the camera's rows): those are inliers at once (counted with a 1e-9 margin on the squared
+    radius, so rounding cannot make one that the kd-tree would not count); the kd-tree counts the neighbours of
+    the others only. The mask is the one of counting every point's neighbours with the kd-tree."""
     cloud = _check_cloud(cloud)
     if not radius > 0 or min_neighbours < 1:
         raise ValueError(f"need radius > 0 m and min_neighbours >= 1; got {radius}, {min_neighbours}")
-    counts = cKDTree(cloud).query_ball_point(cloud, radius, return_length=True) - 1  # minus the point itself
-    return counts >= min_neighbours
+    inliers = _close_in_order(cloud, radius * radius * (1 - 1e-9)) >= min_neighbours
+    doubtful = np.flatnonzero(~inliers)
+    counts = cKDTree(cloud).query_ball_point(cloud[doubtful], radius, return_length=True) - 1  # minus the point
+    inliers[doubtful] = counts >= min_neighbours
+    return inliers
+
+
+ORDER_REACH = 4
+"""Neighbours in cloud order on either side that :func:`inlier_mask` checks before its kd-tree."""
+
+
+def _close_in_order(cloud: np.ndarray, square_radius: float) -> np.ndarray:
+    """Per point of ``cloud (M, 3)``, how many of its :data:`ORDER_REACH` neighbours on either side in cloud order
+    lie within ``sqrt(square_radius)`` (float64 distances): ``(M,)`` int."""
+    points = cloud.astype(np.float64)
+    counts = np.zeros(len(points), dtype=np.int64)
+    for offset in range(1, ORDER_REACH + 1):
+        close = ((points[offset:] - points[:-offset]) ** 2).sum(axis=1) <= square_radius
+        counts[offset:] += close
+        counts[:-offset] += close
+    return counts
 
 
 def _check_cloud(cloud: np.ndarray) -> np.ndarray:

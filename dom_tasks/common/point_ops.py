@@ -13,7 +13,8 @@ All functions take batched point sets ``(B, N, 3)`` (any consistent unit) and wo
 
 Farthest-point sampling and the nearest-neighbour search run on CUDA as torch operations and on the CPU as
 compiled Warp kernels (:mod:`dom_tasks.common.point_kernels`: a loop of torch calls costs ~50 us of overhead per
-chosen point, and a dense distance matrix plus ``topk`` dominated the encoders' CPU time). Warp is imported
+chosen point, and a dense distance matrix plus ``topk`` dominated the encoders' CPU time; the CPU farthest-point
+kernel skips blocks of points that a chosen point cannot change, with the same result). Warp is imported
 when a CPU search first runs, so CUDA-only perception (training on a GPU machine) does not need it.
 """
 
