@@ -81,12 +81,17 @@ def compose_experiment(overrides: Sequence[str]) -> dict:
     ``configs/`` (``tools/study.py``) it composes through that app's Hydra, which cannot be initialised twice."""
     register_resolvers()
     kept = [o for o in overrides if not o.startswith(("-", "hydra.", "hydra/", "+hydra", "~hydra"))]
+    return OmegaConf.to_container(_compose(kept), resolve=True)
+
+
+def _compose(overrides: Sequence[str]) -> DictConfig:
+    """The experiment config for ``overrides``: through the running Hydra app's (its config path must be dom's
+    ``configs/``: ``tools/study.py``, ``tools/train_perception.py``), which cannot be initialised twice, or a
+    Hydra of its own."""
     if GlobalHydra.instance().is_initialized():
-        cfg = compose(EXPERIMENT, overrides=kept)
-    else:
-        with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
-            cfg = compose(EXPERIMENT, overrides=kept)
-    return OmegaConf.to_container(cfg, resolve=True)
+        return compose(EXPERIMENT, overrides=list(overrides))
+    with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
+        return compose(EXPERIMENT, overrides=list(overrides))
 
 
 def group_config(group: str, option: str, overrides: Sequence[str] = ()) -> dict:
@@ -95,9 +100,7 @@ def group_config(group: str, option: str, overrides: Sequence[str] = ()) -> dict
     be one an installed package adds (:func:`available_options`)."""
     if option not in available_options(group):
         raise ValueError(f"no {group} config {option!r}; choose from {available_options(group)}")
-    with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
-        cfg = compose(EXPERIMENT, overrides=[f"{group}={option}", *overrides])
-    return OmegaConf.to_container(cfg[group], resolve=True)
+    return OmegaConf.to_container(_compose([f"{group}={option}", *overrides])[group], resolve=True)
 
 
 def task_name(env_id: str) -> str:

@@ -40,3 +40,17 @@ def test_trains_saves_and_resumes(boxes, tmp_path):
     assert extractor.plugin_name == "keygrid" and extractor.dataset_hash == file_hash(path)
     assert extractor(dataset.clouds).shape == (4, 4, 3) and np.isfinite(extractor(dataset.clouds)).all()
     assert (run_dir / "log.csv").read_text().count("\n") == 4  # header and steps 1-3
+
+
+def test_a_collected_dataset_records_its_task_and_trains_with_the_consistency_term(boxes, tmp_path):
+    """A dataset from tools/collect.py names its env; the checkpoint records the task (composed inside the tool's
+    own Hydra app), and its subsets feed train.consistency_weight."""
+    clouds = boxes(4, points=48)
+    dataset = CloudDataset(clouds=clouds, material_points=boxes(4, points=10), subsets=clouds[:, None, ::-1],
+                           config={"generating_config": {"env_id": "DOM-SquareGrab-v1"}})
+    path = dataset.save(tmp_path / "data")
+    out = run_tool(f"dataset={path}", "train.steps=2", "train.consistency_weight=1.0",
+                   f"hydra.run.dir={tmp_path / 'run'}")
+    assert "of task square_grab" in out
+    assert LearnedExtractor.load(tmp_path / "run" / "extractor.pt").trained_on == "square_grab"
+    assert "consistency" in (tmp_path / "run" / "log.csv").read_text().splitlines()[0]
