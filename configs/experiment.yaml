@@ -19,6 +19,7 @@ target_resamples: 16  # the same for each stage's target cloud (read once: its n
 force_task_mismatch: false  # true: run a perception checkpoint trained on another task's data anyway
 stage_switch: perceived  # a stage ends on the perceived feature error (the paper's protocol), or: ground_truth
 resume: null            # a run directory to resume: finished trials are kept, the others run
+threads: 1  # torch CPU threads of tools/run.py: with more, any other job on the machine stalls the loop (bench_loop.py)
 
 hydra:
   run:

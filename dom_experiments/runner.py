@@ -252,6 +252,7 @@ def check_resume(cfg: Mapping[str, Any], run_dir: Path) -> None:
     for config in (recorded, asked):  # a config from before the feature filter stage existed runs without one
         if isinstance(config, dict):
             config.setdefault("filter", {"name": "none"})
+            config.pop("threads", None)  # how wide the process runs, not what it runs (results agree to round-off)
     differences = config_differences(recorded, asked)
     if differences:
         listed = "; ".join(f"{key}: {_show(recorded, key)} -> {_show(asked, key)}" for key in differences)

@@ -8,9 +8,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 from dom_experiments.config import compose_experiment
+from dom_experiments.runner import check_resume
 from dom_tasks.common.plain import plain
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -65,3 +67,15 @@ def test_a_launch_refused_at_the_door_leaves_no_run_directory(tmp_path):
     done = run_tool("trials=0", f"hydra.run.dir={new}")
     assert done.returncode != 0 and "trials must be an integer >= 1, got 0" in done.stderr
     assert not new.exists()
+
+
+def test_the_thread_count_is_not_part_of_the_experiment(tmp_path):
+    """``threads`` sets how wide the process runs: a run recorded before it existed, or with another count,
+    resumes; any other difference is still refused."""
+    cfg = {k: v for k, v in compose_experiment([]).items() if k != "resume"}
+    assert cfg["threads"] == 1
+    (tmp_path / "experiment.yaml").write_text(yaml.safe_dump({k: v for k, v in cfg.items() if k != "threads"}))
+    check_resume(cfg, tmp_path)
+    check_resume({**cfg, "threads": 2}, tmp_path)
+    with pytest.raises(ValueError, match="seed"):
+        check_resume({**cfg, "seed": 5}, tmp_path)

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import hydra
+import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
@@ -33,6 +34,7 @@ def main(cfg: DictConfig) -> None:
     print(f"controller plugins: {', '.join(control_plugins.available())}")
     experiment = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
     resume = experiment.pop("resume")
+    torch.set_num_threads(experiment["threads"])
     try:
         summary = run_experiment(experiment, run_dir)
     except BaseException:
@@ -50,6 +52,7 @@ def refuse_bad_resume(overrides: list[str]) -> None:
     or one holding a different experiment."""
     experiment = compose_experiment(overrides)
     resume = experiment.pop("resume")
+    torch.set_num_threads(experiment["threads"])
     if resume:
         try:
             check_resume(experiment, Path(resume))
