@@ -97,6 +97,27 @@ class SoftBodySim:
         self.state.set_positions(positions)
         self.solver.forget()
 
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Everything a solve reads, as float64 copies of shape (num_envs, D) each (ManiSkill's state-dict
+        layout): ``positions`` (N * 3,) m, ``grasp_poses`` (G * 7,) (x, y, z, qw, qx, qy, qz), and what the
+        solver carries between solves (:meth:`QuasiStaticSolver.memory
+        <dom_tasks.softbody.solver.QuasiStaticSolver.memory>`: the kept factorisation's positions, the warm
+        start). :meth:`load_state_dict` of it makes the next solve repeat, bit for bit, the one that
+        followed."""
+        envs = self.num_envs
+        return dict(positions=self.positions.reshape(envs, -1), grasp_poses=self.grasp_poses.reshape(envs, -1),
+                    **self.solver.memory())
+
+    def load_state_dict(self, state: dict) -> None:
+        """Put back a :meth:`state_dict` of a sim of the same mesh and grasps (numpy or torch leaves, (D,) or
+        (num_envs, D))."""
+        arrays = {key: np.asarray(value.cpu() if hasattr(value, "cpu") else value, dtype=np.float64)
+                  for key, value in state.items()}
+        envs = self.num_envs
+        self.state.set_positions(arrays.pop("positions").reshape(envs, self.num_nodes, 3))
+        self.state.grasp_poses = arrays.pop("grasp_poses").reshape(envs, self.num_grasps, 7).copy()
+        self.solver.restore_memory(arrays)
+
     @property
     def positions(self) -> np.ndarray:
         """(num_envs, N, 3) float64 node positions, metres (a numpy copy)."""

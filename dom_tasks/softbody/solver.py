@@ -38,8 +38,9 @@ class QuasiStaticSolver:
 
     Between solves it keeps the linear solver's factorisation (when that solver reuses one, see
     :attr:`SolverSettings.refresh_contraction`) and a :class:`~dom_tasks.softbody.warm_start.WarmStart` from
-    the last solve. Both assume that a solve starts from the state the last one left: after changing a state
-    any other way (``set_positions``, ``assign``, ``reset``, another state), call :meth:`forget`, so that what
+    the last solve (:meth:`memory` / :meth:`restore_memory` save and restore both). Both assume that a solve
+    starts from the state the last one left: after changing a state any other way (``set_positions``,
+    ``assign``, ``reset``, another state), call :meth:`forget` (or :meth:`restore_memory`), so that what
     follows depends only on that state. Adding a grasp to the model makes the next solve forget by itself.
 
     Attributes:
@@ -62,6 +63,7 @@ class QuasiStaticSolver:
         self.warm_start = WarmStart(model)
         self._linear = make_linear_solver(self.settings.linear_solver, model.device,
                                           self.settings.max_linear_iterations)
+        self._factorized_at = wp.zeros_like(self.buffers.backup)  # where the kept factorisation's Hessian is from
         self.solve_count = 0
         self.forget()
         load_kernels(model.device, self._linear)  # now (seconds on a cold kernel cache), not in a timed solve
@@ -72,6 +74,34 @@ class QuasiStaticSolver:
         self._needs_factorization = True
         self._num_grasps = self.model.num_grasps  # the grasped nodes' rows of the factorisation
         self.warm_start.clear()
+
+    def memory(self) -> dict[str, np.ndarray]:
+        """What this solver carries from one solve to the next, as copies, each (num_envs, D): ``fresh`` 1.0
+        when the next solve factorises a fresh Hessian (for every env: the factorisation is shared),
+        ``factorized_at`` the positions (flat (N * 3,), m) whose Hessian the kept factorisation is of (zero when
+        fresh), and the warm start (:meth:`WarmStart.memory
+        <dom_tasks.softbody.warm_start.WarmStart.memory>`). With :meth:`restore_memory`, a solve after a
+        restored state repeats the one that followed the state saved, bit for bit."""
+        fresh = self._needs_factorization or self._num_grasps != self.model.num_grasps
+        envs, nodes = self.model.num_envs, self.model.num_nodes
+        factorized_at = (np.zeros((envs, nodes * 3)) if fresh
+                         else self._factorized_at.numpy().reshape(envs, -1).copy())  # numpy(): a live view
+        return dict(fresh=np.full((envs, 1), float(fresh)), factorized_at=factorized_at, **self.warm_start.memory())
+
+    def restore_memory(self, memory: dict[str, np.ndarray]) -> None:
+        """Carry ``memory`` (from :meth:`memory`, of a solver of the same model) into the next solve: the
+        factorisation of the Hessian at ``factorized_at`` (assembled and factorised again here) and the warm
+        start."""
+        self.forget()
+        self.warm_start.restore_memory(memory)
+        if float(np.asarray(memory["fresh"]).reshape(-1)[0]) or not self._linear.reuses_factorization:
+            return
+        x = np.asarray(memory["factorized_at"], dtype=np.float64).reshape(-1, 3)
+        self._factorized_at.assign(wp.array(x, dtype=wp.vec3d, device=self.model.device))
+        self.buffers.step.zero_()
+        self.potential.evaluate_hessian(self._factorized_at, self.buffers.step)
+        self._linear.factorize(self.model.pattern.matrix)
+        self._needs_factorization = False
 
     def inject_failure(self, after: int = 0, count: int | None = 1) -> None:
         """Fault injection for tests of the layers above: the next ``after`` solves run as usual, then
@@ -230,6 +260,8 @@ class QuasiStaticSolver:
                 potential.evaluate_hessian(x, b.step)
                 self._linear.factorize(model.pattern.matrix)
                 self._needs_factorization = False
+                if self._linear.reuses_factorization:
+                    wp.copy(self._factorized_at, x)
                 self._newton_rhs(potential.gradient)
             else:
                 self._old_matrix_rhs(x, moving)

@@ -14,6 +14,7 @@ class WarmStart:
     """What one solve leaves for the next one's initial guess.
 
     Attributes:
+        model: the model whose solves it follows.
         displacement: (num_envs * N,) vec3d Warp array, the body's displacement over the last solve, m.
         motion: (num_envs, K, 3) float64 the grasped nodes' motion over the last solve, m (zero in envs that
             did not converge); None: nothing to extrapolate from.
@@ -21,6 +22,7 @@ class WarmStart:
     """
 
     def __init__(self, model: SoftBodyModel):
+        self.model = model
         self.num_envs, self.num_nodes = model.num_envs, model.num_nodes
         self.displacement = wp.zeros(model.num_envs * model.num_nodes, dtype=wp.vec3d, device=model.device)
         self.motion: np.ndarray | None = None
@@ -29,6 +31,29 @@ class WarmStart:
     def clear(self) -> None:
         """Forget the last solve: the next :meth:`apply` does nothing."""
         self.motion = None
+
+    def memory(self) -> dict[str, np.ndarray]:
+        """Copies, each (num_envs, D): ``warm_start`` 1.0 where there is a last solve to extrapolate from,
+        ``warm_displacement`` (N * 3,) m, ``warm_motion`` (K * 3,) m and ``warm_min_volume_ratio`` (1,) (zero
+        without a last solve; K: the model's grasped nodes now)."""
+        envs, grasped = self.num_envs, self.model.grasps.local.shape[1]
+        known = self.motion is not None
+        return dict(warm_start=np.full((envs, 1), float(known)),
+                    warm_displacement=self.displacement.numpy().reshape(envs, -1).copy(),
+                    warm_motion=self.motion.reshape(envs, -1).copy() if known else np.zeros((envs, grasped * 3)),
+                    warm_min_volume_ratio=self.min_volume_ratio.reshape(envs, 1).copy() if known
+                    else np.zeros((envs, 1)))
+
+    def restore_memory(self, memory: dict[str, np.ndarray]) -> None:
+        """Put back what :meth:`memory` returned (of a warm start of the same model)."""
+        envs = self.num_envs
+        displacement = np.asarray(memory["warm_displacement"], dtype=np.float64).reshape(-1, 3)
+        self.displacement.assign(wp.array(displacement, dtype=wp.vec3d, device=self.displacement.device))
+        if not float(np.asarray(memory["warm_start"]).reshape(-1)[0]):
+            self.clear()
+            return
+        self.motion = np.asarray(memory["warm_motion"], dtype=np.float64).reshape(envs, -1, 3).copy()
+        self.min_volume_ratio = np.asarray(memory["warm_min_volume_ratio"], dtype=np.float64).reshape(envs).copy()
 
     def remember(self, x: wp.array, x_before: wp.array, motion: np.ndarray, min_ratio: np.ndarray) -> None:
         """Keep a solve's displacement ``x - x_before`` (flat vec3d, m), grasped-node ``motion`` (E, K, 3) and
