@@ -275,12 +275,34 @@ def restore_arms(agent: MultiAgent, state: ArmsState) -> None:
         scene._gpu_fetch_all()
 
 
+def arms_drive_state(agent: MultiAgent) -> dict[str, torch.Tensor]:
+    """What ManiSkill's articulation state (root pose, joint positions and velocities) leaves out, copies of
+    (num_envs, 12) each, left arm first: applied joint forces ``qf`` (N m) and the drives' position
+    (``drive_targets``, rad) and velocity (``drive_velocities``, rad/s) targets."""
+    members = arms(agent)
+    return dict(qf=torch.cat([arm.robot.get_qf() for arm in members], dim=-1).clone(),
+                drive_targets=torch.cat([arm.robot.get_drive_targets() for arm in members], dim=-1).clone(),
+                drive_velocities=torch.cat([arm.robot.get_drive_velocities() for arm in members], dim=-1).clone())
+
+
+def set_arms_drive_state(agent: MultiAgent, state: dict) -> None:
+    """Put back an :func:`arms_drive_state` (numpy or torch leaves, (12,) or (num_envs, 12))."""
+    for index, arm in enumerate(arms(agent)):
+        robot, joints = arm.robot, arm.robot.get_active_joints()
+        part = {key: torch.as_tensor(np.asarray(value), dtype=torch.float32).reshape(-1, 2 * ARM_DOF)
+                [:, index * ARM_DOF: (index + 1) * ARM_DOF] for key, value in state.items()}
+        robot.set_qf(part["qf"])
+        robot.set_joint_drive_targets(part["drive_targets"], joints)
+        robot.set_joint_drive_velocity_targets(part["drive_velocities"], joints)
+
+
 class FlatDualArmAction(gym.ActionWrapper):
     """Lets a two-UR3 ManiSkill env take a flat 12-D action (left arm first) in the current control mode.
 
     The action space is the two arms' boxes concatenated: (12,) rad/s in ``pd_joint_vel``, bounded by the
-    speed clip. Non-finite (NaN, inf) actions raise ValueError; out-of-range values are clipped by the
-    controller.
+    speed clip; it is also :attr:`single_action_space` (one env), which ManiSkill's wrappers read
+    (``RecordEpisode`` samples it at reset). Non-finite (NaN, inf) actions raise ValueError; out-of-range values
+    are clipped by the controller.
     """
 
     def __init__(self, env: gym.Env):
@@ -292,6 +314,7 @@ class FlatDualArmAction(gym.ActionWrapper):
             high=np.concatenate([s.high for s in spaces], axis=-1),
             dtype=np.float32,
         )
+        self.single_action_space = self.action_space
 
     def action(self, action) -> dict[str, torch.Tensor]:
         return action_dict(self.env.unwrapped.agent, action)

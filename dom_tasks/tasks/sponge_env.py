@@ -23,6 +23,11 @@ within ``fem_max_substeps`` and ``fem_time_budget_s``; if it still fails, the st
 where they were, the sponge unchanged), ``info["fail"]`` is True (so ``terminated``), ``info["fem_converged"]``
 False and ``info["fem_message"]`` the solver's message; a further step raises RuntimeError until ``reset``.
 
+The env state is the whole task (:meth:`SpongeTaskEnv.get_state_dict`): the arms, the sponge's FEM state
+(with what its solver carries between steps), the stage and counters, the episode's targets; ``get_state`` is
+it flat, float64, and ``set_state`` / ``set_state_dict`` put it back, so ``RecordEpisode`` records it and
+ManiSkill's ``replay_trajectory`` replays an episode.
+
 Task options (:class:`~dom_tasks.tasks.options.SpongeTaskOptions`, ``gym.make`` keywords) are
 ``env.task_options``. One env per process: ``num_envs`` must be 1 (see :data:`ONLY_ENV`).
 """
@@ -57,6 +62,7 @@ from dom_tasks.agents import (
     restore_arms,
     tcp_poses,
 )
+from dom_tasks.agents.dual_arm import arms_drive_state, set_arms_drive_state
 from dom_tasks.agents.ur3 import READY_TCP_POSITION
 from dom_tasks.common.point_ops import farthest_point_sample, outermost_point
 from dom_tasks.scene.camera import CAMERA_UID, capture_object_cloud, select_points, top_camera_config
@@ -77,6 +83,40 @@ construction) and every ``[ONLY_ENV]`` below is that one env, not a choice among
 
 START_QPOS = np.concatenate([READY_QPOS, READY_QPOS])
 """(12,) rad: both arms in the ``ready`` keyframe, the start of every episode."""
+
+
+TARGET_STATE_KEYS = ("qpos", "tcp_poses", "material_points", "positions")
+"""The entries of a target (:meth:`SpongeTaskEnv._stage_target`) that the env state holds."""
+
+
+def unflatten_state(template: dict, flat: torch.Tensor) -> dict:
+    """The state dict of the nested layout of ``template`` (leaves (1, D_i)) read from ``flat`` (1, sum D_i),
+    in ``template``'s order: the inverse of ManiSkill's ``flatten_state_dict``."""
+    state, start = {}, 0
+    for key, value in template.items():
+        if isinstance(value, dict):
+            size = sum(leaf.shape[-1] for leaf in _leaves(value))
+            state[key] = unflatten_state(value, flat[:, start: start + size])
+        else:
+            size = value.shape[-1] if value.ndim > 1 else 1
+            state[key] = flat[:, start: start + size].to(value.dtype)
+        start += size
+    return state
+
+
+def _leaves(tree: dict) -> Iterator[torch.Tensor]:
+    for value in tree.values():
+        yield from _leaves(value) if isinstance(value, dict) else (value,)
+
+
+def _float64(value) -> np.ndarray:
+    """A state leaf (numpy or torch, any shape) as a flat float64 numpy array."""
+    return np.asarray(value.cpu() if hasattr(value, "cpu") else value, dtype=np.float64).reshape(-1)
+
+
+def _scalar(value) -> float:
+    """A state leaf holding one number, as a float."""
+    return float(_float64(value)[0])
 
 
 def material_point_ids(mesh, count: int) -> np.ndarray:
@@ -288,7 +328,8 @@ class SpongeTaskEnv(BaseEnv):
         else:
             raise RuntimeError(f"no reachable {stage.name} target in {self.TARGET_ATTEMPTS} draws: {failures}")
         self.target_redraws += len(failures)
-        target = dict(name=stage.name, qpos=qpos, tcp_poses=poses, material_points=self.material_points())
+        target = dict(name=stage.name, qpos=qpos, tcp_poses=poses, material_points=self.material_points(),
+                      positions=self.sponge_sim.positions[ONLY_ENV])
         if self.render_backend_enabled:
             self._update_render()
             target["cloud"], target["rgb"] = capture_object_cloud(self.scene.sensors[CAMERA_UID],
@@ -398,7 +439,8 @@ class SpongeTaskEnv(BaseEnv):
         stage_reached = norm < self.task_spec.success_threshold
         last_stage = self.stage == len(self.targets) - 1
         status = self.fem_status
-        failed = status is not None and not status.all_converged  # this step's solve: the episode ends
+        # this step's solve failed, or a restored state's episode had ended so: the episode ends
+        failed = (status is not None and not status.all_converged) or self.fem_failure is not None
         info = dict(  # each entry (1, ...): ManiSkill's batch of the one env
             stage=torch.tensor([self.stage]),
             error_norm=torch.tensor([norm]),
@@ -433,6 +475,108 @@ class SpongeTaskEnv(BaseEnv):
         cloud = obs["pointcloud"]
         return select_points(cloud["xyzw"][ONLY_ENV], cloud["segmentation"][ONLY_ENV],
                              self.sponge_render.segmentation_id)
+
+    # ------------------------------------------------------------------ env state
+    def get_state_dict(self) -> dict:
+        """The whole task's state, each leaf (1, D) (ManiSkill's layout; ``get_state`` flattens it, float64):
+
+        - ``articulations``, ``controller``: ManiSkill's own (the arms' root poses, joint positions and
+          velocities; the controllers' state where they have one);
+        - ``arm_drives``: ``qf``, ``drive_targets``, ``drive_velocities`` (12,) each (:func:`arms_drive_state
+          <dom_tasks.agents.dual_arm.arms_drive_state>`);
+        - ``sponge``: the FEM state (:meth:`SoftBodySim.state_dict
+          <dom_tasks.softbody.sim.SoftBodySim.state_dict>`: node positions (N * 3,) m, grasp poses (2 * 7,),
+          the solver's kept factorisation and warm start);
+        - ``task``: ``elapsed_steps``, ``stage``, ``clipped_actions``, ``target_redraws`` and ``fem_failed_at``
+          (the step of the failed solve that ended the episode, -1 while it goes on);
+        - ``targets``: per stage, ``qpos`` (12,) rad, ``tcp_poses`` (2 * 7,), ``material_points`` (32 * 3,) m and
+          the sponge's node ``positions`` (N * 3,) m there (the target clouds and RGB are rendered from them).
+        """
+        state = super().get_state_dict()
+        state["arm_drives"] = arms_drive_state(self.agent)
+        state["sponge"] = {key: torch.from_numpy(value) for key, value in self.sponge_sim.state_dict().items()}
+        failed_at = -1 if self.fem_failure is None else self.fem_failure[0]
+        state["task"] = {key: torch.tensor([[value]], dtype=torch.float64) for key, value in dict(
+            elapsed_steps=int(self.elapsed_steps[ONLY_ENV]), stage=self.stage, clipped_actions=self.clipped_actions,
+            target_redraws=self.target_redraws, fem_failed_at=failed_at).items()}
+        state["targets"] = {key: torch.from_numpy(np.stack([np.asarray(target[key], dtype=np.float64).reshape(-1)
+                                                            for target in self.targets]).reshape(1, -1))
+                            for key in TARGET_STATE_KEYS}
+        return state
+
+    def set_state_dict(self, state: dict, env_idx: torch.Tensor | None = None) -> None:
+        """Put the whole task back to ``state`` (from :meth:`get_state_dict`, or a step of a recorded
+        trajectory's ``env_states``: leaves (D,) or (1, D), numpy or torch), also on an env whose episode drew
+        other targets (they, their clouds and RGB, come from ``state``). The observation is then the saved
+        one, bit for bit. The next step depends only on ``state`` (bit for bit the same after any history, in
+        any env of the task); it equals the step that followed the saved state to float32 round-off (PhysX
+        keeps the arms' link velocities from its last step, and setting the joint velocities recomputes them,
+        an ulp or two apart), exactly from a reset's state. :attr:`fem_status` and :attr:`step_timings` are
+        empty until then. ``env_idx``: ManiSkill's, the one env."""
+        state = dict(state)
+        drives, sponge, task, targets = (state.pop(key) for key in ("arm_drives", "sponge", "task", "targets"))
+        controller = state.pop("controller", None)
+        super().set_state_dict(state, env_idx)
+        set_arms_drive_state(self.agent, drives)
+        if controller is not None:
+            self.agent.set_controller_state(controller)
+        self.sponge_sim.load_state_dict(sponge)
+        self._set_task_state({key: int(round(_scalar(value))) for key, value in task.items()})
+        self._set_targets({key: _float64(value) for key, value in targets.items()})
+        self._show_sponge()
+
+    def get_state(self) -> torch.Tensor:
+        """The state dict flattened as ManiSkill's ``get_state`` does (the leaves side by side, in order), but
+        float64 (1, D), not float32, so that :meth:`set_state` of it is exact."""
+        return torch.hstack([leaf.to(torch.float64) for leaf in _leaves(self.get_state_dict())])
+
+    def set_state(self, state, env_idx: torch.Tensor | None = None) -> None:
+        """Put back a flat :meth:`get_state` vector ((D,) or (1, D)): unflattened along the layout of this
+        env's state dict (ManiSkill's own ``set_state`` knows only actors and articulations)."""
+        flat = torch.as_tensor(np.asarray(state.cpu() if hasattr(state, "cpu") else state)).reshape(1, -1)
+        self.set_state_dict(unflatten_state(self._init_raw_state, flat), env_idx)
+
+    def _set_task_state(self, task: dict[str, int]) -> None:
+        """The episode's counters from a state's ``task`` entries (ints)."""
+        self._elapsed_steps[ONLY_ENV] = task["elapsed_steps"]
+        self.stage, self.clipped_actions = task["stage"], task["clipped_actions"]
+        self.target_redraws = task["target_redraws"]
+        failed_at = task["fem_failed_at"]
+        self.fem_failure = None if failed_at < 0 else (
+            failed_at, "the restored state's episode had ended on a failed FEM solve")
+        self.fem_status = None
+        self.step_timings = {}
+
+    def _set_targets(self, targets: dict[str, np.ndarray]) -> None:
+        """The episode's targets from a state's ``targets`` entries (flat float64 arrays); where they differ
+        from this episode's, their camera clouds and RGB are rendered again (when rendering)."""
+        stages = len(self.task_spec.stages)
+        shapes = dict(qpos=(stages, 12), tcp_poses=(stages, 2, 7), material_points=(stages, -1, 3),
+                      positions=(stages, -1, 3))
+        values = {key: targets[key].reshape(shapes[key]) for key in TARGET_STATE_KEYS}
+        same = all(np.array_equal(values[key][index], np.asarray(target[key], dtype=np.float64))
+                   for key in TARGET_STATE_KEYS for index, target in enumerate(self.targets))
+        if same:
+            return
+        for index, target in enumerate(self.targets):
+            target.update(qpos=values["qpos"][index].copy(), tcp_poses=values["tcp_poses"][index].copy(),
+                          material_points=values["material_points"][index].astype(np.float32),
+                          positions=values["positions"][index].copy())
+        if self.render_backend_enabled:
+            self._render_targets()
+
+    def _render_targets(self) -> None:
+        """Each target's camera cloud and RGB (``target["cloud"]``, ``["rgb"]``), rendered as at reset: the
+        arms at the target joints, the sponge at its node positions there; the arms are put back after."""
+        arms_now = arms_state(self.agent)
+        for target in self.targets:
+            reset_arms(self.agent, target["qpos"], self.layout)
+            self.sponge_render.update(target["positions"][self.mesh.surface_node_ids])
+            self.scene.update_render(update_sensors=True, update_human_render_cameras=False)
+            target["cloud"], target["rgb"] = capture_object_cloud(self.scene.sensors[CAMERA_UID],
+                                                                  self.sponge_render.segmentation_id)
+        restore_arms(self.agent, arms_now)
+        self._update_render()
 
     # ------------------------------------------------------------------ rewards
     def compute_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
