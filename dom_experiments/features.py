@@ -75,7 +75,12 @@ class FeatureReader:
         resamples = self.resamples if resamples is None else resamples
         if resamples == 1:
             return self.extractor(prepare_cloud(cloud, self.num_points))
-        return self.extractor(resampled_clouds(cloud, self.num_points, resamples, self.rng)).mean(axis=0)
+        return self.subset_keypoints(cloud, resamples).mean(axis=0)
+
+    def subset_keypoints(self, cloud: np.ndarray, count: int) -> np.ndarray:
+        """Keypoints ``(count, K, 3)`` m of ``count`` farthest-point subsets of a camera cloud ``(M, 3)`` m from
+        random starts, one batch."""
+        return self.extractor(resampled_clouds(cloud, self.num_points, count, self.rng))
 
     def select_roi(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
         """Choose the ROI keypoints from a start observation; returns their indices ``(n,)``. A tracking

@@ -16,9 +16,13 @@ waypoint:
 * ``vs_material``/``vs_controller``: ``||J_p - J||_F / ||J||_F`` for ``J = J_m`` / ``J_hat``, and the share of
   feature coordinates whose row of ``J_p`` points the same way as the other's (cosine > 0);
 * ``gain``: ``||J_p||_F / ||J_m||_F`` (features that move less than the material have a gain below 1);
+* ``noise``: the part of ``vs_material`` that the probe readings' own noise explains, ``||J_a - J_b||_F /
+  (2 ||J_m||_F)`` for ``J_a``, ``J_b`` from the two halves of the subsets (their mean is ``J_p``): a
+  ``vs_material`` well above it is systematic;
 * ``explained``: the share of the features' motion from this waypoint to the next that ``J_p`` predicts from the
   joints' motion (1: linear along the path; the oracle's is the plant's own non-linearity);
-* ``slide_mm``: how far each ROI keypoint has moved relative to the FEM node nearest to it at the start;
+* ``slide_mm``: how far each ROI keypoint has moved relative to the FEM node nearest to it at the start, beside
+  ``material_mm``, how far the ROI material points have moved from the start (means over the ROI);
 
 and along the whole path, ``step_jitter_mm`` (the RMS second difference of the loop's single readings over
 sqrt(6): the standard deviation of i.i.d. noise that would give the same roughness) and, at the end of a
@@ -205,11 +209,11 @@ def _probe(frame: Frame, index: int, probe_steps: int, speed: float, step) -> Wa
 
 
 def _central_jacobian(waypoint: Waypoint, value) -> np.ndarray:
-    """``(3n, 12)``: column ``j`` the difference of ``value`` between joint ``j``'s up and down probes over the
-    joint's measured motion."""
+    """``(..., 3n, 12)``: column ``j`` the difference of ``value (..., 3n)`` between joint ``j``'s up and down
+    probes over the joint's measured motion."""
     columns = [(value(up) - value(down)) / (up.q[j] - down.q[j])
                for j, (up, down) in enumerate(zip(waypoint.plus, waypoint.minus, strict=True))]
-    return np.stack(columns, axis=1)
+    return np.stack(columns, axis=-1)
 
 
 def _relative(jac: np.ndarray, reference: np.ndarray) -> float:
@@ -233,8 +237,10 @@ class WaypointReport:
     vs_controller: float
     rows_controller: float
     gain: float
+    noise: float
     explained: float
     slide_mm: float
+    material_mm: float
 
 
 @dataclass(frozen=True)
@@ -250,9 +256,10 @@ class ConsistencyReport:
         path's step jitter and the mean target distance."""
         rows = self.waypoints
         out = {key: float(np.mean([getattr(r, key) for r in rows]))
-               for key in ("vs_material", "rows_material", "vs_controller", "rows_controller", "gain")}
+               for key in ("vs_material", "rows_material", "vs_controller", "rows_controller", "gain", "noise")}
         out["explained"] = float(np.mean([r.explained for r in rows[:-1]]))
         out["slide_mm"] = float(max(r.slide_mm for r in rows))
+        out["material_mm"] = float(max(r.material_mm for r in rows))
         out["step_jitter_mm"] = self.step_jitter_mm
         out["target_mm"] = float(np.mean(self.target_mm)) if self.target_mm else float("nan")
         return out
@@ -269,9 +276,21 @@ def consistency(recording: PathRecording, reader: FeatureReader, controller: Est
     bar = tqdm(total=work, desc=f"reading with {type(reader.extractor).__name__}", unit="frame",
                disable=not progress)
 
-    def read(frame: Frame, resamples: int = 1) -> np.ndarray:
+    def read(frame: Frame) -> np.ndarray:
+        """The loop's single reading of ``frame``'s features ``(3n,)`` m."""
         bar.update(1)
-        return reader.roi_features(reader.reading(frame.cloud, frame.material_points, resamples))
+        return reader.roi_features(reader.reading(frame.cloud, frame.material_points))
+
+    def read_halves(frame: Frame) -> np.ndarray:
+        """``(2, 3n)`` m: the mean features over each half of ``probe_resamples`` subsets (material readers: two
+        readings)."""
+        bar.update(1)
+        if reader.extractor.input_key == "material_points":
+            samples = np.stack([reader.reading(None, frame.material_points) for _ in range(2)])
+        else:
+            samples = reader.subset_keypoints(frame.cloud, max(2 * (probe_resamples // 2), 2))
+        halves = np.stack([half.mean(axis=0) for half in np.array_split(samples, 2)])
+        return np.stack([reader.roi_features(h) for h in halves])
 
     calibration_p = np.array([read(frame) for frame in recording.calibration_frames])
     index = recording.calibration.p[:, 0].astype(int)
@@ -282,25 +301,26 @@ def consistency(recording: PathRecording, reader: FeatureReader, controller: Est
     end = np.array([read(frame) for frame in recording.end])
 
     # the ROI keypoints' anchors: the FEM node nearest to each at the start, and the offset from it
-    start_points = reader.roi_features(reader.reading(start.cloud, start.material_points, probe_resamples))
-    start_points = start_points.reshape(-1, 3)
+    start_points = read_halves(start).mean(axis=0).reshape(-1, 3)
     anchors = np.linalg.norm(start.nodes[None] - start_points[:, None], axis=-1).argmin(axis=1)
     offsets = start_points - start.nodes[anchors]
 
     measured = []
     for waypoint in recording.waypoints:
         frame = recording.path[waypoint.index]
-        mean_reading = read(frame, probe_resamples)
-        jac_p, jac_m = (_central_jacobian(waypoint, lambda f: read(f, probe_resamples)),
-                        _central_jacobian(waypoint, lambda f: f.roi))
+        mean_reading = read_halves(frame).mean(axis=0)
+        jac_halves = _central_jacobian(waypoint, read_halves)  # (2, 3n, 12)
+        jac_p, jac_m = jac_halves.mean(axis=0), _central_jacobian(waypoint, lambda f: f.roi)
         estimator = controller.estimator
         jac_hat = estimator.jacobian(estimator.features(np.concatenate([frame.q, single[waypoint.index]])))
         slide = np.linalg.norm(mean_reading.reshape(-1, 3) - (frame.nodes[anchors] + offsets), axis=1)
-        measured.append((waypoint.index, frame, mean_reading, jac_p, jac_m, jac_hat, slide))
+        material = np.linalg.norm((frame.roi - start.roi).reshape(-1, 3), axis=1)
+        noise = float(np.linalg.norm(jac_halves[0] - jac_halves[1]) / (2 * np.linalg.norm(jac_m)))
+        measured.append((waypoint.index, frame, mean_reading, jac_p, jac_m, jac_hat, slide, material, noise))
     bar.close()
 
     reports = []
-    for k, (i, frame, reading, jac_p, jac_m, jac_hat, slide) in enumerate(measured):
+    for k, (i, frame, reading, jac_p, jac_m, jac_hat, slide, material, noise) in enumerate(measured):
         explained = float("nan")
         if k + 1 < len(measured):
             _, next_frame, next_reading, *_ = measured[k + 1]
@@ -310,8 +330,8 @@ def consistency(recording: PathRecording, reader: FeatureReader, controller: Est
         reports.append(WaypointReport(
             index=int(i), t=i * dt, vs_material=_relative(jac_p, jac_m), rows_material=_rows_agree(jac_p, jac_m),
             vs_controller=_relative(jac_p, jac_hat), rows_controller=_rows_agree(jac_p, jac_hat),
-            gain=float(np.linalg.norm(jac_p) / np.linalg.norm(jac_m)), explained=explained,
-            slide_mm=1e3 * float(slide.mean())))
+            gain=float(np.linalg.norm(jac_p) / np.linalg.norm(jac_m)), noise=noise, explained=explained,
+            slide_mm=1e3 * float(slide.mean()), material_mm=1e3 * float(material.mean())))
     second = np.diff(single, n=2, axis=0)
     jitter = 1e3 * float(np.sqrt(np.mean(second**2)) / np.sqrt(6.0)) if len(second) else float("nan")
     target_mm = []

@@ -87,7 +87,9 @@ def test_a_curved_plant_is_less_linear_and_leaves_the_calibrated_estimate_behind
 def test_step_jitter_estimates_the_standard_deviation_of_iid_reading_noise():
     report = oracle_report(plant_recording(steps=200), noise_mm=2.0)
     assert report.step_jitter_mm == pytest.approx(2.0, rel=0.1)
-    assert report.summary()["vs_material"] > 0.01  # the noisy probes move the Jacobian
+    summary = report.summary()
+    assert summary["vs_material"] > 0.01  # the noisy probes move the Jacobian, and all of that is noise:
+    assert 0.7 < summary["vs_material"] / summary["noise"] < 1.4
 
 
 @pytest.fixture(scope="module")

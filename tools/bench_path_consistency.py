@@ -32,7 +32,8 @@ from dom_experiments.files import write_bytes
 from dom_experiments.path_consistency import LoggedPath, PathRecording, ScriptedPath, consistency, record_path
 from dom_experiments.runner import make_env, make_extractor
 
-COLUMNS = ("vs_material", "rows_material", "vs_controller", "rows_controller", "gain", "explained", "slide_mm")
+COLUMNS = ("vs_material", "noise", "rows_material", "vs_controller", "rows_controller", "gain", "explained",
+           "slide_mm", "material_mm")
 
 
 def main() -> None:
@@ -61,7 +62,7 @@ def main() -> None:
         recording = _recording(env, args, cfg, identity)
         print(f"{args.task}, seed {args.seed}, {recording.kind} path of {len(recording.path) - 1} steps, "
               f"{len(recording.waypoints)} waypoints")
-        print(f"{'perception':<22s} {'t (s)':>6s} " + " ".join(f"{c:>15s}" for c in COLUMNS))
+        print(f"{'perception':<22s} {'t (s)':>6s} " + " ".join(f"{c:>11.11s}" for c in COLUMNS))
         for option in args.perception:
             name, _, weights = option.partition("=")
             run_cfg = compose_experiment([*base, f"perception={name}", *([f"perception.weights={weights}"]
@@ -74,9 +75,9 @@ def main() -> None:
             result = {"perception": option, "summary": report.summary(), **asdict(report)}
             results.append(result)
             for row in result["waypoints"]:
-                print(f"{option:<22.22s} {row['t']:6.1f} " + " ".join(f"{row[c]:15.2f}" for c in COLUMNS))
+                print(f"{option:<22.22s} {row['t']:6.1f} " + " ".join(f"{row[c]:11.2f}" for c in COLUMNS))
             summary = result["summary"]
-            print(f"{option:<22.22s} {'mean':>6s} " + " ".join(f"{summary[c]:15.2f}" for c in COLUMNS)
+            print(f"{option:<22.22s} {'mean':>6s} " + " ".join(f"{summary[c]:11.2f}" for c in COLUMNS)
                   + f"   step jitter {summary['step_jitter_mm']:.2f} mm, target {summary['target_mm']:.2f} mm",
                   flush=True)
     finally:
