@@ -114,8 +114,13 @@ def test_committed_models_load_and_match_the_task_in_their_name():
     for path in models:
         task = next(t for t in TASKS if path.stem.endswith("_" + t))
         extractor = LearnedExtractor.load(path)
-        assert extractor.trained_on is None and extractor.dataset_hash  # written before the task was recorded
-        assert "file name" in extractor.check_trained_for(task)
+        assert extractor.dataset_hash
         other = next(t for t in TASKS if t != task)
-        with pytest.raises(ValueError, match=f"not trained for {other}"):
+        if extractor.trained_on is None:  # written before the task was recorded: judged by its name
+            assert "file name" in extractor.check_trained_for(task)
+            refusal = f"not trained for {other}"
+        else:
+            assert extractor.trained_on == task and "recorded" in extractor.check_trained_for(task)
+            refusal = f"trained on {task} data, running {other}"
+        with pytest.raises(ValueError, match=refusal):
             extractor.check_trained_for(other)
