@@ -52,16 +52,14 @@ class FeatureReader:
             return self.reading(None, info["material_points"][0].numpy())
         return self.reading(self._camera_cloud(obs), None)
 
-    def reading(self, cloud: np.ndarray | None, material_points: np.ndarray | None,
-                resamples: int | None = None) -> np.ndarray:
+    def reading(self, cloud: np.ndarray | None, material_points: np.ndarray | None) -> np.ndarray:
         """All keypoints ``(K, 3)`` m of a recorded frame: its camera cloud ``(M, 3)`` m or, for an extractor of
-        material points, those ``(P, 3)`` m (only the one the extractor reads is needed); ``resamples`` as in
-        :meth:`cloud_keypoints`."""
+        material points, those ``(P, 3)`` m (only the one the extractor reads is needed)."""
         if self.extractor.input_key == "material_points":
             return self.extractor(material_points)
         if self.extractor.input_key != "point_cloud":
             raise ValueError(f"unknown extractor input_key {self.extractor.input_key!r}")
-        return self.cloud_keypoints(cloud, resamples)
+        return self.cloud_keypoints(cloud)
 
     def _camera_cloud(self, obs: Any) -> np.ndarray:
         cloud = self.task.sponge_cloud(obs)
