@@ -21,6 +21,7 @@ train:  # perception.common.training.TrainConfig
   progress: true
   time_limit_s: null  # stop (checkpoint + extractor.pt) after this many seconds; rerun to continue
   consistency_weight: 0.0  # sampling-consistency term (needs a dataset collected with subsets > 0)
+  smoothness_weight: 0.0  # temporal-smoothness term over consecutive frames of each episode (any collected set)
 
 hydra:
   run:

@@ -53,11 +53,15 @@ def test_datasets_load_in_the_perception_format_with_their_config(collected, tas
     assert train.clouds.shape == (6, 256, 3) and evaluation.clouds.shape == (5, 256, 3)
     assert train.material_points.shape == (6, mesh.num_nodes, 3)
     assert train.sequence is None
+    np.testing.assert_array_equal(train.episodes(), [0, 0, 0, 1, 1, 1])  # from the layout: episode after episode
     assert train.subsets.shape == (6, 2, 256, 3) and evaluation.subsets.shape == (5, 2, 256, 3)
     assert all(not np.array_equal(np.sort(a, axis=0), np.sort(b, axis=0))  # three different samplings a frame
                for cloud, (one, two) in zip(train.clouds, train.subsets, strict=True)
                for a, b in ((cloud, one), (cloud, two), (one, two)))
     np.testing.assert_array_equal(evaluation.sequence, np.zeros(5))
+    np.testing.assert_array_equal(evaluation.episodes(), evaluation.sequence)
+    with pytest.raises(ValueError, match="no collection layout"):
+        CloudDataset(clouds=train.clouds, material_points=train.material_points).episodes()
     assert [s.indices(5) for s in evaluation.sequences()] == [(0, 5, 1)]
     np.testing.assert_array_equal(evaluation.rest_material_points, mesh.vertices)
     assert evaluation.config["generating_config"]["set"]["motion"] == {"kind": "smooth"}

@@ -37,7 +37,8 @@ def main(cfg: DictConfig) -> None:
     print(f"training {cfg.perception.name} on {cfg.dataset}: {dataset.clouds.shape[0]} clouds of "
           f"{dataset.clouds.shape[1]} points of task {trained_on or '(unknown)'}; run directory {run_dir}")
     history = train(extractor, dataset.clouds, config, run_dir, dataset_hash=file_hash(cfg.dataset),
-                    trained_on=trained_on, subsets=dataset.subsets)
+                    trained_on=trained_on, subsets=dataset.subsets,
+                    sequence=dataset.episodes() if config.smoothness_weight > 0 else None)
     last = history[-1]
     stopped = "" if last["step"] == config.steps else f" (time limit; rerun with hydra.run.dir={run_dir} to go on)"
     print(f"final loss {last['loss']:.4f} at step {last['step']} of {config.steps}{stopped} after "

@@ -101,6 +101,19 @@ class CloudDataset:
         ends = np.append(starts[1:], len(self.sequence))
         return [slice(int(a), int(b)) for a, b in zip(starts, ends, strict=True)]
 
+    def episodes(self) -> np.ndarray:
+        """Each frame's episode ``(S,)`` int64 (an episode's frames consecutive, in time order): ``sequence`` when
+        labelled, else from the collection's layout (``tools/collect.py``: ``S = episodes x steps``, episode after
+        episode, ``steps`` in the config's ``generating_config.set``); raises ``ValueError`` when neither is
+        known."""
+        if self.sequence is not None:
+            return self.sequence
+        steps = self.config.get("generating_config", {}).get("set", {}).get("steps")
+        if not steps or len(self.clouds) % steps:
+            raise ValueError(f"the dataset has no 'sequence' labels and no collection layout that divides its "
+                             f"{len(self.clouds)} frames into episodes (generating_config.set.steps = {steps})")
+        return np.repeat(np.arange(len(self.clouds) // steps), steps)
+
 
 def file_hash(path: str | Path) -> str:
     """SHA-256 (hex) of a dataset's ``.npz`` file."""

@@ -18,7 +18,7 @@ import abc
 import inspect
 import pickle
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import torch
 from torch import nn
@@ -61,6 +61,13 @@ class KeypointNet(nn.Module, abc.ABC):
     def losses(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
         """Scalar training losses of a normalised batch ``x (B, N, 3)``; ``"loss"`` is the total to minimise."""
 
+
+
+class _MetricKeypoints(NamedTuple):
+    """Keypoints ``metres (B, K, 3)`` of a batch and its normalisation ``scale (B, 1, 1)`` m."""
+
+    metres: torch.Tensor
+    scale: torch.Tensor
 
 class LearnedExtractor(KeypointExtractor):
     """A :class:`KeypointNet` as an extractor of keypoints in metres.
@@ -158,13 +165,26 @@ class LearnedExtractor(KeypointExtractor):
         """Mean distance between the keypoints of two point samplings ``cloud, other (B, N, 3)`` m of the same
         ``B`` frames, in ``cloud``'s normalised units: the sampling-consistency training term (both batches go
         through the encoder together, so BatchNorm sees one batch). The network's mode is left to the caller."""
-        if cloud.shape != other.shape:
-            raise ValueError(f"the two samplings must have one shape, got {tuple(cloud.shape)}, {tuple(other.shape)}")
-        x, centre, scale = normalise(cloud.to(self.device))
-        y, other_centre, other_scale = normalise(other.to(self.device))
-        keypoints = self.net.encoder(torch.cat([x, y])).keypoints
-        in_metres = keypoints[:len(x)] * scale + centre, keypoints[len(x):] * other_scale + other_centre
-        return ((in_metres[0] - in_metres[1]) / scale).norm(dim=-1).mean()
+        first, second = self._keypoints_together(cloud, other)
+        return ((first.metres - second.metres) / first.scale).norm(dim=-1).mean()
+
+    def smoothness_loss(self, previous: torch.Tensor, current: torch.Tensor, following: torch.Tensor) -> torch.Tensor:
+        """Mean norm of the keypoints' second difference over three consecutive frames ``(B, N, 3)`` m each of
+        ``B`` smooth motions, in ``current``'s normalised units: the temporal-smoothness training term (a material
+        point moving smoothly has a second difference near zero; keypoints that jump between frames do not).
+        The norm, not its square, so that the rare true accelerations of the motions cost little. All three go
+        through the encoder together; the network's mode is left to the caller."""
+        before, now, after = self._keypoints_together(previous, current, following)
+        return ((after.metres - 2 * now.metres + before.metres) / now.scale).norm(dim=-1).mean()
+
+    def _keypoints_together(self, *clouds: torch.Tensor) -> list[_MetricKeypoints]:
+        """Keypoints in metres of several equally shaped batches ``(B, N, 3)`` m, one encoder pass (training)."""
+        if len({tuple(c.shape) for c in clouds}) != 1:
+            raise ValueError(f"the batches must have one shape, got {[tuple(c.shape) for c in clouds]}")
+        normalised = [normalise(c.to(self.device)) for c in clouds]
+        keypoints = self.net.encoder(torch.cat([x for x, _, _ in normalised])).keypoints.split(len(clouds[0]))
+        return [_MetricKeypoints(k * scale + centre, scale) for k, (_, centre, scale) in zip(keypoints, normalised,
+                                                                                          strict=True)]
 
     def save(self, path: str | Path, dataset_hash: str | None = None, trained_on: str | None = None) -> None:
         """Write weights, full config, plugin name, training-set hash and the task whose data it was trained on

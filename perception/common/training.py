@@ -18,6 +18,13 @@ samplings of every frame in the batch: the network's own losses are taken on the
 the keypoints of one frame must not depend on which of its points the network sees (at run time the cloud is
 sampled afresh every step).
 
+With ``smoothness_weight > 0`` and the frames' ``sequence`` (their episode: consecutive frames of one smooth
+motion, :meth:`perception.common.dataset.CloudDataset.episodes`), each step also draws ``batch_size`` triplets of
+consecutive frames of one episode (each frame one random sampling when there are several) and adds
+``smoothness_weight`` times :meth:`LearnedExtractor.smoothness_loss`: keypoints must follow a smooth motion of the
+sponge smoothly, as its material does, not jump from frame to frame with the camera's pixels (a closed loop reads
+its error from these per-step motions). Self-supervised: no material point enters any loss.
+
 With ``time_limit_s`` a session stops after that many seconds of training, checkpoints and writes
 ``extractor.pt`` from the step it reached; rerunning resumes towards ``steps``.
 """
@@ -53,6 +60,7 @@ class TrainConfig:
         progress: show a progress bar with the loss.
         time_limit_s: stop this session after this many seconds of training (None: run to ``steps``).
         consistency_weight: weight of the sampling-consistency term (0: off; needs ``subsets``).
+        smoothness_weight: weight of the temporal-smoothness term (0: off; needs ``sequence``).
     """
 
     steps: int = 2000
@@ -66,14 +74,18 @@ class TrainConfig:
     progress: bool = True
     time_limit_s: float | None = None
     consistency_weight: float = 0.0
+    smoothness_weight: float = 0.0
 
 
 def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config: TrainConfig, run_dir: str | Path,
           dataset_hash: str | None = None, trained_on: str | None = None,
-          subsets: np.ndarray | torch.Tensor | None = None) -> list[dict[str, float]]:
+          subsets: np.ndarray | torch.Tensor | None = None,
+          sequence: np.ndarray | None = None) -> list[dict[str, float]]:
     """Train ``extractor`` in place on ``clouds (S, N, 3)`` (metres); returns the logged history.
 
     ``subsets (S, K, N, 3)`` m: more samplings of each frame, for ``config.consistency_weight > 0``.
+    ``sequence (S,)`` int: each frame's episode (an episode's frames consecutive, in time order), for
+    ``config.smoothness_weight > 0``.
 
     ``dataset_hash`` (:func:`perception.common.dataset.file_hash`) and ``trained_on`` (the name of the task the
     clouds are of) go into ``extractor.pt`` and onto ``extractor`` (each, when given; else the extractor's own);
@@ -106,6 +118,11 @@ def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config
             raise ValueError(f"subsets must be ({len(clouds)}, K, {clouds.shape[1]}, 3) with K >= 1, got "
                              f"{tuple(subsets.shape)}")
         views = torch.cat([clouds[:, None], subsets], dim=1)
+    centres = None
+    if config.smoothness_weight < 0:
+        raise ValueError(f"smoothness_weight must be >= 0, got {config.smoothness_weight}")
+    if config.smoothness_weight > 0:
+        centres = _triplet_centres(sequence, len(clouds))
     if config.optimiser not in OPTIMISERS:
         raise ValueError(f"unknown optimiser {config.optimiser!r}; choose from {sorted(OPTIMISERS)}")
     device = torch.device("cuda" if config.device == "auto" and torch.cuda.is_available()
@@ -134,11 +151,15 @@ def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config
             epoch, position = divmod(step, batches_per_epoch)
             order = torch.randperm(len(clouds), generator=torch.Generator().manual_seed(config.seed * 100_003 + epoch))
             frames = order[position * config.batch_size:(position + 1) * config.batch_size]
+            generator = torch.Generator().manual_seed(config.seed * 100_003 + step)
             if views is None:
                 losses = extractor.losses(clouds[frames].to(device))
             else:
-                losses = _consistent_losses(extractor, views[frames], config.consistency_weight,
-                                            torch.Generator().manual_seed(config.seed * 100_003 + step))
+                losses = _consistent_losses(extractor, views[frames], config.consistency_weight, generator)
+            if centres is not None:
+                losses["smoothness"] = _smoothness(extractor, clouds if views is None else views, centres,
+                                                   config.batch_size, generator)
+                losses["loss"] = losses["loss"] + config.smoothness_weight * losses["smoothness"]
             if not torch.isfinite(losses["loss"]):
                 raise FloatingPointError(f"{extractor.plugin_name}: loss is {losses['loss'].item()} at step {step}")
             optimiser.zero_grad(set_to_none=True)
@@ -176,6 +197,33 @@ def _consistent_losses(extractor: LearnedExtractor, views: torch.Tensor, weight:
     losses["consistency"] = extractor.consistency_loss(cloud, other)
     losses["loss"] = losses["loss"] + weight * losses["consistency"]
     return losses
+
+
+def _triplet_centres(sequence: np.ndarray | None, frames: int) -> torch.Tensor:
+    """Indices ``t`` whose frames ``t - 1, t, t + 1`` are of one episode of ``sequence (S,)``."""
+    if sequence is None:
+        raise ValueError("smoothness_weight > 0 needs each frame's sequence (its episode): "
+                         "CloudDataset.episodes() of a collected dataset")
+    sequence = np.asarray(sequence)
+    if sequence.shape != (frames,):
+        raise ValueError(f"sequence must be ({frames},), got {sequence.shape}")
+    inner = np.flatnonzero((sequence[1:-1] == sequence[:-2]) & (sequence[1:-1] == sequence[2:])) + 1
+    if len(inner) == 0:
+        raise ValueError("smoothness_weight > 0 needs episodes of at least 3 consecutive frames")
+    return torch.as_tensor(inner)
+
+
+def _smoothness(extractor: LearnedExtractor, frames: torch.Tensor, centres: torch.Tensor, count: int,
+                generator: torch.Generator) -> torch.Tensor:
+    """The smoothness term on ``count`` random triplets around ``centres`` of ``frames`` (``(S, N, 3)`` clouds, or
+    ``(S, V, N, 3)`` samplings of which each frame of a triplet takes a random one), metres."""
+    t = centres[torch.randint(len(centres), (count,), generator=generator)]
+    if frames.ndim == 3:
+        batches = [frames[t + offset] for offset in (-1, 0, 1)]
+    else:
+        batches = [frames[t + offset, torch.randint(frames.shape[1], (count,), generator=generator)]
+                   for offset in (-1, 0, 1)]
+    return extractor.smoothness_loss(*(b.to(extractor.device) for b in batches))
 
 
 def _write_checkpoint(path: Path, identity: dict, extractor: LearnedExtractor, optimiser: torch.optim.Optimizer,

@@ -127,3 +127,59 @@ def test_the_consistency_term_needs_matching_subsets(build_small, boxes, tmp_pat
         train(build_small("pointnet2"), clouds, TrainConfig(batch_size=2, consistency_weight=-1.0), tmp_path)
     identical = torch.from_numpy(clouds)
     assert build_small("pointnet2").consistency_loss(identical, identical).item() == 0.0
+
+
+def bending_sequences(episodes: int, frames: int, points: int = 128, seed: int = 0) -> np.ndarray:
+    """``(episodes * frames, points, 3)`` m: a 10 x 6 x 2 cm box bending at a constant rate in each episode (its
+    material moves linearly in time: zero second difference), each frame's surface points drawn afresh (as a
+    camera's pixels fall on a moving surface differently each frame)."""
+    rng = np.random.default_rng(seed)
+    clouds = []
+    for _ in range(episodes):
+        stretch, shift = rng.uniform(0.8, 1.2, size=3), rng.uniform(-0.2, 0.2, size=3)
+        bend = np.linspace(*rng.uniform(-4.0, 4.0, size=2), frames)
+        for b in bend:
+            unit = rng.uniform(-1.0, 1.0, size=(points, 3))
+            face = rng.integers(0, 3, size=points)
+            unit[np.arange(points), face] = rng.choice([-1.0, 1.0], size=points)
+            xyz = unit * np.array([0.05, 0.03, 0.01]) * stretch
+            xyz[:, 2] += b * xyz[:, 0] ** 2
+            clouds.append(xyz + shift)
+    return np.asarray(clouds, dtype=np.float32)
+
+
+def test_the_smoothness_term_makes_keypoints_follow_a_smooth_motion_smoothly(build_small, tmp_path):
+    clouds = bending_sequences(3, 5, seed=14)
+    sequence = np.repeat(np.arange(3), 5)
+    config = TrainConfig(steps=40, batch_size=3, lr=3e-3, log_every=1, progress=False)
+
+    def roughness(extractor) -> float:  # mean second difference over every triplet of the motions
+        extractor.net.eval()
+        t = torch.from_numpy(clouds).reshape(3, 5, -1, 3)
+        with torch.no_grad():
+            return extractor.smoothness_loss(t[:, :-2].flatten(0, 1), t[:, 1:-1].flatten(0, 1),
+                                             t[:, 2:].flatten(0, 1)).item()
+
+    plain_run, smooth = build_small("keygrid"), build_small("keygrid")
+    train(plain_run, clouds, config, tmp_path / "plain")
+    history = train(smooth, clouds, TrainConfig(**{**vars(config), "smoothness_weight": 20.0}), tmp_path / "smooth",
+                    sequence=sequence)
+    print(f"keypoint second difference: without the term {roughness(plain_run):.4f}, with {roughness(smooth):.4f}")
+    assert roughness(smooth) < 0.6 * roughness(plain_run)
+    assert {"smoothness", "reconstruction", "keypoints"} <= set(history[-1])
+    assert history[-1]["reconstruction"] < history[0]["reconstruction"]  # still learns the shape
+
+
+def test_the_smoothness_term_needs_episodes_of_three_frames(build_small, boxes, tmp_path):
+    clouds = boxes(4)
+    weighted = TrainConfig(steps=1, batch_size=2, progress=False, smoothness_weight=1.0)
+    with pytest.raises(ValueError, match="needs each frame's sequence"):
+        train(build_small("pointnet2"), clouds, weighted, tmp_path)
+    with pytest.raises(ValueError, match=r"sequence must be \(4,\)"):
+        train(build_small("pointnet2"), clouds, weighted, tmp_path, sequence=np.zeros(3))
+    with pytest.raises(ValueError, match="at least 3 consecutive frames"):
+        train(build_small("pointnet2"), clouds, weighted, tmp_path, sequence=np.array([0, 0, 1, 1]))
+    with pytest.raises(ValueError, match=">= 0"):
+        train(build_small("pointnet2"), clouds, TrainConfig(batch_size=2, smoothness_weight=-1.0), tmp_path)
+    still = torch.from_numpy(clouds)
+    assert build_small("pointnet2").smoothness_loss(still, still, still).item() == 0.0
