@@ -108,10 +108,12 @@ class CheckedAction(NamedTuple):
     Attributes:
         flat: (num_envs, 12) float32, left arm first, as received (the controller clips it to the bounds).
         beyond_bounds: how many of its components lie outside the action space's bounds (are clipped).
+        beyond_per_env: (num_envs,) int64, the same count per env.
     """
 
     flat: torch.Tensor
     beyond_bounds: int
+    beyond_per_env: torch.Tensor
 
 
 def check_action(agent: MultiAgent, action, absurd_factor: float | None = ABSURD_ACTION_FACTOR) -> CheckedAction:
@@ -126,10 +128,17 @@ def check_action(agent: MultiAgent, action, absurd_factor: float | None = ABSURD
     bounds by less is accepted, counted in :attr:`CheckedAction.beyond_bounds`; the controller clips it.
     """
     members = arms(agent)
-    keys = list(agent.agents_dict)
-    num_envs = members[0].robot.get_qpos().shape[0]
     low, high = action_bounds(agent)
-    allowed = _allowed_actions(keys, num_envs, low, high, _action_unit(agent))
+    return check_flat_action(action, list(agent.agents_dict), members[0].robot.get_qpos().shape[0], low, high,
+                             _action_unit(agent), absurd_factor)
+
+
+def check_flat_action(action, keys: list[str], num_envs: int, low: np.ndarray, high: np.ndarray, unit: str,
+                      absurd_factor: float | None = ABSURD_ACTION_FACTOR) -> CheckedAction:
+    """:func:`check_action` for arms given by their action ``keys`` (left first), ``num_envs``, the (12,)
+    float32 bounds ``low``, ``high`` and their ``unit``: what :func:`check_action` does, for any dual-arm env
+    (the batched env's kinematic arms too). A (12,) action or dict of (6,) goes to every env."""
+    allowed = _allowed_actions(keys, num_envs, low, high, unit)
     if isinstance(action, dict):
         if set(action) != set(keys):
             raise ValueError(f"action: expected {allowed}; got a dict with keys {sorted(map(str, action))}")
@@ -143,7 +152,7 @@ def check_action(agent: MultiAgent, action, absurd_factor: float | None = ABSURD
         flat = _real_array(action, "action", allowed)
         if flat.shape not in ((NUM_JOINTS,), (num_envs, NUM_JOINTS)):
             raise ValueError(f"action: expected {allowed}; got an array of shape {tuple(flat.shape)}")
-    flat = flat.reshape(num_envs, NUM_JOINTS)
+    flat = np.broadcast_to(flat, (num_envs, NUM_JOINTS))
     bad = ~np.isfinite(flat)
     if bad.any():
         raise ValueError(f"action is non-finite (NaN or inf) at component(s) {_where(bad)}: "
@@ -153,12 +162,12 @@ def check_action(agent: MultiAgent, action, absurd_factor: float | None = ABSURD
         absurd = np.isfinite(magnitude) & (np.abs(flat) > absurd_factor * magnitude)
         if absurd.any():
             raise ValueError(f"action component(s) {_where(absurd)} = {flat[absurd].tolist()} are more than "
-                             f"{absurd_factor:g} times the bound ({_bounds_text(low, high, _action_unit(agent))}):"
+                             f"{absurd_factor:g} times the bound ({_bounds_text(low, high, unit)}):"
                              " refused, not clipped (a unit or scale error?)")
     limit = np.finfo(np.float32).max
     flat32 = torch.from_numpy(np.clip(flat, -limit, limit).astype(np.float32))
     beyond = (flat32 < torch.from_numpy(low)) | (flat32 > torch.from_numpy(high))
-    return CheckedAction(flat32, int(beyond.sum()))
+    return CheckedAction(flat32, int(beyond.sum()), beyond.sum(dim=1))
 
 
 def action_bounds(agent: MultiAgent) -> tuple[np.ndarray, np.ndarray]:

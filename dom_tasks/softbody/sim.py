@@ -84,9 +84,17 @@ class SoftBodySim:
         """
         return self.solver.solve(self.state, SoftBodyControl(grasp_poses))
 
-    def reset(self, env_ids=None) -> None:
-        """Put envs ``env_ids`` (default all) back to the rest shape with the grasps' initial frames."""
+    def reset(self, env_ids=None, positions=None) -> None:
+        """Put envs ``env_ids`` (default all) back to the rest shape, or to node ``positions`` ((N, 3) for each
+        of them, or (len(env_ids), N, 3), m: a start equilibrium of the initial grasp frames), with the grasps'
+        initial frames; the other envs keep their positions and poses. The next solve starts afresh (a new
+        factorisation, no warm start) for every env: it converges to the same equilibria, by other iterates."""
         self.state.reset(env_ids)
+        if positions is not None:
+            envs = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids, dtype=np.int64)
+            x = self.state.positions()
+            x[envs] = np.asarray(positions, dtype=np.float64)
+            self.state.set_positions(x)
         self.solver.forget()
 
     def set_positions(self, positions) -> None:

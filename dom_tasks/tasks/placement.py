@@ -1,12 +1,65 @@
-"""Place a sponge between two facing clamps: its grasped node sets centred on the TCPs."""
+"""Place a sponge between two facing clamps: its grasped node sets centred on the TCPs.
+
+:func:`place_task_sponge` is a task's whole geometry (:class:`TaskGeometry`: the placed mesh, the grasped
+nodes, where the arms stand, the material points and the ROI), a function of its
+:class:`~dom_tasks.tasks.spec.SpongeTaskSpec` only; the ManiSkill env and the batched env both build it.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
+import torch
 
+from dom_tasks.agents.dual_arm import DualArmLayout
+from dom_tasks.agents.ur3 import READY_TCP_POSITION
+from dom_tasks.common.point_ops import farthest_point_sample, outermost_point
 from dom_tasks.softbody import TetMesh
+from dom_tasks.tasks.spec import SpongeTaskSpec
+
+
+@dataclass(frozen=True)
+class TaskGeometry:
+    """A task's sponge placed between the clamps at the ready TCP height.
+
+    Attributes:
+        mesh: the placed mesh (world rest positions, m: the material coordinates).
+        rest_to_world: maps rest-frame points (..., 3) m to the world.
+        grasp_ids: (left, right) node ids each clamp holds.
+        layout: the arms' bases (their separation holds the grasped node sets' span).
+        material_ids: (num_material_points,) node ids of the material points.
+        roi: (roi_size,) sorted indices into the material points: the region of interest.
+    """
+
+    mesh: TetMesh
+    rest_to_world: Callable[[np.ndarray], np.ndarray]
+    grasp_ids: tuple[np.ndarray, np.ndarray]
+    layout: DualArmLayout
+    material_ids: np.ndarray
+    roi: np.ndarray
+
+
+def place_task_sponge(spec: SpongeTaskSpec) -> TaskGeometry:
+    """The task's sponge between the clamps at the ready TCP height (see :class:`TaskGeometry`)."""
+    rest = spec.make_mesh()
+    left_ids, right_ids = (rest.nodes_in_box(*box) for box in (spec.left_grasp, spec.right_grasp))
+    mesh, span, rest_to_world = place_between_clamps(rest, left_ids, right_ids, READY_TCP_POSITION[2])
+    material_ids = material_point_ids(rest, spec.num_material_points)
+    anchors = np.asarray(spec.roi_anchors, dtype=np.float64)
+    roi_distance = np.linalg.norm(rest.vertices[material_ids][:, None] - anchors[None], axis=2).min(axis=1)
+    return TaskGeometry(mesh=mesh, rest_to_world=rest_to_world, grasp_ids=(left_ids, right_ids),
+                        layout=DualArmLayout(separation=span + 2 * READY_TCP_POSITION[0]),
+                        material_ids=material_ids, roi=np.sort(np.argsort(roi_distance)[: spec.roi_size]))
+
+
+def material_point_ids(mesh: TetMesh, count: int) -> np.ndarray:
+    """Ids ``(count,)`` of the material points: a farthest-point sample of the rest surface nodes, started
+    at the node farthest from their centroid (deterministic)."""
+    surface = mesh.surface_node_ids
+    points = torch.from_numpy(mesh.vertices[surface].astype(np.float64))[None]
+    return surface[farthest_point_sample(points, count, outermost_point(points))[0].numpy()]
 
 
 def place_between_clamps(mesh: TetMesh, left_ids: np.ndarray, right_ids: np.ndarray,

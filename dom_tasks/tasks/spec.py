@@ -55,6 +55,9 @@ class SpongeTaskSpec:
         success_threshold: feature error norm, m, under which a stage counts as reached.
         max_episode_steps: episode limit in control steps.
         camera_height: height of the top camera above the sponge's centre, m.
+        obstacles: the task's static FEM contact obstacles besides the table, given the map of rest-frame
+            points to the world (:attr:`TaskGeometry.rest_to_world
+            <dom_tasks.tasks.placement.TaskGeometry.rest_to_world>`); None: the table only.
     """
 
     make_mesh: Callable[..., TetMesh]
@@ -67,3 +70,4 @@ class SpongeTaskSpec:
     num_material_points: int = 32
     roi_size: int = 6
     camera_height: float = 0.25
+    obstacles: Callable[[Callable[[np.ndarray], np.ndarray]], tuple] | None = None

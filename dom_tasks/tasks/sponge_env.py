@@ -53,7 +53,6 @@ from mani_skill.utils.structs.types import SimConfig
 
 from dom_tasks.agents import (
     READY_QPOS,
-    DualArmLayout,
     action_dict,
     arms_state,
     check_action,
@@ -63,15 +62,14 @@ from dom_tasks.agents import (
     tcp_poses,
 )
 from dom_tasks.agents.dual_arm import arms_drive_state, set_arms_drive_state
-from dom_tasks.agents.ur3 import READY_TCP_POSITION
-from dom_tasks.common.point_ops import farthest_point_sample, outermost_point
 from dom_tasks.scene.camera import CAMERA_UID, capture_object_cloud, select_points, top_camera_config
 from dom_tasks.scene.sponge_render import SpongeRenderMesh
 from dom_tasks.softbody import SoftBodySim, SolveStatus, TablePlane
+from dom_tasks.tasks.evaluation import dense_reward, roi_error, switches_stage
 from dom_tasks.tasks.options import SpongeTaskOptions
-from dom_tasks.tasks.placement import place_between_clamps
+from dom_tasks.tasks.placement import place_task_sponge
 from dom_tasks.tasks.spec import SpongeTaskSpec
-from dom_tasks.tasks.targets import ArmIK, offset_pose
+from dom_tasks.tasks.targets import ArmIK, draw_stage_target, reach_offsets
 
 TABLE_HALF_SIZE = (0.6, 0.4, 0.02)
 """m: the table top is at z = 0, where the arms' bases stand."""
@@ -119,14 +117,6 @@ def _scalar(value) -> float:
     return float(_float64(value)[0])
 
 
-def material_point_ids(mesh, count: int) -> np.ndarray:
-    """Ids ``(count,)`` of the material points: a farthest-point sample of the rest surface nodes, started
-    at the node farthest from their centroid (deterministic)."""
-    surface = mesh.surface_node_ids
-    points = torch.from_numpy(mesh.vertices[surface].astype(np.float64))[None]
-    return surface[farthest_point_sample(points, count, outermost_point(points))[0].numpy()]
-
-
 class SpongeTaskEnv(BaseEnv):
     """A dual-UR3 sponge-shaping task; subclasses set :attr:`task_spec` and may add scene objects and checks.
 
@@ -159,8 +149,8 @@ class SpongeTaskEnv(BaseEnv):
         if num_envs != 1:
             raise ValueError(
                 f"{type(self).__name__}: num_envs={num_envs}, but a SpongeTaskEnv holds one sponge per process "
-                "(physx_cpu), so num_envs must be 1; a batched env for N sponges is coming (until then, run N "
-                "processes, e.g. gymnasium's AsyncVectorEnv)"
+                "(physx_cpu), so num_envs must be 1; for N sponges in one process use the batched env "
+                "(dom_tasks.batched.BatchedSpongeEnv, kinematic arms), or run N processes (AsyncVectorEnv)"
             )
         base_options = set(inspect.signature(BaseEnv.__init__).parameters) - {"self", "args", "kwargs"}
         task_option_names = SpongeTaskOptions.names()
@@ -214,20 +204,14 @@ class SpongeTaskEnv(BaseEnv):
                                  for index, pose in enumerate(self.layout.base_poses())])
 
     def _place_sponge(self) -> None:
-        """The task's sponge between the clamps at the ready TCP height: :attr:`mesh` (world rest positions,
-        m), :attr:`rest_to_world`, :attr:`grasp_ids` (left, right node ids), :attr:`layout` (the arms'
-        bases), :attr:`material_ids` (the material points' node ids) and :attr:`roi` (indices into the
-        material points). A function of :attr:`task_spec` only."""
-        spec = self.task_spec
-        rest = spec.make_mesh()
-        left_ids, right_ids = (rest.nodes_in_box(*box) for box in (spec.left_grasp, spec.right_grasp))
-        self.mesh, span, self.rest_to_world = place_between_clamps(rest, left_ids, right_ids, READY_TCP_POSITION[2])
-        self.grasp_ids = (left_ids, right_ids)
-        self.layout = DualArmLayout(separation=span + 2 * READY_TCP_POSITION[0])
-        self.material_ids = material_point_ids(rest, spec.num_material_points)
-        anchors = np.asarray(spec.roi_anchors, dtype=np.float64)
-        roi_distance = np.linalg.norm(rest.vertices[self.material_ids][:, None] - anchors[None], axis=2).min(axis=1)
-        self.roi = np.sort(np.argsort(roi_distance)[: spec.roi_size])
+        """The task's sponge between the clamps at the ready TCP height (:func:`place_task_sponge
+        <dom_tasks.tasks.placement.place_task_sponge>`): :attr:`mesh` (world rest positions, m),
+        :attr:`rest_to_world`, :attr:`grasp_ids` (left, right node ids), :attr:`layout` (the arms' bases),
+        :attr:`material_ids` (the material points' node ids) and :attr:`roi` (indices into the material
+        points). A function of :attr:`task_spec` only."""
+        geometry = place_task_sponge(self.task_spec)
+        self.mesh, self.rest_to_world, self.grasp_ids = geometry.mesh, geometry.rest_to_world, geometry.grasp_ids
+        self.layout, self.material_ids, self.roi = geometry.layout, geometry.material_ids, geometry.roi
 
     def _load_scene(self, options: dict):
         builder = self.scene.create_actor_builder()
@@ -251,8 +235,10 @@ class SpongeTaskEnv(BaseEnv):
         """Hook: add the task's own scene objects (the marker, the block)."""
 
     def _obstacles(self) -> tuple:
-        """Hook: static contact obstacles of the task for the FEM (besides the table)."""
-        return ()
+        """The task's static contact obstacles for the FEM besides the table (:attr:`SpongeTaskSpec.obstacles
+        <dom_tasks.tasks.spec.SpongeTaskSpec.obstacles>`)."""
+        make = self.task_spec.obstacles
+        return () if make is None else make(self.rest_to_world)
 
     def _after_reconfigure(self, options: dict):
         """The clamps grasp the sponge at the arms' start TCP poses; its equilibrium there is every episode's
@@ -311,23 +297,14 @@ class SpongeTaskEnv(BaseEnv):
         A sample that IK cannot reach or where the FEM finds no equilibrium is drawn again (the sponge keeps
         its previous state then), up to :attr:`TARGET_ATTEMPTS` times.
         """
-        rng, scale = self._episode_rng, self.task_options.target_scale
-        failures = []
-        for _ in range(self.TARGET_ATTEMPTS):
-            samples = [offsets.sample(rng, scale) for offsets in (stage.left, stage.right)]
-            try:
-                qpos, poses = self._reach(samples, start_qpos)
-            except ValueError as err:
-                failures.append(str(err))
-                continue
+        def settle(qpos: np.ndarray, poses: np.ndarray) -> SolveStatus:
             reset_arms(self.agent, qpos, self.layout)
-            status = self.sponge_sim.solve(poses[None])
-            if status.converged.all():
-                break
-            failures.append(f"no FEM equilibrium: {status.message}")
-        else:
-            raise RuntimeError(f"no reachable {stage.name} target in {self.TARGET_ATTEMPTS} draws: {failures}")
-        self.target_redraws += len(failures)
+            return self.sponge_sim.solve(poses[None])
+
+        qpos, poses, redraws = draw_stage_target(stage, self._episode_rng, self.task_options.target_scale,
+                                                 lambda samples: self._reach(samples, start_qpos), settle,
+                                                 self.TARGET_ATTEMPTS)
+        self.target_redraws += redraws
         target = dict(name=stage.name, qpos=qpos, tcp_poses=poses, material_points=self.material_points(),
                       positions=self.sponge_sim.positions[ONLY_ENV])
         if self.render_backend_enabled:
@@ -339,13 +316,10 @@ class SpongeTaskEnv(BaseEnv):
     def _reach(self, samples, start_qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Joint targets (12,) rad and TCP poses (2, 7) for per-arm (offset, yaw) samples; ValueError if
         IK cannot reach them."""
-        qpos, poses = [], []
-        for index, (ik, (offset, yaw)) in enumerate(zip(self._iks, samples, strict=True)):
-            arm_start = start_qpos[6 * index: 6 * index + 6]
-            target = offset_pose(ik.tcp_pose(arm_start), offset, yaw)
-            qpos.append(ik.solve(target, arm_start))
-            poses.append(np.concatenate([target.p, target.q]))
-        return np.concatenate(qpos), np.stack(poses)
+        starts = [start_qpos[6 * index: 6 * index + 6] for index in range(len(self._iks))]
+        return reach_offsets(samples, [ik.tcp_pose(start) for ik, start in zip(self._iks, starts, strict=True)],
+                             lambda targets: np.concatenate([ik.solve(target, start) for ik, target, start
+                                                             in zip(self._iks, targets, starts, strict=True)]))
 
     @property
     def render_backend_enabled(self) -> bool:
@@ -406,8 +380,8 @@ class SpongeTaskEnv(BaseEnv):
         self._show_sponge()
         self.step_timings = {"physx": physx_done - self._control_start, "fem": fem_done - physx_done,
                              "render_mesh": time.perf_counter() - fem_done}
-        if (self.task_options.stage_switch == "ground_truth" and self.stage + 1 < len(self.targets)
-                and self._error()[1] < self.task_spec.success_threshold):
+        if switches_stage(self.task_options.stage_switch, self.stage, len(self.targets), self._error()[1],
+                          self.task_spec.success_threshold):
             self.stage += 1
 
     def advance_stage(self) -> None:
@@ -426,8 +400,8 @@ class SpongeTaskEnv(BaseEnv):
         """ROI error (6, 3) m against the current stage's target, and its norm; ``points`` are the current
         material points if the caller has them."""
         points = self.material_points() if points is None else points
-        error = points[self.roi] - self.targets[self.stage]["material_points"][self.roi]
-        return error, float(np.linalg.norm(error))
+        error, norm = roi_error(points, self.targets[self.stage]["material_points"], self.roi)
+        return error, float(norm)
 
     def task_success(self, stage_reached: bool) -> bool:
         """Hook: the task's own success condition on top of the features (Task A: the marker is seen)."""
@@ -581,7 +555,7 @@ class SpongeTaskEnv(BaseEnv):
     # ------------------------------------------------------------------ rewards
     def compute_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
         """Minus the feature error norm (m), plus :attr:`success_bonus` on success."""
-        return -info["error_norm"].float() + self.success_bonus * info["success"].float()
+        return dense_reward(info["error_norm"], info["success"], self.success_bonus)
 
     def compute_normalized_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
         return self.compute_dense_reward(obs, action, info) / self.success_bonus

@@ -21,6 +21,20 @@ BLOCK_HALF_SIZE = (0.02, 0.02, 0.035)
 HOLE_CENTRE = (0.005, 0.0, 0.0)
 """m, rest frame: the 5 cm hole snapped to the 1 cm voxels spans x in [-2, 3] cm."""
 
+
+
+def block_centre(rest_to_world) -> tuple[float, float, float]:
+    """World centre of the block, m: on the table under the hole's centre (``rest_to_world``: the placed
+    sponge's map of rest-frame points to the world)."""
+    hole = rest_to_world(HOLE_CENTRE)
+    return (float(hole[0]), float(hole[1]), BLOCK_HALF_SIZE[2])
+
+
+def block_obstacles(rest_to_world) -> tuple[StaticBox]:
+    """The block as the FEM's contact obstacle."""
+    return (StaticBox(center=block_centre(rest_to_world), half_extents=BLOCK_HALF_SIZE),)
+
+
 SQUARE_GRAB = SpongeTaskSpec(
     make_mesh=sponge_square_hole,
     left_grasp=((-1.0, -1.0, -1.0), (-0.06, 1.0, 1.0)),
@@ -34,6 +48,7 @@ SQUARE_GRAB = SpongeTaskSpec(
     ),
     success_threshold=0.015,
     max_episode_steps=1200,
+    obstacles=block_obstacles,
 )
 
 
@@ -71,8 +86,7 @@ class SquareGrabEnv(SpongeTaskEnv):
 
     def block_centre(self) -> tuple[float, float, float]:
         """World centre of the block, m: on the table under the hole's centre."""
-        hole = self.rest_to_world(HOLE_CENTRE)
-        return (float(hole[0]), float(hole[1]), BLOCK_HALF_SIZE[2])
+        return block_centre(self.rest_to_world)
 
     def _load_task_objects(self) -> None:
         builder = self.scene.create_actor_builder()
@@ -81,7 +95,3 @@ class SquareGrabEnv(SpongeTaskEnv):
         builder.add_box_collision(half_size=BLOCK_HALF_SIZE)
         builder.initial_pose = sapien.Pose(p=self.block_centre())
         self.block = builder.build_static(name="block")
-
-    def _obstacles(self) -> tuple:
-        centre = self.block_centre()
-        return (StaticBox(center=centre, half_extents=BLOCK_HALF_SIZE),)
