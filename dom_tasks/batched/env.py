@@ -1,0 +1,303 @@
+"""The batched sponge env: ``num_envs`` copies of a dom task in one object, kinematic arms, one FEM for all.
+
+Public API: :class:`BatchedSpongeEnv` (``reset``, ``step``, ``advance_stage``), :data:`OBS_MODES`,
+:class:`StepTimings`.
+
+Each step, for all envs at once: joint velocities (E, 12) rad/s -> clipped and integrated
+(:class:`~dom_tasks.batched.arms.KinematicArms`) -> forward kinematics to the TCP poses (torch, on ``device``)
+-> one ``SoftBodySim.solve`` of every env's sponge (Warp, on ``device``) -> stage switch, evaluation,
+observations. The task is the ManiSkill task's own: its :class:`~dom_tasks.tasks.spec.SpongeTaskSpec`
+(sponge, grasps, stages, ROI, threshold, episode length) placed by
+:func:`~dom_tasks.tasks.placement.place_task_sponge`, targets drawn by
+:func:`~dom_tasks.tasks.targets.draw_stage_target` (:class:`~dom_tasks.batched.targets.TargetSampler`: per
+seed, cached), scored by :mod:`dom_tasks.tasks.evaluation`, with the same
+:class:`~dom_tasks.tasks.options.SpongeTaskOptions`. What it leaves out: rigid-body dynamics of the arms
+(the ManiSkill env's PhysX drives trail the commanded motion by ~1e-4 rad, see
+:mod:`dom_tasks.batched.arms`) and the camera (Task A's marker check; the features alone decide success,
+as in the ManiSkill env with ``render_backend="none"``).
+
+Per env, as in the ManiSkill env: ``terminated`` = success or a failed FEM solve, ``truncated`` = the task's
+``max_episode_steps`` reached; nothing resets by itself (``reset(env_ids=...)`` does; the SB3 and
+gymnasium adapters reset finished envs). A failed solve (after the solver's retries, within
+``fem_max_substeps`` and the time budget) refuses that env's step: its joints go back to where they were,
+its sponge stays as it was, ``info["fail"]`` is True and ``info["fem_message"]`` holds the solver's message;
+a further ``step`` raises RuntimeError naming the envs until they are reset.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Any, NamedTuple
+
+import gymnasium as gym
+import numpy as np
+import torch
+from mani_skill.utils.registration import REGISTERED_ENVS
+
+import dom_tasks.envs  # noqa: F401  (registers the tasks, whose classes hold their definitions)
+from dom_tasks.batched.arms import KinematicArms
+from dom_tasks.batched.kinematics import DualArmKinematics
+from dom_tasks.batched.observations import OBS_MODES, observation_space, observe
+from dom_tasks.batched.targets import EpisodeTargets, TargetSampler
+from dom_tasks.softbody import SoftBodySim, SolveStatus, TablePlane
+from dom_tasks.tasks.evaluation import dense_reward, roi_error, switches_stage
+from dom_tasks.tasks.options import SpongeTaskOptions
+from dom_tasks.tasks.placement import place_task_sponge
+from dom_tasks.tasks.sponge_env import START_QPOS, SpongeTaskEnv
+
+REWARD_MODES = ("dense", "normalized_dense")
+"""``dense``: minus the ROI error norm (m) plus the task's success bonus; ``normalized_dense``: that over the
+bonus (the ManiSkill env's two)."""
+
+
+class StepTimings(NamedTuple):
+    """Wall times of the last step, s: ``kinematics`` (action check, integration, forward kinematics),
+    ``fem`` (the solve of all envs), ``rest`` (stage switch, evaluation, observation) and ``total``."""
+
+    kinematics: float
+    fem: float
+    rest: float
+    total: float
+
+
+class BatchedSpongeEnv:
+    """``num_envs`` envs of one dom task (see the module docstring).
+
+    Args:
+        task: a task id (``"DOM-SlitOpen-v1"``, ``"DOM-SquareGrab-v1"``, ``"DOM-LetterShape-v1"``).
+        num_envs: E >= 1.
+        device: ``"cpu"`` or ``"cuda:N"``: the FEM (Warp) and the arms (torch) run there; observations,
+            rewards and info are torch tensors on the CPU.
+        obs_mode: one of :data:`OBS_MODES`: ``"state"`` (E, 64) float32 or ``"features"`` (a dict).
+        reward_mode: one of :data:`REWARD_MODES`.
+        max_episode_steps: control steps after which an episode is truncated (default: the task's, as
+            ``gym.make`` gives the ManiSkill env).
+        target_cache_size: seeds whose targets are kept (:class:`~dom_tasks.batched.targets.TargetSampler`).
+        **task_options: :class:`~dom_tasks.tasks.options.SpongeTaskOptions` fields (as ``gym.make`` takes them;
+            ``fem_device``, if given, must be ``device``). ``fem_time_budget_s`` is per env: the solve of all
+            envs gets ``num_envs`` times it.
+
+    Attributes:
+        task_id, task_spec, task_options, max_episode_steps, geometry (the placed sponge, grasps, material points, ROI),
+        num_envs, device, arms, sim (the E-env FEM), targets (per env, its :class:`EpisodeTargets`),
+        stage, elapsed_steps, clipped_actions, joint_limit_hits, fem_failed_at ((E,) int64 each; -1: no
+        failure), fem_messages (per env, the last failed solve's message), fem_status (the last solve's),
+        step_timings (:class:`StepTimings`), single_observation_space, single_action_space.
+
+    A reset costs: the arms and the sponge put back at the start (copies), and the targets of each reset env's
+    seed (cached: a look-up; a new seed: one equilibrium solve per stage on a one-env FEM, 0.2-2 s on a CPU
+    core). The start equilibrium is solved once, at construction.
+    """
+
+    def __init__(self, task: str, num_envs: int = 1, device: str = "cpu", obs_mode: str = "state",
+                 reward_mode: str = "dense", max_episode_steps: int | None = None, target_cache_size: int = 4096,
+                 **task_options):
+        if task not in REGISTERED_ENVS or not issubclass(REGISTERED_ENVS[task].cls, SpongeTaskEnv):
+            tasks = [uid for uid, spec in REGISTERED_ENVS.items() if issubclass(spec.cls, SpongeTaskEnv)]
+            raise ValueError(f"task must be one of {tasks}, got {task!r}")
+        if not (isinstance(num_envs, int) and not isinstance(num_envs, bool) and num_envs >= 1):
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if obs_mode not in OBS_MODES:
+            raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {obs_mode!r} (\"pointcloud\" comes with the "
+                             "ray-cast camera, dom_tasks/scene/raycast_camera.py)")
+        if max_episode_steps is not None and not (isinstance(max_episode_steps, int) and max_episode_steps >= 1):
+            raise ValueError(f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}")
+        if reward_mode not in REWARD_MODES:
+            raise ValueError(f"reward_mode must be one of {REWARD_MODES}, got {reward_mode!r}")
+        if task_options.get("fem_device", device) != device:
+            raise ValueError(f"fem_device={task_options['fem_device']!r} differs from device={device!r}: the batched "
+                             "env runs its FEM on its device")
+        unknown = set(task_options) - set(SpongeTaskOptions.names())
+        if unknown:
+            raise TypeError(f"unknown task option(s) {sorted(unknown)}; task options: "
+                            f"{sorted(SpongeTaskOptions.names())}")
+        task_class: type[SpongeTaskEnv] = REGISTERED_ENVS[task].cls
+        self.task_id, self.task_spec, self.success_bonus = task, task_class.task_spec, task_class.success_bonus
+        self.task_options = SpongeTaskOptions(**{**task_options, "fem_device": device})
+        self.num_envs, self.device = num_envs, torch.device(device)
+        self.obs_mode, self.reward_mode = obs_mode, reward_mode
+        spec, options = self.task_spec, self.task_options
+        self.max_episode_steps = spec.max_episode_steps if max_episode_steps is None else max_episode_steps
+        self.geometry = geometry = place_task_sponge(spec)
+        obstacles = (TablePlane(0.0), *(() if spec.obstacles is None else spec.obstacles(geometry.rest_to_world)))
+        self.arms = KinematicArms(geometry.layout, num_envs, options.joint_speed_clip, options.control_freq, device)
+        # PhysX keeps joint positions in float32: the ManiSkill env's arms start at START_QPOS rounded so
+        self.start_q = torch.as_tensor(START_QPOS.astype(np.float32), dtype=torch.float64)
+        start_poses = self.arms.kinematics.tcp_poses(self.start_q[None].to(self.device)).cpu().numpy()
+
+        def make_sim(envs: int, budget: float | None) -> SoftBodySim:
+            settings = replace(options.solver_settings(), time_budget=budget)
+            sim = SoftBodySim(geometry.mesh, options.material, device=device, num_envs=envs, obstacles=obstacles,
+                              settings=settings)
+            for ids, pose in zip(geometry.grasp_ids, start_poses[0], strict=True):
+                sim.add_grasp(ids, pose)
+            return sim
+
+        reset_sim = make_sim(1, options.fem_reset_time_budget_s)
+        status = reset_sim.solve(start_poses)
+        if not status.converged.all():
+            raise RuntimeError(f"the sponge found no equilibrium at the start pose: {status}")
+        self.start_positions = reset_sim.positions[0]
+        step_budget = None if options.fem_time_budget_s is None else num_envs * float(options.fem_time_budget_s)
+        self.sim = make_sim(num_envs, step_budget)
+        self.sampler = TargetSampler(spec, reset_sim, self.start_positions,
+                                     DualArmKinematics(geometry.layout.base_poses()), START_QPOS,
+                                     geometry.material_ids, options.target_scale, task_class.TARGET_ATTEMPTS,
+                                     target_cache_size)
+        self._material_ids = torch.as_tensor(geometry.material_ids, dtype=torch.int64, device=self.device)
+        self._main_rng = np.random.RandomState()
+        self.targets: list[EpisodeTargets | None] = [None] * num_envs
+        self._target_points = np.zeros((num_envs, len(spec.stages), spec.num_material_points, 3), np.float32)
+        self.stage = torch.zeros(num_envs, dtype=torch.int64)
+        self.elapsed_steps = torch.zeros(num_envs, dtype=torch.int64)
+        self.clipped_actions = torch.zeros(num_envs, dtype=torch.int64)
+        self.joint_limit_hits = torch.zeros(num_envs, dtype=torch.int64)
+        self.fem_failed_at = torch.full((num_envs,), -1, dtype=torch.int64)
+        self.fem_messages = [""] * num_envs
+        self.fem_status: SolveStatus | None = None
+        self.step_timings: StepTimings | None = None
+        clip = options.joint_speed_clip
+        self.single_action_space = gym.spaces.Box(-clip, clip, (12,), np.float32)
+        self.single_observation_space = observation_space(obs_mode, spec)
+
+    # ------------------------------------------------------------------ episodes
+    def reset(self, seed=None, env_ids=None, options: dict | None = None) -> tuple[Any, dict]:
+        """Start new episodes in envs ``env_ids`` (a sequence or tensor of indices, or a (E,) bool mask;
+        default all); the other envs are left as they are. ``seed``: None (random), an int (the first reset
+        env gets it, the others seeds drawn from it as ManiSkill does), or one int per reset env. Returns the
+        observation and info of all envs (``info["reset"]`` (E,) bool marks the envs reset;
+        ``info["target_material_points"]`` (E, stages, M, 3) m)."""
+        if options:
+            raise ValueError(f"reset: options are not used by the batched env, got {options!r}")
+        envs = self._env_ids(env_ids)
+        seeds = self._seeds(seed, len(envs))
+        for env, env_seed in zip(envs.tolist(), seeds, strict=True):
+            self.targets[env] = self.sampler(env_seed)
+            self._target_points[env] = np.stack([stage.material_points for stage in self.targets[env].stages])
+        self.arms.reset(envs.to(self.device), self.start_q)
+        self.sim.reset(envs.numpy(), positions=self.start_positions)
+        for counter in (self.stage, self.elapsed_steps, self.clipped_actions, self.joint_limit_hits):
+            counter[envs] = 0
+        self.fem_failed_at[envs] = -1
+        for env in envs.tolist():
+            self.fem_messages[env] = ""
+        reset = torch.zeros(self.num_envs, dtype=torch.bool)
+        reset[envs] = True
+        info = self._evaluate(torch.zeros(self.num_envs, dtype=torch.bool), self._material_points())
+        info.update(reset=reset, target_material_points=torch.from_numpy(self._target_points.copy()))
+        return observe(self, info), info
+
+    def step(self, action) -> tuple[Any, torch.Tensor, torch.Tensor, torch.Tensor, dict]:
+        """One control step of every env: ``action`` (E, 12) rad/s (or (12,) for all, or the dict
+        ``{"ur3-0": ..., "ur3-1": ...}``); refused before anything moves if it is not (TypeError, ValueError:
+        :meth:`KinematicArms.check <dom_tasks.batched.arms.KinematicArms.check>`). Returns ``obs``,
+        ``reward`` (E,) float32, ``terminated``, ``truncated`` (E,) bool and ``info`` (E, ...) tensors."""
+        failed_before = torch.nonzero(self.fem_failed_at >= 0)[:, 0]
+        if len(failed_before):
+            first = int(failed_before[0])
+            raise RuntimeError(f"env(s) {failed_before.tolist()} ended on a failed FEM solve (at step(s) "
+                               f"{self.fem_failed_at[failed_before].tolist()}: {self.fem_messages[first]}); reset "
+                               "them (reset(env_ids=...))")
+        start = time.perf_counter()
+        checked = self.arms.check(action)
+        q_before = self.arms.q.clone()
+        arm_step = self.arms.step(checked)
+        poses = self.arms.tcp_poses().cpu().numpy()
+        kinematics_done = time.perf_counter()
+        self.fem_status = status = self.sim.solve(poses)
+        fem_done = time.perf_counter()
+        failed = torch.from_numpy(~status.converged)
+        self.arms.q[failed.to(self.device)] = q_before[failed.to(self.device)]  # the sponge kept its state too
+        self.clipped_actions += arm_step.clipped
+        self.joint_limit_hits += arm_step.at_limit
+        self.elapsed_steps += 1
+        self.fem_failed_at[failed] = self.elapsed_steps[failed]
+        for env in torch.nonzero(failed)[:, 0].tolist():
+            self.fem_messages[env] = status.message
+        points = self._material_points()
+        _, norm = roi_error(points, self._stage_targets(), self.geometry.roi)
+        switch = torch.from_numpy(np.asarray(switches_stage(
+            self.task_options.stage_switch, self.stage.numpy(), len(self.task_spec.stages), norm,
+            self.task_spec.success_threshold))) & ~failed
+        self.stage += switch.long()
+        info = self._evaluate(failed, points)
+        obs = observe(self, info)
+        reward = dense_reward(info["error_norm"], info["success"], self.success_bonus)
+        if self.reward_mode == "normalized_dense":
+            reward = reward / self.success_bonus
+        terminated = info["success"] | info["fail"]
+        truncated = self.elapsed_steps >= self.max_episode_steps
+        end = time.perf_counter()
+        self.step_timings = StepTimings(kinematics_done - start, fem_done - kinematics_done, end - fem_done,
+                                        end - start)
+        return obs, reward, terminated, truncated, info
+
+    def advance_stage(self, env_ids=None) -> None:
+        """Move envs ``env_ids`` (default all) to their next stage now (what ``stage_switch="perceived"`` leaves
+        to the caller); ValueError, nothing changed, if one of them is in its last stage."""
+        envs = self._env_ids(env_ids)
+        last = self.stage[envs] + 1 >= len(self.task_spec.stages)
+        if last.any():
+            raise ValueError(f"advance_stage: env(s) {envs[last].tolist()} already in the last stage "
+                             f"({len(self.task_spec.stages) - 1})")
+        self.stage[envs] += 1
+
+    # ------------------------------------------------------------------ evaluation
+    def material_points(self) -> torch.Tensor:
+        """(E, M, 3) float32 current positions of the material points, m."""
+        return torch.from_numpy(self._material_points())
+
+    def _material_points(self) -> np.ndarray:
+        positions = self.sim.positions_torch()
+        return positions[:, self._material_ids].cpu().numpy().astype(np.float32)
+
+    def _stage_targets(self) -> np.ndarray:
+        """(E, M, 3) float32 target material points of each env's current stage."""
+        return self._target_points[np.arange(self.num_envs), self.stage.numpy()]
+
+    def _evaluate(self, failed: torch.Tensor, points: np.ndarray) -> dict:
+        """The ManiSkill env's ``info`` entries, per env: ``stage``, ``error_norm`` (m), ``axis_error`` (E, 3) m,
+        ``stage_success``, ``success``, ``fail``, ``material_points`` (E, M, 3), ``features`` and
+        ``target_features`` (E, 3 * roi_size), ``q`` (E, 12), ``tcp_poses`` (E, 2, 7), ``clipped_actions``,
+        ``joint_limit_hits``, ``elapsed_steps``, ``fem_converged`` and ``fem_message`` (a list of E str);
+        ``points`` (E, M, 3) float32 are the current material points."""
+        targets, roi = self._stage_targets(), self.geometry.roi
+        error, norm = roi_error(points, targets, roi)
+        reached = torch.from_numpy(norm < self.task_spec.success_threshold)
+        failed = failed | (self.fem_failed_at >= 0)
+        last_stage = self.stage == len(self.task_spec.stages) - 1
+        return dict(
+            stage=self.stage.clone(), error_norm=torch.from_numpy(norm.astype(np.float64)),
+            axis_error=torch.from_numpy(np.abs(error).max(axis=-2)), stage_success=reached,
+            success=~failed & last_stage & reached, fail=failed, material_points=torch.from_numpy(points),
+            features=torch.from_numpy(points[:, roi].reshape(self.num_envs, -1)),
+            target_features=torch.from_numpy(targets[:, roi].reshape(self.num_envs, -1)),
+            q=self.arms.q.cpu().clone(), tcp_poses=self.arms.tcp_poses().cpu(),
+            clipped_actions=self.clipped_actions.clone(), joint_limit_hits=self.joint_limit_hits.clone(),
+            elapsed_steps=self.elapsed_steps.clone(), fem_converged=~failed, fem_message=list(self.fem_messages))
+
+    # ------------------------------------------------------------------ helpers
+    def _env_ids(self, env_ids) -> torch.Tensor:
+        """``env_ids`` (None, indices or a (E,) bool mask) as sorted unique int64 indices; ValueError if out of
+        range."""
+        if env_ids is None:
+            return torch.arange(self.num_envs)
+        ids = torch.as_tensor(np.asarray(env_ids.cpu() if hasattr(env_ids, "cpu") else env_ids))
+        if ids.dtype == torch.bool:
+            if ids.shape != (self.num_envs,):
+                raise ValueError(f"env_ids as a mask must have shape ({self.num_envs},), got {tuple(ids.shape)}")
+            return torch.nonzero(ids)[:, 0]
+        if ids.dtype.is_floating_point or ids.ndim > 1 or ((ids < 0) | (ids >= self.num_envs)).any():
+            raise ValueError(f"env_ids must be indices in [0, {self.num_envs}) or a bool mask, got {env_ids!r}")
+        return torch.unique(ids.reshape(-1).long())
+
+    def _seeds(self, seed, count: int) -> list[int]:
+        if seed is None:
+            return self._main_rng.randint(2**31, size=count).tolist()
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            return [int(seed), *np.random.RandomState(int(seed)).randint(2**31, size=count - 1).tolist()]
+        seeds = [int(value) for value in seed]
+        if len(seeds) != count:
+            raise ValueError(f"reset: {len(seeds)} seeds for {count} env(s) being reset")
+        return seeds
