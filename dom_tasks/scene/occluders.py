@@ -68,12 +68,18 @@ class Occluders:
         return Occluders(np.concatenate([g.kinds for g in groups]), np.concatenate([g.sizes for g in groups]),
                          np.concatenate([g.poses for g in groups], axis=1))
 
-    def warp_arrays(self, device: str) -> tuple[wp.array, wp.array, wp.array]:
-        """``kinds (S,) int32``, ``sizes (S,) vec3`` and ``transforms (E, S)`` (Warp's (p, q xyzw)) on ``device``."""
-        xyzw = self.poses[..., [0, 1, 2, 4, 5, 6, 3]]
+    def warp_arrays(self, device: str) -> tuple[wp.array, wp.array, wp.array, wp.array]:
+        """What :func:`ray_shape_entry` reads, on ``device``: ``kinds (S,) int32``, ``sizes (S,) vec3``, the world
+        to shape transforms ``(E, S)`` (Warp's (p, q xyzw)) and bounding spheres ``(E, S) vec4`` (centre, radius m)."""
+        world_to_shape = Rotation.from_quat(self.poses[..., [4, 5, 6, 3]].reshape(-1, 4)).inv()
+        shift = -world_to_shape.apply(self.poses[..., :3].reshape(-1, 3))
+        inverse = np.concatenate([shift, world_to_shape.as_quat()], axis=1).reshape(self.poses.shape)
+        radius = np.linalg.norm(np.where(self.kinds[:, None] == BOX, self.sizes, self.sizes * [1, 0, 1]), axis=1)
+        spheres = np.concatenate([self.poses[..., :3], np.broadcast_to(radius, self.poses.shape[:2])[..., None]], -1)
         return (wp.array(self.kinds, dtype=wp.int32, device=device),
                 wp.array(self.sizes, dtype=wp.vec3, device=device),
-                wp.array(np.ascontiguousarray(xyzw), dtype=wp.transform, device=device))
+                wp.array(inverse.astype(np.float32), dtype=wp.transform, device=device),
+                wp.array(spheres.astype(np.float32), dtype=wp.vec4, device=device))
 
 
 def arm_occluders(tcp_poses, wrist_angles=None) -> Occluders:
@@ -163,13 +169,17 @@ def _as_numpy(value) -> np.ndarray:
 
 
 @wp.func
-def ray_shape_entry(kind: int, size: wp.vec3, pose: wp.transform, origin: wp.vec3, direction: wp.vec3,
-                    t_min: float, t_max: float) -> float:
+def ray_shape_entry(kind: int, size: wp.vec3, world_to_shape: wp.transform, sphere: wp.vec4, origin: wp.vec3,
+                    direction: wp.vec3, t_min: float, t_max: float) -> float:
     """The ray parameter (m along the unit ``direction``) where the ray enters the shape within
-    ``[t_min, t_max]``; ``t_min`` if it starts inside; ``t_max`` if it misses."""
-    inverse = wp.transform_inverse(pose)
-    o = wp.transform_point(inverse, origin)
-    d = wp.transform_vector(inverse, direction)
+    ``[t_min, t_max]``; ``t_min`` if it starts inside; ``t_max`` if it misses (at once if it passes outside the
+    shape's bounding ``sphere``)."""
+    to_centre = wp.vec3(sphere[0], sphere[1], sphere[2]) - origin
+    along = wp.dot(to_centre, direction)
+    if wp.dot(to_centre, to_centre) - along * along > sphere[3] * sphere[3]:
+        return t_max
+    o = wp.transform_point(world_to_shape, origin)
+    d = wp.transform_vector(world_to_shape, direction)
     if kind == 0:
         return _ray_box_entry(size, o, d, t_min, t_max)
     return _ray_cylinder_entry(size[0], size[2], o, d, t_min, t_max)

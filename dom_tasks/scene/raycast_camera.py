@@ -12,9 +12,16 @@ image's row-major pixel order, so the cloud preparation keeps the same points).
 What hides the sponge: the sponge itself (the first surface hit), the near and far clip planes (on depth, as
 the rasteriser clips), and the :class:`~dom_tasks.scene.occluders.Occluders` passed to ``cast``, boxes and
 cylinders: the arms' clamps and wrists (:func:`~dom_tasks.scene.occluders.arm_occluders`, from the TCP poses and
-the wrist angles) and Task B's block (:func:`~dom_tasks.scene.occluders.static_box_occluders`). Not modelled:
-the arm links above ``wrist_2_link`` and the table and marker (below the sponge: they never hide it).
-The pixel is sampled at its centre, as the rasteriser samples it.
+the wrist angles) and Task B's block (:func:`~dom_tasks.scene.occluders.static_box_occluders`).
+
+Measured against the rendered camera (``tests/test_raycast_camera.py``, scripted episodes of the three tasks, 5
+states each): without occluders 14-28 % of the ray-cast sponge pixels are ones the arms hide (Chamfer 0.55-1.76
+mm); the clamp and ``wrist_3_link`` alone leave up to 50 pixels that ``wrist_2_link`` hides; with all three, 0-1
+pixel the ray cast sees and the renderer does not, and 3-57 the other way: cylinders are drawn as polygons, a
+few pixels smaller than the exact ones here, and silhouette ties (a row of 46 pixels in Task A where the
+sponge's back edge lies on a row of pixel centres); IoU >= 0.998, Chamfer <= 0.17 mm. Not modelled: the links
+above ``wrist_2_link`` (they hid no sponge pixel in those episodes), the table and the marker (below the sponge).
+Task B's block is modelled but hid no sponge pixel either (it stands inside the hole, below its rim).
 """
 
 from __future__ import annotations
@@ -95,8 +102,9 @@ class RaycastOptions:
             same millimetres their world points are the same floats. That matters downstream: the cloud
             preparation's 1.5 mm voxels cut the 1 mm grid, so a last-bit difference moves a point to another
             voxel and changes the farthest-point subset (measured on Task C at reset, the mean Key-Grid reading
-            over 8 subsets: exact positions 3.2 mm from the rendered cloud's, whole millimetres 1.6 mm, the
-            rendered cloud's own two sets of 8 subsets 0.4 mm). False keeps the positions exact.
+            over 8 subsets against the rendered cloud's: exact positions 3.2 mm, whole millimetres mapped
+            otherwise 1.6 mm, mapped as ManiSkill does 1.2 mm, the rendered cloud's own second set of 8 subsets
+            0.4 mm). False keeps the positions exact.
     """
 
     whole_millimetres: bool = True
@@ -181,7 +189,7 @@ class RaycastCamera:
         if occluders.num_envs != self.num_envs:
             raise ValueError(f"occluders cover {occluders.num_envs} envs, the camera {self.num_envs}")
         camera, pixels = self.camera, self.camera.width * self.camera.height
-        kinds, sizes, poses = occluders.warp_arrays(self.device)
+        kinds, sizes, world_to_shape, spheres = occluders.warp_arrays(self.device)
         depth = wp.zeros((self.num_envs, pixels), dtype=wp.float32, device=self.device)
         millimetres = wp.zeros((self.num_envs, pixels), dtype=wp.vec3, device=self.device)
         hit = wp.zeros((self.num_envs, pixels), dtype=wp.bool, device=self.device)
@@ -189,7 +197,7 @@ class RaycastCamera:
         wp.launch(_cast_kernel, dim=(self.num_envs, pixels), device=self.device,
                   inputs=[self._mesh_ids, camera.width, wp.vec4(fx, fy, cx, cy), wp.mat33(camera.cam2world[:3, :3]),
                           wp.vec3(camera.cam2world[:3, 3]), camera.near, camera.far, self.options.whole_millimetres,
-                          occluders.num_shapes, kinds, sizes, poses],
+                          occluders.num_shapes, kinds, sizes, world_to_shape, spheres],
                   outputs=[millimetres, hit])
         # as ManiSkill's point cloud: OpenGL camera-frame metres, w = 1 on the object, to the world by cam2world_gl
         in_camera = wp.to_torch(millimetres) / 1000.0
@@ -254,7 +262,8 @@ def _as_torch(positions, device: str) -> torch.Tensor:
 def _cast_kernel(meshes: wp.array(dtype=wp.uint64), width: int, focal_centre: wp.vec4, rotation: wp.mat33,
                  origin: wp.vec3, near: float, far: float, whole_millimetres: bool, num_shapes: int,
                  kinds: wp.array(dtype=wp.int32), sizes: wp.array(dtype=wp.vec3),
-                 poses: wp.array2d(dtype=wp.transform), millimetres: wp.array2d(dtype=wp.vec3),
+                 world_to_shape: wp.array2d(dtype=wp.transform), spheres: wp.array2d(dtype=wp.vec4),
+                 millimetres: wp.array2d(dtype=wp.vec3),
                  hit: wp.array2d(dtype=wp.bool)):
     """Per (env, pixel): the first sponge surface between the clip planes, unless an occluder is nearer; the hit
     in the OpenGL camera frame, mm, truncated toward zero if ``whole_millimetres``."""
@@ -271,7 +280,9 @@ def _cast_kernel(meshes: wp.array(dtype=wp.uint64), width: int, focal_centre: wp
         return
     t = t_near + query.t
     for shape in range(num_shapes):
-        if ray_shape_entry(kinds[shape], sizes[shape], poses[env, shape], origin, direction, t_near, t) < t:
+        entry = ray_shape_entry(kinds[shape], sizes[shape], world_to_shape[env, shape], spheres[env, shape], origin,
+                                direction, t_near, t)
+        if entry < t:
             return
     opencv = (t / stretch) * in_camera
     opengl = wp.vec3(opencv[0], -opencv[1], -opencv[2]) * 1000.0
