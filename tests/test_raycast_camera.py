@@ -18,7 +18,7 @@ from dom_tasks.agents import flat_qpos, tcp_poses
 from dom_tasks.scene.camera import CAMERA_UID, capture_object_cloud, top_camera_config
 from dom_tasks.scene.occluders import BOX, CYLINDER, Occluders, arm_occluders, static_box_occluders
 from dom_tasks.scene.raycast_camera import PinholeCamera, RaycastCamera, RaycastOptions, time_raycast
-from dom_tasks.softbody import voxel_sponge
+from dom_tasks.softbody import SoftBodySim, voxel_sponge
 from dom_tasks.tasks.scripted import joint_line_action
 from dom_tasks.tasks.square_grab import BLOCK_HALF_SIZE
 
@@ -149,6 +149,18 @@ def test_occluders_hide_exactly_the_pixels_whose_ray_meets_them_first():
     both = Occluders.concat(bar, disc)
     np.testing.assert_array_equal(raycast.cast(positions, bar).hit[0].numpy(), visible & ~hidden)
     assert raycast.cast(positions, both).hit[0].sum() < raycast.cast(positions, bar).hit[0].sum()
+
+
+def test_positions_come_as_numpy_torch_or_the_fems_warp_view():
+    mesh = voxel_sponge(BOX_SIZE, pitch=0.02)
+    sim = SoftBodySim(mesh, num_envs=2)
+    sim.set_positions(box_positions(mesh, [[0.0, 0.0, 0.1], [0.01, -0.01, 0.06]]))
+    raycast = RaycastCamera(mesh, down_camera(), num_envs=2)
+    expected = raycast.cast(sim.positions)
+    for positions in (sim.positions_torch(), sim.positions_warp):
+        frame = raycast.cast(positions)
+        np.testing.assert_array_equal(frame.hit, expected.hit)
+        np.testing.assert_array_equal(frame.points, expected.points)
 
 
 def test_bad_input_is_refused():
