@@ -19,6 +19,8 @@ import torch
 import warp as wp
 from scipy.spatial.transform import Rotation
 
+from dom_tasks.agents.ur3_model import ur3_urdf
+
 BOX = 0
 """Shape kind: a box, ``sizes`` its half extents (m) along its frame's x, y, z."""
 CYLINDER = 1
@@ -133,8 +135,6 @@ def static_box_occluders(center, half_extents, num_envs: int) -> Occluders:
 def _ur3_geometry() -> tuple[dict, dict]:
     """From the UR3's URDF: per link its shapes ``[(kind, sizes (3,), pose in the link (4, 4))]``, and per child
     link its joint ``(parent, revolute, origin (4, 4))`` (a revolute joint turns about its frame's z axis)."""
-    from dom_tasks.agents.ur3_model import ur3_urdf
-
     robot = ElementTree.fromstring(ur3_urdf())
     links = {}
     for link in robot.iter("link"):

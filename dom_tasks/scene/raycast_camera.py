@@ -27,6 +27,7 @@ Task B's block is modelled but hid no sponge pixel either (it stands inside the 
 from __future__ import annotations
 
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -143,7 +144,7 @@ class RaycastCamera:
         camera: the pinhole camera, shared by all envs.
         num_envs: how many sponges each cast covers.
         device: Warp device, ``"cpu"`` or ``"cuda:N"``.
-        options: how hits become points (default: quantised as the ManiSkill camera's).
+        options: how hits become points (default: in whole millimetres, as the ManiSkill camera's).
     """
 
     def __init__(self, mesh: TetMesh, camera: PinholeCamera, num_envs: int = 1, device: str = "cpu",
@@ -179,9 +180,10 @@ class RaycastCamera:
             raise ValueError(f"positions must be (num_envs, num_nodes, 3) = {expected}, got {tuple(positions.shape)}")
         if not torch.isfinite(positions).all():
             raise ValueError("positions contain NaN or inf")
-        wp.to_torch(self._points).copy_(positions[:, self._surface_ids])
-        for mesh in self._meshes:
-            mesh.refit()
+        with self._torch_stream():
+            wp.to_torch(self._points).copy_(positions[:, self._surface_ids])
+            for mesh in self._meshes:
+                mesh.refit()
 
     def render(self, occluders: Occluders | None = None) -> RaycastFrame:
         """Cast the rays against the meshes as last refitted (see :meth:`cast`)."""
@@ -190,15 +192,16 @@ class RaycastCamera:
             raise ValueError(f"occluders cover {occluders.num_envs} envs, the camera {self.num_envs}")
         camera, pixels = self.camera, self.camera.width * self.camera.height
         kinds, sizes, world_to_shape, spheres = occluders.warp_arrays(self.device)
-        depth = wp.zeros((self.num_envs, pixels), dtype=wp.float32, device=self.device)
         millimetres = wp.zeros((self.num_envs, pixels), dtype=wp.vec3, device=self.device)
         hit = wp.zeros((self.num_envs, pixels), dtype=wp.bool, device=self.device)
         fx, fy, cx, cy = camera.intrinsic[0, 0], camera.intrinsic[1, 1], camera.intrinsic[0, 2], camera.intrinsic[1, 2]
-        wp.launch(_cast_kernel, dim=(self.num_envs, pixels), device=self.device,
-                  inputs=[self._mesh_ids, camera.width, wp.vec4(fx, fy, cx, cy), wp.mat33(camera.cam2world[:3, :3]),
-                          wp.vec3(camera.cam2world[:3, 3]), camera.near, camera.far, self.options.whole_millimetres,
-                          occluders.num_shapes, kinds, sizes, world_to_shape, spheres],
-                  outputs=[millimetres, hit])
+        with self._torch_stream():
+            wp.launch(_cast_kernel, dim=(self.num_envs, pixels), device=self.device,
+                      inputs=[self._mesh_ids, camera.width, wp.vec4(fx, fy, cx, cy),
+                              wp.mat33(camera.cam2world[:3, :3]), wp.vec3(camera.cam2world[:3, 3]), camera.near,
+                              camera.far, self.options.whole_millimetres, occluders.num_shapes, kinds, sizes,
+                              world_to_shape, spheres],
+                      outputs=[millimetres, hit])
         # as ManiSkill's point cloud: OpenGL camera-frame metres, w = 1 on the object, to the world by cam2world_gl
         in_camera = wp.to_torch(millimetres) / 1000.0
         hit = wp.to_torch(hit)
@@ -206,6 +209,12 @@ class RaycastCamera:
         points = (homogeneous @ self._cam2world_gl.transpose(1, 2))[..., :3]
         depth = -in_camera[..., 2].view(self.num_envs, camera.height, camera.width)
         return RaycastFrame(depth, points, hit)
+
+    def _torch_stream(self):
+        """On CUDA, Warp's work on torch's current stream (so the torch steps around it are ordered with it)."""
+        if not wp.get_device(self.device).is_cuda:
+            return nullcontext()
+        return wp.ScopedStream(wp.stream_from_torch(torch.cuda.current_stream(self._torch_device)))
 
 
 @dataclass(frozen=True)
