@@ -154,7 +154,7 @@ def record_path(env, path: ScriptedPath | LoggedPath, seed: int, waypoints: int 
         if failure is not None:
             raise FemFailure(f"FEM failure while recording the path: {failure}")
         bar.update(1)
-        return _frame(task, obs, info)
+        return frame_of(task, obs, info)
 
     env.reset(seed=seed)
     calibration_frames = [step(np.zeros(NUM_JOINTS))]
@@ -169,7 +169,7 @@ def record_path(env, path: ScriptedPath | LoggedPath, seed: int, waypoints: int 
         hold_steps=calibration_hold_steps, seed=seed)
 
     obs, reset_info = env.reset(seed=seed)
-    start = _frame(task, obs, reset_info)
+    start = frame_of(task, obs, reset_info)
     frames, commands, stages = [start], [], []
     for q_dot in path.commands(task):
         stages.append(task.stage)
@@ -182,7 +182,7 @@ def record_path(env, path: ScriptedPath | LoggedPath, seed: int, waypoints: int 
     probes = []
     for i in range(len(frames)):
         if i in indices:
-            probes.append(_probe(frames[i], i, probe_steps, task.task_options.joint_speed_clip, step))
+            probes.append(probe_joints(frames[i], i, probe_steps, task.task_options.joint_speed_clip, step))
         if i < len(commands):
             while task.stage < stages[i]:
                 task.advance_stage()
@@ -194,7 +194,7 @@ def record_path(env, path: ScriptedPath | LoggedPath, seed: int, waypoints: int 
                          calibration_frames=calibration_frames)
 
 
-def _probe(frame: Frame, index: int, probe_steps: int, speed: float, step) -> Waypoint:
+def probe_joints(frame: Frame, index: int, probe_steps: int, speed: float, step) -> Waypoint:
     """Each joint up ``probe_steps`` periods at ``speed``, down twice as long, up again: back where it was."""
     plus, minus = [], []
     for joint in range(NUM_JOINTS):
@@ -208,7 +208,7 @@ def _probe(frame: Frame, index: int, probe_steps: int, speed: float, step) -> Wa
     return Waypoint(index=index, plus=plus, minus=minus)
 
 
-def _central_jacobian(waypoint: Waypoint, value) -> np.ndarray:
+def central_jacobian(waypoint: Waypoint, value) -> np.ndarray:
     """``(..., 3n, 12)``: column ``j`` the difference of ``value (..., 3n)`` between joint ``j``'s up and down
     probes over the joint's measured motion."""
     columns = [(value(up) - value(down)) / (up.q[j] - down.q[j])
@@ -309,8 +309,8 @@ def consistency(recording: PathRecording, reader: FeatureReader, controller: Est
     for waypoint in recording.waypoints:
         frame = recording.path[waypoint.index]
         mean_reading = read_halves(frame).mean(axis=0)
-        jac_halves = _central_jacobian(waypoint, read_halves)  # (2, 3n, 12)
-        jac_p, jac_m = jac_halves.mean(axis=0), _central_jacobian(waypoint, lambda f: f.roi)
+        jac_halves = central_jacobian(waypoint, read_halves)  # (2, 3n, 12)
+        jac_p, jac_m = jac_halves.mean(axis=0), central_jacobian(waypoint, lambda f: f.roi)
         estimator = controller.estimator
         jac_hat = estimator.jacobian(estimator.features(np.concatenate([frame.q, single[waypoint.index]])))
         slide = np.linalg.norm(mean_reading.reshape(-1, 3) - (frame.nodes[anchors] + offsets), axis=1)
@@ -341,7 +341,8 @@ def consistency(recording: PathRecording, reader: FeatureReader, controller: Est
     return ConsistencyReport(waypoints=reports, step_jitter_mm=jitter, target_mm=target_mm)
 
 
-def _frame(task, obs, info) -> Frame:
+def frame_of(task, obs, info) -> Frame:
+    """The :class:`Frame` of one step of ``task`` (its observation ``obs`` and ``info``)."""
     return Frame(q=info["q"][0].numpy().astype(np.float64), cloud=task.sponge_cloud(obs),
                  material_points=info["material_points"][0].numpy(), roi=info["features"][0].numpy().astype(np.float64),
                  nodes=task.sponge_sim.positions[0].astype(np.float64), stage=int(info["stage"][0]))

@@ -1,5 +1,6 @@
 """The path-consistency diagnosis (dom_experiments/path_consistency.py): its measures on analytic plants, and the
-recording on a real task (the scripted path reaches the target, probes return, a logged path replays)."""
+recording on a real task (the scripted path reaches the target, probes return, a logged path replays); the
+feature descent (dom_experiments/feature_descent.py) with the oracle on that task."""
 
 import gymnasium as gym
 import numpy as np
@@ -10,6 +11,7 @@ import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
 from control_plugins.common.calibration import CalibrationData
+from dom_experiments.feature_descent import descend_features
 from dom_experiments.features import FeatureReader
 from dom_experiments.path_consistency import (
     Frame,
@@ -20,7 +22,9 @@ from dom_experiments.path_consistency import (
     consistency,
     record_path,
 )
+from dom_tasks.agents import flat_qpos
 from dom_tasks.common.joints import NUM_JOINTS
+from dom_tasks.tasks.scripted import joint_line_action
 
 POINTS = 8  # material points of the analytic plant; the first 3 are the ROI
 RNG = np.random.default_rng(0)
@@ -129,3 +133,26 @@ def test_a_recorded_scripted_path_reaches_the_target_and_a_logged_path_replays(e
     with pytest.raises(ValueError, match="left the logged path"):
         record_path(env, LoggedPath({**log, "q": log["q"] + 0.01}), seed=3, waypoints=2, probe_steps=1,
                     calibration_samples=13, calibration_hold_steps=1, progress=False)
+
+
+def test_the_feature_descent_lowers_the_oracles_error_and_reads_it_as_the_truth(env):
+    """Gauss-Newton on the oracle's measured Jacobian from a logged state: the perceived error is the true one,
+    and a step along it lowers both."""
+    task = env.unwrapped
+    env.reset(seed=3)
+    q, q_dot = [], []
+    for _ in range(6):
+        q.append(flat_qpos(task.agent)[0].cpu().numpy().astype(np.float64))
+        command = joint_line_action(task)
+        q_dot.append(command)
+        env.step(command)
+    log = {"q": np.array(q), "q_dot": np.array(q_dot), "stage": np.zeros(len(q), dtype=int)}
+    reader = FeatureReader(perception.make("oracle"), env)
+    steps = descend_features(env, reader, log, from_step=5, iterations=1, seed=3, move_steps=2, probe_steps=1)
+    assert [s.iteration for s in steps] == [-1, 0]
+    for s in steps:
+        assert s.perceived_error == pytest.approx(s.true_error, abs=1e-6)
+    assert steps[1].true_error < steps[0].true_error - 1e-4
+    assert steps[1].singular_max >= steps[1].singular_min > 0
+    with pytest.raises(ValueError, match="from_step must be in"):
+        descend_features(env, reader, log, from_step=6, iterations=1, seed=3)
