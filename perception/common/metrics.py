@@ -10,6 +10,10 @@ positions ``rest (P, 3)`` (all metres), with ``c_k(t)`` the material point neare
   stays with the material point it started on;
 * :func:`jitter` — ``mean |Δkp_k(t) - Δm_{c_k(t)}(t)|`` over consecutive frames: keypoint motion beyond the
   true motion of the material under it;
+* :func:`roughness` — ``sqrt(mean |kp_k(t+1) - 2 kp_k(t) + kp_k(t-1)|^2)``: how unevenly points move from frame
+  to frame (0 for any motion at constant velocity; a smooth deformation's material points have ~0.06 mm);
+  :func:`evaluate` gives it for the keypoints, for the material points they start on and for the clouds'
+  centroids (the input's own roughness: which pixels see the sponge changes from frame to frame);
 * :func:`inclusivity` — fraction of keypoints within a threshold of the cloud;
 * :func:`coverage` — IoU of the keypoints' and the cloud's axis-aligned bounding boxes (areas for a flat cloud),
   averaged over frames.
@@ -31,6 +35,7 @@ from perception.common.extractor import KeypointExtractor
 
 PCK_THRESHOLDS = (0.005, 0.01, 0.02)  # metres
 INCLUSIVITY_THRESHOLD = 0.005  # metres
+ROUGHNESS_KEYS = ("roughness_mm", "material_roughness_mm", "cloud_roughness_mm")
 
 
 def nearest_material(keypoints: np.ndarray, material: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -71,6 +76,14 @@ def jitter(keypoints: np.ndarray, material: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(keypoints, axis=0) - material_motion, axis=-1).mean())
 
 
+def roughness(points: np.ndarray) -> float:
+    """RMS norm of the second difference over frames of ``points (T, K, 3)`` (metres, ``T >= 3``), metres."""
+    if len(points) < 3:
+        raise ValueError("roughness needs at least 3 frames")
+    second = points[2:] - 2 * points[1:-1] + points[:-2]
+    return float(np.sqrt((np.linalg.norm(second, axis=-1) ** 2).mean()))
+
+
 def inclusivity(keypoints: np.ndarray, clouds: np.ndarray, threshold: float = INCLUSIVITY_THRESHOLD) -> float:
     """Fraction of keypoints ``(T, K, 3)`` within ``threshold`` (metres) of their frame's cloud ``(T, N, 3)``."""
     _check_sequence(keypoints, clouds)
@@ -108,12 +121,34 @@ def evaluate(extractor: KeypointExtractor, dataset: CloudDataset, thresholds: Se
             "drift_mm": 1e3 * float(material_space_drift(keypoints, material, dataset.rest_material_points).mean()),
             "distance_to_material_mm": 1e3 * float(distance_to_material(keypoints, material).mean()),
             "jitter_mm": 1e3 * jitter(keypoints, material),
+            **_roughness_scores(keypoints, material, clouds),
             "inclusivity": inclusivity(keypoints, clouds, inclusivity_threshold),
             "coverage": coverage(keypoints, clouds),
         }
         scores.update({f"pck@{1e3 * t:g}mm": v for t, v in pck(keypoints, material, thresholds).items()})
         per_sequence.append(scores)
-    return {key: float(np.mean([s[key] for s in per_sequence])) for key in per_sequence[0]}
+    return {key: (_mean_of_finite if key in ROUGHNESS_KEYS else _mean)([s[key] for s in per_sequence])
+            for key in per_sequence[0]}
+
+
+def _roughness_scores(keypoints: np.ndarray, material: np.ndarray, clouds: np.ndarray) -> dict[str, float]:
+    """:func:`roughness` in mm of the keypoints, of the material points they start on and of the clouds'
+    centroids; NaN for a sequence of fewer than 3 frames."""
+    if len(keypoints) < 3:
+        return dict.fromkeys(ROUGHNESS_KEYS, float("nan"))
+    start = nearest_material(keypoints[:1], material[:1])[0][0]
+    return {"roughness_mm": 1e3 * roughness(keypoints), "material_roughness_mm": 1e3 * roughness(material[:, start]),
+            "cloud_roughness_mm": 1e3 * roughness(clouds.mean(axis=1, keepdims=True))}
+
+
+def _mean(values: list[float]) -> float:
+    return float(np.mean(values))
+
+
+def _mean_of_finite(values: list[float]) -> float:
+    """The mean of the sequences long enough to have a roughness (NaN if none is)."""
+    finite = [v for v in values if np.isfinite(v)]
+    return float(np.mean(finite)) if finite else float("nan")
 
 
 def inference_latency_ms(extractor: KeypointExtractor, cloud: np.ndarray, repeats: int = 20, warmup: int = 3) -> float:

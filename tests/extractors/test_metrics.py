@@ -14,6 +14,7 @@ from perception.common.metrics import (
     jitter,
     material_space_drift,
     pck,
+    roughness,
 )
 
 T = 11
@@ -64,7 +65,8 @@ def test_evaluate_runs_an_extractor_over_the_sequences_of_a_dataset(tmp_path, bu
     assert loaded.config == {"task": "synthetic"} and len(file_hash(path)) == 64
     assert [(s.start, s.stop) for s in loaded.sequences()] == [(0, 3), (3, 6)]
     scores = evaluate(build_small("keygrid"), loaded)
-    assert set(scores) >= {"drift_mm", "jitter_mm", "inclusivity", "coverage", "pck@10mm"}
+    assert set(scores) >= {"drift_mm", "jitter_mm", "roughness_mm", "material_roughness_mm", "cloud_roughness_mm",
+                           "inclusivity", "coverage", "pck@10mm"}
     assert all(np.isfinite(v) for v in scores.values())
     assert inference_latency_ms(build_small("keygrid"), clouds[0], repeats=3, warmup=1) > 0
     with pytest.raises(ValueError, match="reads 'material_points'"):
@@ -92,3 +94,13 @@ def test_dataset_subsets_round_trip(tmp_path):
     loaded = CloudDataset.load(dataset.save(tmp_path / "train"))
     np.testing.assert_array_equal(loaded.subsets, dataset.subsets.astype(np.float32))
     assert CloudDataset(clouds=dataset.clouds, material_points=dataset.material_points).subsets is None
+
+
+def test_roughness_is_zero_at_constant_velocity_and_the_acceleration_otherwise():
+    t = np.arange(6, dtype=np.float64)[:, None, None]
+    start, velocity = np.random.default_rng(3).normal(size=(2, 4, 3))
+    assert roughness(start + velocity * t) == pytest.approx(0.0, abs=1e-12)
+    acceleration = np.array([0.0, 3e-4, 4e-4])  # m per frame^2: second difference of 0.5 a t^2 is a
+    assert roughness(start + 0.5 * acceleration * t**2) == pytest.approx(5e-4)
+    with pytest.raises(ValueError, match="at least 3 frames"):
+        roughness(start[None].repeat(2, axis=0))
