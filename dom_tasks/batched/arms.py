@@ -6,10 +6,14 @@ Public API: :class:`KinematicArms` (``check``, ``step``, ``reset``, ``q``, ``tcp
 A step does what the ManiSkill env's velocity drives are asked to do (``pd_joint_vel``,
 :class:`~dom_tasks.agents.joint_velocity.ClippedJointVelController`): the float32 command is clipped to the
 speed limit in float32, and the joints move by that velocity times the control period, ``q <- q + v dt``
-(float64). PhysX's drives follow the same targets with a lag (a damping-only drive on the links' inertia,
-time constant ~ inertia / damping, a few ms): its joint positions trail the integral by ~1e-4 rad while the
-command changes and catch up when it holds (measured in ``tests/test_batched_env.py``). A joint that would
-pass its position limit stops at it, and the component is counted.
+(float64). PhysX's drives do not track their targets exactly: a new target is reached in ~0.2-5 ms
+(damping-only drives on the links' inertia), and under a held command each joint then runs up to ~1 % off
+it, by an amount that depends on how all the joints move (measured: with every joint at the same speed all
+run 1.0014 times it; along the scripted line to a target, single joints 0.8-1.1 % off; the links' damping
+of 0.05 /s and their inertia couple the joints, a likely cause, not a verified one). So the ManiSkill env's
+joints trail or lead this integral by up to a few 1e-4 rad over tens of steps (``tests/test_batched_env.py``
+measures it); forward kinematics of the same joint positions agrees with PhysX's TCP poses to 1e-6 m. A
+joint that would pass its position limit stops at it, and the component is counted.
 """
 
 from __future__ import annotations

@@ -184,7 +184,8 @@ class BatchedSpongeEnv:
             self.fem_messages[env] = ""
         reset = torch.zeros(self.num_envs, dtype=torch.bool)
         reset[envs] = True
-        info = self._evaluate(torch.zeros(self.num_envs, dtype=torch.bool), self._material_points())
+        info = self._evaluate(torch.zeros(self.num_envs, dtype=torch.bool), self._material_points(),
+                              self.arms.tcp_poses().cpu())
         info.update(reset=reset, target_material_points=torch.from_numpy(self._target_points.copy()))
         return observe(self, info), info
 
@@ -203,12 +204,14 @@ class BatchedSpongeEnv:
         checked = self.arms.check(action)
         q_before = self.arms.q.clone()
         arm_step = self.arms.step(checked)
-        poses = self.arms.tcp_poses().cpu().numpy()
+        poses = self.arms.tcp_poses().cpu()
         kinematics_done = time.perf_counter()
-        self.fem_status = status = self.sim.solve(poses)
+        self.fem_status = status = self.sim.solve(poses.numpy())
         fem_done = time.perf_counter()
         failed = torch.from_numpy(~status.converged)
         self.arms.q[failed.to(self.device)] = q_before[failed.to(self.device)]  # the sponge kept its state too
+        if failed.any():
+            poses = self.arms.tcp_poses().cpu()
         self.clipped_actions += arm_step.clipped
         self.joint_limit_hits += arm_step.at_limit
         self.elapsed_steps += 1
@@ -221,7 +224,7 @@ class BatchedSpongeEnv:
             self.task_options.stage_switch, self.stage.numpy(), len(self.task_spec.stages), norm,
             self.task_spec.success_threshold))) & ~failed
         self.stage += switch.long()
-        info = self._evaluate(failed, points)
+        info = self._evaluate(failed, points, poses)
         obs = observe(self, info)
         reward = dense_reward(info["error_norm"], info["success"], self.success_bonus)
         if self.reward_mode == "normalized_dense":
@@ -256,12 +259,12 @@ class BatchedSpongeEnv:
         """(E, M, 3) float32 target material points of each env's current stage."""
         return self._target_points[np.arange(self.num_envs), self.stage.numpy()]
 
-    def _evaluate(self, failed: torch.Tensor, points: np.ndarray) -> dict:
+    def _evaluate(self, failed: torch.Tensor, points: np.ndarray, poses: torch.Tensor) -> dict:
         """The ManiSkill env's ``info`` entries, per env: ``stage``, ``error_norm`` (m), ``axis_error`` (E, 3) m,
         ``stage_success``, ``success``, ``fail``, ``material_points`` (E, M, 3), ``features`` and
         ``target_features`` (E, 3 * roi_size), ``q`` (E, 12), ``tcp_poses`` (E, 2, 7), ``clipped_actions``,
         ``joint_limit_hits``, ``elapsed_steps``, ``fem_converged`` and ``fem_message`` (a list of E str);
-        ``points`` (E, M, 3) float32 are the current material points."""
+        ``points`` (E, M, 3) float32 are the current material points, ``poses`` (E, 2, 7) the TCP poses."""
         targets, roi = self._stage_targets(), self.geometry.roi
         error, norm = roi_error(points, targets, roi)
         reached = torch.from_numpy(norm < self.task_spec.success_threshold)
@@ -273,7 +276,7 @@ class BatchedSpongeEnv:
             success=~failed & last_stage & reached, fail=failed, material_points=torch.from_numpy(points),
             features=torch.from_numpy(points[:, roi].reshape(self.num_envs, -1)),
             target_features=torch.from_numpy(targets[:, roi].reshape(self.num_envs, -1)),
-            q=self.arms.q.cpu().clone(), tcp_poses=self.arms.tcp_poses().cpu(),
+            q=self.arms.q.cpu().clone(), tcp_poses=poses,
             clipped_actions=self.clipped_actions.clone(), joint_limit_hits=self.joint_limit_hits.clone(),
             elapsed_steps=self.elapsed_steps.clone(), fem_converged=~failed, fem_message=list(self.fem_messages))
 
