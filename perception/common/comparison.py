@@ -1,7 +1,7 @@
 """Side-by-side comparison of keypoint extractors on a held-out evaluation set (the paper's Fig. 6 and table).
 
 * :func:`compare` — every extractor's consistency metrics (:func:`perception.common.metrics.evaluate`: drift,
-  PCK, jitter, coverage, inclusivity) and its CPU inference latency, one row per extractor;
+  PCK, jitter, roughness, coverage, inclusivity) and its CPU inference latency, one row per extractor;
 * :func:`report_table` — those rows as a Markdown table;
 * :func:`keypoint_figure` — keypoints drawn on the clouds of one sequence at several frames (top view, x-y in
   centimetres), one column per extractor; each keypoint keeps its colour across frames, so a keypoint that
@@ -23,8 +23,8 @@ from perception.common.dataset import CloudDataset  # noqa: E402
 from perception.common.extractor import KeypointExtractor  # noqa: E402
 from perception.common.metrics import evaluate, inference_latency_ms  # noqa: E402
 
-COLUMNS = ("drift_mm", "pck@5mm", "pck@10mm", "pck@20mm", "jitter_mm", "distance_to_material_mm", "coverage",
-           "inclusivity", "latency_ms")
+COLUMNS = ("drift_mm", "pck@5mm", "pck@10mm", "pck@20mm", "jitter_mm", "roughness_mm", "material_roughness_mm",
+           "cloud_roughness_mm", "distance_to_material_mm", "coverage", "inclusivity", "latency_ms")
 
 
 def compare(extractors: Mapping[str, KeypointExtractor], dataset: CloudDataset,
