@@ -29,8 +29,9 @@ SHORT = dict(q=5e-4, tcp=2e-4, material=1e-4)
 command (its velocity drives reach a new target in ~5 ms, then run up to ~1 % off it); measured on Task A:
 q 1.8e-4 rad, TCP 8.0e-5 m, material points 9.0e-5 m (the issue's 0.1 mm)."""
 LONG = dict(q=1e-3, tcp=3e-4, material=4e-4)
-"""Bounds over 40 scripted and 100 random steps: the gap grows with the motion (measured: Task A q 4.5e-4 rad,
-TCP 1.4e-4 m, material points 1.6e-4 m; Task C 5.7e-4, 1.7e-4, 2.6e-4): over that long the issue's 0.1 mm
+"""Bounds over 40 scripted and 100 random steps: the gap grows with the motion (measured, N = 1 and 3 alike:
+Task A q 4.5e-4 rad, TCP 1.4e-4 m, material points 1.6e-4 m; B 3.5e-4, 1.5e-4, 1.7e-4; C 5.7e-4, 1.7e-4,
+2.6e-4): over that long the issue's 0.1 mm
 is not met by kinematic arms against PhysX's drives (with the arms replaying PhysX the sponge agrees to
 :data:`REPLAY_GAP`)."""
 REPLAY_GAP = 2e-6
