@@ -90,6 +90,9 @@ class BatchedSpongeEnv:
     core). The start equilibrium is solved once, at construction.
     """
 
+    render_mode: str | None = None
+    """No rendering (the vector adapters read it, as gymnasium's and SB3's envs have one)."""
+
     def __init__(self, task: str, num_envs: int = 1, device: str = "cpu", obs_mode: str = "state",
                  reward_mode: str = "dense", max_episode_steps: int | None = None, target_cache_size: int = 4096,
                  **task_options):
