@@ -13,6 +13,7 @@ Public API:
 
 ::
 
+    import torch
     from dom_tasks.batched import BatchedSpongeEnv
     env = BatchedSpongeEnv("DOM-SlitOpen-v1", num_envs=16, device="cpu")   # or device="cuda:0"
     obs, info = env.reset(seed=list(range(16)))
