@@ -105,15 +105,23 @@ def test_the_consistency_term_makes_keypoints_independent_of_the_sampling(build_
         with torch.no_grad():
             return extractor.consistency_loss(torch.from_numpy(views[:, 0]), torch.from_numpy(views[:, 1])).item()
 
-    plain_run, consistent = build_small("keygrid"), build_small("keygrid")
-    assert spread(plain_run) == spread(consistent) > 0  # the same initial weights
-    train(plain_run, views[:, 0], config, tmp_path / "plain")
-    history = train(consistent, views[:, 0], TrainConfig(**{**vars(config), "consistency_weight": 5.0}),
-                    tmp_path / "consistent", subsets=views[:, 1:])
-    print(f"keypoint spread between samplings: without the term {spread(plain_run):.4f}, with {spread(consistent):.4f}")
-    assert spread(consistent) < 0.6 * spread(plain_run)
+    without, with_term, history = trained_without_and_with(build_small, views[:, 0], config,
+                                                           {"consistency_weight": 5.0}, spread, tmp_path,
+                                                           subsets=views[:, 1:])
+    print(f"keypoint spread between samplings: without the term {without:.4f}, with {with_term:.4f}")
+    assert with_term < 0.6 * without
     assert {"consistency", "reconstruction", "keypoints"} <= set(history[-1])
     assert history[-1]["reconstruction"] < history[0]["reconstruction"]  # still learns the shape
+
+
+def trained_without_and_with(build_small, clouds, config, term, measure, tmp_path, **data):
+    """Train two small Key-Grids from the same weights, without and with ``term`` (TrainConfig fields; ``data``:
+    what the term needs); ``measure`` of each after training and the second one's history."""
+    plain_run, weighted = build_small("keygrid"), build_small("keygrid")
+    assert measure(plain_run) == measure(weighted) > 0  # the same initial weights
+    train(plain_run, clouds, config, tmp_path / "plain")
+    history = train(weighted, clouds, TrainConfig(**{**vars(config), **term}), tmp_path / "weighted", **data)
+    return measure(plain_run), measure(weighted), history
 
 
 def test_the_consistency_term_needs_matching_subsets(build_small, boxes, tmp_path):
@@ -160,12 +168,10 @@ def test_the_smoothness_term_makes_keypoints_follow_a_smooth_motion_smoothly(bui
             return extractor.smoothness_loss(t[:, :-2].flatten(0, 1), t[:, 1:-1].flatten(0, 1),
                                              t[:, 2:].flatten(0, 1)).item()
 
-    plain_run, smooth = build_small("keygrid"), build_small("keygrid")
-    train(plain_run, clouds, config, tmp_path / "plain")
-    history = train(smooth, clouds, TrainConfig(**{**vars(config), "smoothness_weight": 20.0}), tmp_path / "smooth",
-                    sequence=sequence)
-    print(f"keypoint second difference: without the term {roughness(plain_run):.4f}, with {roughness(smooth):.4f}")
-    assert roughness(smooth) < 0.6 * roughness(plain_run)
+    without, with_term, history = trained_without_and_with(build_small, clouds, config, {"smoothness_weight": 20.0},
+                                                           roughness, tmp_path, sequence=sequence)
+    print(f"keypoint second difference: without the term {without:.4f}, with {with_term:.4f}")
+    assert with_term < 0.6 * without
     assert {"smoothness", "reconstruction", "keypoints"} <= set(history[-1])
     assert history[-1]["reconstruction"] < history[0]["reconstruction"]  # still learns the shape
 
