@@ -5,7 +5,8 @@ comparison is in two parts: with the same joint-velocity sequence, joint positio
 points agree within the drives' tracking gap (measured below); with the arms replaying PhysX's joint positions,
 the rest of a step (kinematics, FEM, stage switch, success, reward) gives the ManiSkill env's values to float
 round-off. Then the batch itself: N envs with N seeds are N single envs, a reset of some envs leaves the
-others, counts, refusals, failed solves, and the SB3 and gymnasium adapters.
+others, counts, refusals, failed solves, and the SB3 and gymnasium adapters. Last the ``pointcloud`` mode: the
+ray-cast sponge cloud against the ManiSkill env's rendered one, and per env in a batch.
 """
 
 from __future__ import annotations
@@ -269,8 +270,8 @@ def test_bad_construction_and_reset_arguments_are_refused(batch):
         BatchedSpongeEnv("DOM-Nothing-v1")
     with pytest.raises(ValueError, match="num_envs must be a positive integer"):
         BatchedSpongeEnv("DOM-SlitOpen-v1", num_envs=0)
-    with pytest.raises(ValueError, match=r"obs_mode must be one of \('state', 'features'\).*raycast_camera"):
-        BatchedSpongeEnv("DOM-SlitOpen-v1", obs_mode="pointcloud")
+    with pytest.raises(ValueError, match=r"obs_mode must be one of \('state', 'features', 'pointcloud'\), got 'rgb'"):
+        BatchedSpongeEnv("DOM-SlitOpen-v1", obs_mode="rgb")
     with pytest.raises(TypeError, match=r"unknown task option\(s\) \['speed'\]"):
         BatchedSpongeEnv("DOM-SlitOpen-v1", speed=1.0)
     with pytest.raises(ValueError, match="joint_speed_clip must be a finite number"):
@@ -320,3 +321,62 @@ def test_features_observation_is_the_maniskill_info():
     assert env.single_observation_space.contains({key: value[0].numpy() for key, value in obs.items()})
     torch.testing.assert_close(obs["features"], info["material_points"][:, env.geometry.roi].reshape(2, -1))
     torch.testing.assert_close(obs["target_features"], info["target_features"])
+
+
+# ---------------------------------------------------------------------------------------------------- pointcloud
+
+
+def chamfer_mm(a: np.ndarray, b: np.ndarray) -> float:
+    """Symmetric Chamfer distance, mm: the mean of the two clouds' mean nearest-neighbour distances."""
+    from scipy.spatial import cKDTree
+
+    return 500.0 * (cKDTree(b).query(a)[0].mean() + cKDTree(a).query(b)[0].mean())
+
+
+@pytest.fixture(scope="module")
+def pointcloud_single():
+    """One env of Task A in ``pointcloud`` mode."""
+    return BatchedSpongeEnv("DOM-SlitOpen-v1", num_envs=1, obs_mode="pointcloud", fem_time_budget_s=None)
+
+
+def test_the_ray_cast_cloud_is_the_maniskill_env_rendered_cloud(pointcloud_single):
+    """The same seed and 4 scripted joint-velocity steps: the batched env's ray-cast sponge cloud against the
+    ManiSkill env's rendered one (its top camera, the arms in front of the sponge), at reset and after each step."""
+    env = gym.make("DOM-SlitOpen-v1", obs_mode="pointcloud", sim_backend="physx_cpu", render_backend="sapien_cpu",
+                   fem_time_budget_s=None)
+    task = env.unwrapped
+    try:
+        obs_m, _ = env.reset(seed=3)
+        obs_b, _ = pointcloud_single.reset(seed=3)
+        gaps = [chamfer_mm(pointcloud_single.sponge_cloud(obs_b), task.sponge_cloud(obs_m))]
+        for _ in range(4):
+            action = joint_line_action(task)
+            obs_m, *_ = env.step(action)
+            obs_b, *_ = pointcloud_single.step(action[None])
+            gaps.append(chamfer_mm(pointcloud_single.sponge_cloud(obs_b), task.sponge_cloud(obs_m)))
+    finally:
+        env.close()
+    print(f"Chamfer ray-cast vs rendered, mm: {np.round(gaps, 3).tolist()}")
+    assert len(task.sponge_cloud(obs_m)) > 1000 and max(gaps) <= 2.0
+    torch.testing.assert_close(obs_b["state"][0, -1], torch.tensor(0.4))  # the state beside it: 4 steps at 10 Hz
+
+
+def test_n_pointcloud_envs_are_n_single_envs(pointcloud_single):
+    seeds = (3, 21, 22)
+    batch = BatchedSpongeEnv("DOM-SlitOpen-v1", num_envs=3, obs_mode="pointcloud", fem_time_budget_s=None)
+    actions = np.random.default_rng(1).uniform(-0.03, 0.03, (3, 3, 12))
+    obs, _ = batch.reset(seed=list(seeds))
+    assert batch.single_observation_space.contains({key: value[0].numpy() for key, value in obs.items()})
+    for action in actions:
+        obs, *_ = batch.step(action)
+    for index, seed in enumerate(seeds):
+        single_obs, _ = pointcloud_single.reset(seed=seed)
+        for action in actions:
+            single_obs, *_ = pointcloud_single.step(action[index:index + 1])
+        mine, theirs = batch.sponge_cloud(obs, index), pointcloud_single.sponge_cloud(single_obs)
+        assert len(mine) > 1000 and chamfer_mm(mine, theirs) < 0.01, (index, len(mine), len(theirs))
+        np.testing.assert_array_equal(obs["state"][index], single_obs["state"][0])
+    with pytest.raises(IndexError, match="env_index"):
+        batch.sponge_cloud(obs, 3)
+    with pytest.raises(ValueError, match="pointcloud"):
+        batch.sponge_cloud(obs["state"], 0)

@@ -9,7 +9,8 @@ Public API:
 - :class:`BatchedGymVectorEnv` (:mod:`dom_tasks.batched.gym_vector`): gymnasium's ``VectorEnv`` over it.
 - Pieces: :mod:`~dom_tasks.batched.kinematics` (forward and inverse kinematics of the two UR3s, torch),
   :mod:`~dom_tasks.batched.arms` (joint-velocity integration, clipping, limits), :mod:`~dom_tasks.batched.targets`
-  (per-seed targets, cached), :mod:`~dom_tasks.batched.observations` (the observation modes).
+  (per-seed targets, cached), :mod:`~dom_tasks.batched.observations` (the observation modes),
+  :mod:`~dom_tasks.batched.camera` (the ray-cast top camera of ``pointcloud``).
 
 ::
 

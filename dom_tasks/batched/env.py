@@ -1,7 +1,7 @@
 """The batched sponge env: ``num_envs`` copies of a dom task in one object, kinematic arms, one FEM for all.
 
-Public API: :class:`BatchedSpongeEnv` (``reset``, ``step``, ``advance_stage``), :data:`OBS_MODES`,
-:class:`StepTimings`.
+Public API: :class:`BatchedSpongeEnv` (``reset``, ``step``, ``advance_stage``, ``sponge_cloud``),
+:data:`OBS_MODES`, :class:`StepTimings`.
 
 Each step, for all envs at once: joint velocities (E, 12) rad/s -> clipped and integrated
 (:class:`~dom_tasks.batched.arms.KinematicArms`) -> forward kinematics to the TCP poses (torch, on ``device``)
@@ -13,8 +13,9 @@ observations. The task is the ManiSkill task's own: its :class:`~dom_tasks.tasks
 seed, cached), scored by :mod:`dom_tasks.tasks.evaluation`, with the same
 :class:`~dom_tasks.tasks.options.SpongeTaskOptions`. What it leaves out: rigid-body dynamics of the arms
 (the ManiSkill env's PhysX drives trail the commanded motion by ~1e-4 rad, see
-:mod:`dom_tasks.batched.arms`) and the camera (Task A's marker check; the features alone decide success,
-as in the ManiSkill env with ``render_backend="none"``).
+:mod:`dom_tasks.batched.arms`) and the rendered camera (Task A's marker check; the features alone decide
+success, as in the ManiSkill env with ``render_backend="none"``); ``obs_mode="pointcloud"`` ray-casts the top
+camera's view of the sponges instead (:mod:`dom_tasks.batched.camera`).
 
 Per env, as in the ManiSkill env: ``terminated`` = success or a failed FEM solve, ``truncated`` = the task's
 ``max_episode_steps`` reached; nothing resets by itself (``reset(env_ids=...)`` does; the SB3 and
@@ -37,8 +38,9 @@ from mani_skill.utils.registration import REGISTERED_ENVS
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks, whose classes hold their definitions)
 from dom_tasks.batched.arms import KinematicArms
+from dom_tasks.batched.camera import task_camera
 from dom_tasks.batched.kinematics import DualArmKinematics
-from dom_tasks.batched.observations import OBS_MODES, observation_space, observe
+from dom_tasks.batched.observations import OBS_MODES, observation_space, observe, sponge_cloud
 from dom_tasks.batched.targets import EpisodeTargets, TargetSampler
 from dom_tasks.softbody import SoftBodySim, SolveStatus, TablePlane
 from dom_tasks.tasks.evaluation import dense_reward, roi_error, switches_stage
@@ -53,11 +55,13 @@ bonus (the ManiSkill env's two)."""
 
 class StepTimings(NamedTuple):
     """Wall times of the last step, s: ``kinematics`` (action check, integration, forward kinematics),
-    ``fem`` (the solve of all envs), ``rest`` (stage switch, evaluation, observation) and ``total``."""
+    ``fem`` (the solve of all envs), ``rest`` (stage switch, evaluation), ``observation`` (in ``pointcloud`` mode
+    chiefly the ray cast of all envs) and ``total``."""
 
     kinematics: float
     fem: float
     rest: float
+    observation: float
     total: float
 
 
@@ -69,7 +73,8 @@ class BatchedSpongeEnv:
         num_envs: E >= 1.
         device: ``"cpu"`` or ``"cuda:N"``: the FEM (Warp) and the arms (torch) run there; observations,
             rewards and info are torch tensors on the CPU.
-        obs_mode: one of :data:`OBS_MODES`: ``"state"`` (E, 64) float32 or ``"features"`` (a dict).
+        obs_mode: one of :data:`OBS_MODES`: ``"state"`` (E, 64) float32, ``"features"`` or ``"pointcloud"`` (dicts;
+            see :mod:`dom_tasks.batched.observations`).
         reward_mode: one of :data:`REWARD_MODES`.
         max_episode_steps: control steps after which an episode is truncated (default: the task's, as
             ``gym.make`` gives the ManiSkill env).
@@ -80,7 +85,8 @@ class BatchedSpongeEnv:
 
     Attributes:
         task_id, task_spec, task_options, max_episode_steps, geometry (the placed sponge, grasps, material points, ROI),
-        num_envs, device, arms, sim (the E-env FEM), targets (per env, its :class:`EpisodeTargets`),
+        num_envs, device, arms, sim (the E-env FEM), camera (the ray-cast top camera; ``pointcloud`` mode only,
+        else None), targets (per env, its :class:`EpisodeTargets`),
         stage, elapsed_steps, clipped_actions, joint_limit_hits, fem_failed_at ((E,) int64 each; -1: no
         failure), fem_messages (per env, the last failed solve's message), fem_status (the last solve's),
         step_timings (:class:`StepTimings`), single_observation_space, single_action_space.
@@ -102,8 +108,7 @@ class BatchedSpongeEnv:
         if not (isinstance(num_envs, int) and not isinstance(num_envs, bool) and num_envs >= 1):
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         if obs_mode not in OBS_MODES:
-            raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {obs_mode!r} (\"pointcloud\" comes with the "
-                             "ray-cast camera, dom_tasks/scene/raycast_camera.py)")
+            raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {obs_mode!r}")
         if max_episode_steps is not None and not (isinstance(max_episode_steps, int) and max_episode_steps >= 1):
             raise ValueError(f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}")
         if reward_mode not in REWARD_MODES:
@@ -162,7 +167,8 @@ class BatchedSpongeEnv:
         self.step_timings: StepTimings | None = None
         clip = options.joint_speed_clip
         self.single_action_space = gym.spaces.Box(-clip, clip, (12,), np.float32)
-        self.single_observation_space = observation_space(obs_mode, spec)
+        self.single_observation_space = observation_space(obs_mode, spec, options)
+        self.camera = task_camera(spec, options, geometry, num_envs, device) if obs_mode == "pointcloud" else None
 
     # ------------------------------------------------------------------ episodes
     def reset(self, seed=None, env_ids=None, options: dict | None = None) -> tuple[Any, dict]:
@@ -228,15 +234,17 @@ class BatchedSpongeEnv:
             self.task_spec.success_threshold))) & ~failed
         self.stage += switch.long()
         info = self._evaluate(failed, points, poses)
+        evaluated = time.perf_counter()
         obs = observe(self, info)
+        observed = time.perf_counter()
         reward = dense_reward(info["error_norm"], info["success"], self.success_bonus)
         if self.reward_mode == "normalized_dense":
             reward = reward / self.success_bonus
         terminated = info["success"] | info["fail"]
         truncated = self.elapsed_steps >= self.max_episode_steps
         end = time.perf_counter()
-        self.step_timings = StepTimings(kinematics_done - start, fem_done - kinematics_done, end - fem_done,
-                                        end - start)
+        self.step_timings = StepTimings(kinematics_done - start, fem_done - kinematics_done,
+                                        end - fem_done - (observed - evaluated), observed - evaluated, end - start)
         return obs, reward, terminated, truncated, info
 
     def advance_stage(self, env_ids=None) -> None:
@@ -248,6 +256,11 @@ class BatchedSpongeEnv:
             raise ValueError(f"advance_stage: env(s) {envs[last].tolist()} already in the last stage "
                              f"({len(self.task_spec.stages) - 1})")
         self.stage[envs] += 1
+
+    def sponge_cloud(self, obs: dict, env_index: int = 0) -> np.ndarray:
+        """Env ``env_index``'s sponge camera points (M, 3) float32 world m from a ``"pointcloud"`` observation
+        (:func:`~dom_tasks.batched.observations.sponge_cloud`; as the ManiSkill env's ``sponge_cloud(obs)``)."""
+        return sponge_cloud(obs, env_index)
 
     # ------------------------------------------------------------------ evaluation
     def material_points(self) -> torch.Tensor:

@@ -1,6 +1,7 @@
 """The batched env's observations: what each ``obs_mode`` holds, its layout and its gymnasium space.
 
-Public API: :data:`OBS_MODES`, :func:`state_layout`, :func:`observe`, :func:`observation_space`.
+Public API: :data:`OBS_MODES`, :func:`state_layout`, :func:`observe`, :func:`observation_space`,
+:func:`sponge_cloud`.
 
 - ``"state"``: (E, 64) float32, the entries of :func:`state_layout` side by side: the joint positions ``q``
   (12) rad, the TCP poses ``tcp_poses`` (14: per arm position m and quaternion wxyz), the ROI ``features`` (18)
@@ -10,8 +11,13 @@ Public API: :data:`OBS_MODES`, :func:`state_layout`, :func:`observe`, :func:`obs
   ``material_points`` (E, M, 3), ``features`` and ``target_features`` (E, 18) m, plus ``q`` (E, 12) rad and
   ``stage`` (E, 1).
 
-A ``"pointcloud"`` mode plugs in here: an entry of :data:`OBS_MODES`, its space in :func:`observation_space`
-and its value in :func:`observe` (the Warp ray-cast camera's cloud of each env's deformed sponge).
+- ``"pointcloud"``: a dict of the ``"state"`` observation (``state`` (E, 64)) and the ray-cast top camera's view
+  of each env's sponge (:mod:`dom_tasks.batched.camera`): ``points`` (E, H * W, 3) float32 world m per pixel
+  (row-major from the top left; 0 where the pixel does not see the sponge) and ``hit`` (E, H * W) bool, the
+  pixels that see it. Fixed shapes with a mask rather than a list of (M_i, 3) clouds, so that the observation
+  has a gymnasium space, stacks in the vector adapters and slices per env like the other modes (as ManiSkill's
+  own ``xyzw`` and ``segmentation``); :func:`sponge_cloud` takes one env's (M_i, 3) cloud out of it, the points
+  ``capture_object_cloud`` gives for the ManiSkill env's sponge, in the same pixel order.
 """
 
 from __future__ import annotations
@@ -20,10 +26,12 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from dom_tasks.batched.camera import task_occluders
 from dom_tasks.common.joints import NUM_JOINTS
+from dom_tasks.tasks.options import SpongeTaskOptions
 from dom_tasks.tasks.spec import SpongeTaskSpec
 
-OBS_MODES = ("state", "features")
+OBS_MODES = ("state", "features", "pointcloud")
 """The observation modes of the batched env."""
 
 
@@ -42,12 +50,27 @@ def observe(env, info: dict):
         return dict(material_points=info["material_points"], features=info["features"],
                     target_features=info["target_features"], q=info["q"].float(), stage=stage)
     time = info["elapsed_steps"].double()[:, None] / env.task_options.control_freq
-    return torch.cat([info["q"], info["tcp_poses"].reshape(env.num_envs, -1), info["features"].double(),
-                      info["target_features"].double(), stage.double(), time], dim=1).float()
+    state = torch.cat([info["q"], info["tcp_poses"].reshape(env.num_envs, -1), info["features"].double(),
+                       info["target_features"].double(), stage.double(), time], dim=1).float()
+    if env.obs_mode == "state":
+        return state
+    frame = env.camera.cast(env.sim.positions_warp, task_occluders(env.task_spec, env.geometry, info["tcp_poses"],
+                                                                    info["q"]))
+    return dict(state=state, points=frame.points.cpu(), hit=frame.hit.cpu())
 
 
-def observation_space(obs_mode: str, spec: SpongeTaskSpec) -> gym.Space:
-    """The gymnasium space of one env's observation in ``obs_mode``."""
+def sponge_cloud(obs: dict, env_index: int = 0) -> np.ndarray:
+    """The sponge's camera points (M, 3) float32 world m of env ``env_index`` from a ``"pointcloud"`` observation
+    (of all envs, as the batched env returns it)."""
+    if not isinstance(obs, dict) or "hit" not in obs:
+        raise ValueError("sponge_cloud needs a \"pointcloud\" observation (a dict with points and hit)")
+    if not 0 <= env_index < len(obs["hit"]):
+        raise IndexError(f"env_index must be in [0, {len(obs['hit'])}), got {env_index}")
+    return obs["points"][env_index][obs["hit"][env_index]].numpy()
+
+
+def observation_space(obs_mode: str, spec: SpongeTaskSpec, options: SpongeTaskOptions) -> gym.Space:
+    """The gymnasium space of one env's observation in ``obs_mode`` (``options``: the camera's size)."""
     features = 3 * spec.roi_size
     if obs_mode == "features":
         unbounded = dict(low=-np.inf, high=np.inf, dtype=np.float32)
@@ -57,4 +80,9 @@ def observation_space(obs_mode: str, spec: SpongeTaskSpec) -> gym.Space:
                                q=gym.spaces.Box(shape=(NUM_JOINTS,), **unbounded),
                                stage=gym.spaces.Box(0.0, len(spec.stages) - 1, (1,), np.float32))
     width = sum(size for _, size in state_layout(spec))
-    return gym.spaces.Box(-np.inf, np.inf, (width,), np.float32)
+    state = gym.spaces.Box(-np.inf, np.inf, (width,), np.float32)
+    if obs_mode == "state":
+        return state
+    pixels = options.camera_width * options.camera_height
+    return gym.spaces.Dict(state=state, points=gym.spaces.Box(-np.inf, np.inf, (pixels, 3), np.float32),
+                           hit=gym.spaces.MultiBinary(pixels))
