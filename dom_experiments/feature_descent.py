@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from control_plugins.common.command import damped_pinv
+from dom_experiments.failures import FemFailure, fem_failure
 from dom_experiments.features import FeatureReader
 from dom_experiments.path_consistency import Frame, LoggedPath, central_jacobian, frame_of, probe_joints
 
@@ -54,14 +55,14 @@ def descend_features(env, reader: FeatureReader, log: Mapping[str, np.ndarray], 
     info = reset_info
     commands = LoggedPath(log).commands(task)
     for _ in range(from_step):
-        obs, _, _, _, info = env.step(next(commands))
+        obs, _, _, _, info = _checked(env.step(next(commands)))
     next(commands)  # checks the replay reached the logged joints of from_step
     target = reader.target_features(reset_info, task.stage)
     speed = task.task_options.joint_speed_clip
     current = {"frame": frame_of(task, obs, info), "target": info["target_features"][0].numpy()}
 
     def step(q_dot: np.ndarray) -> Frame:
-        obs, _, _, _, info = env.step(q_dot)
+        obs, _, _, _, info = _checked(env.step(q_dot))
         current.update(frame=frame_of(task, obs, info), target=info["target_features"][0].numpy())
         return current["frame"]
 
@@ -86,3 +87,11 @@ def descend_features(env, reader: FeatureReader, log: Mapping[str, np.ndarray], 
             step(q_dot)
         steps.append(state(iteration, np.linalg.svd(jacobian, compute_uv=False)))
     return steps
+
+
+def _checked(result: tuple) -> tuple:
+    """An env step's result, or :class:`FemFailure` if its FEM solve failed (never a silent bad frame)."""
+    failure = fem_failure(result[-1])
+    if failure is not None:
+        raise FemFailure(f"FEM failure during the feature descent: {failure}")
+    return result
