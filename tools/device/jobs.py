@@ -4,6 +4,8 @@ one job there exactly as ``tools/train_perception.py`` would.
     python tools/device/jobs.py pack           # here: runs/device/data/<task>.npz (+ .json) from data/<task>/train.npz
     python tools/device/jobs.py write          # here: runs/device/jobs.json (the grid below)
     python3 tools/device/jobs.py train INDEX   # there (tools/device/run.sh starts them all and collects)
+    python3 tools/device/jobs.py collect RUNS OUT  # there: the results as files the device lets come back
+    python tools/device/jobs.py receive DIR...     # here: runs/device/results/<job>/ from those files
 
 ``pack`` keeps what training reads, the clouds and their first extra farthest-point subset, as int16 over the
 set's bounding box (steps of 2-4 um, max error 2 um) so the three tasks fit one 64 MiB transfer, with the original
@@ -15,12 +17,20 @@ terms, each stopped by ``time_limit_s``. The CUDA machine lacks tqdm too: put it
 (``pip download tqdm --no-deps -d runs/device/wheels`` where there is a network). ``train`` seeds, builds and
 trains one job with :func:`perception.common.training.train` (the collection's layout, 10 episodes x 50 steps,
 gives the sequence).
+
+The device returns at most 8 files of 16 MiB (64 MiB) a call, and the 24 extractors are ~120 MB, so ``collect``
+writes, by priority: ``small.tar`` (every job's log.csv and done.json, the fast extractors whole) and, for each
+paper-size family, its three extractors with the weights in float16 (relative rounding 5e-4; a tensor that would
+overflow stays float32) in parts of at most 15 MB, ``<family>.pt.<k>``. ``receive`` reassembles them, casts the
+weights back to float32 and writes ``runs/device/results/<job>/{extractor.pt, log.csv, done.json}``.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import sys
+import tarfile
 import time
 from pathlib import Path
 
@@ -30,6 +40,8 @@ TASKS = ("slit_open", "square_grab", "letter_shape")
 OUT = Path("runs/device")
 STEPS_PER_EPISODE = 50
 TIME_LIMIT_S = 450
+PART_BYTES = 15_000_000
+PAPER_SIZE = ("keygrid", "pointnet2", "skeleton_merger")
 
 
 def pack() -> None:
@@ -59,7 +71,7 @@ def write() -> None:
     for task in TASKS:
         plan = [("keygrid_fast", f"models/perception/keygrid_fast_consistency_{task}.pt", s, 600) for s in (5, 20, 50)]
         plan += [(n, f"models/perception/{n}_{task}.pt", 20, 600) for n in ("pointnet2_fast", "skeleton_merger_fast")]
-        plan += [(n, None, 20, 100_000) for n in ("keygrid", "pointnet2", "skeleton_merger")]
+        plan += [(n, None, 20, 100_000) for n in PAPER_SIZE]
         for name, weights, smoothness, steps in plan:
             tag = f"{name}_{task}_c5_s{smoothness}"
             perception = {**group_config("perception", name, [f"task={task}"]), "weights": weights}
@@ -100,6 +112,68 @@ def train_job(index: int, overrides: dict[str, str]) -> None:
     print(job["name"], "done in", round(time.time() - start), "s:", history[-1])
 
 
+def collect(runs: Path, out: Path) -> None:
+    """Write the results under ``runs`` (one folder per job) as ``small.tar`` and float16 parts in ``out``."""
+    import torch
+
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = json.loads((OUT / "jobs.json").read_text())
+    paper = {job["name"] for job in jobs if job["perception"]["name"] in PAPER_SIZE}
+    with tarfile.open(out / "small.tar", "w") as tar:
+        for job in jobs:
+            for name in ("log.csv", "done.json") + (() if job["name"] in paper else ("extractor.pt",)):
+                if (runs / job["name"] / name).exists():
+                    tar.add(runs / job["name"] / name, arcname=f"{job['name']}/{name}")
+    for family in PAPER_SIZE:
+        halved = {}
+        for job in jobs:
+            path = runs / job["name"] / "extractor.pt"
+            if job["perception"]["name"] == family and path.exists():
+                checkpoint = torch.load(path, map_location="cpu", weights_only=False)
+                checkpoint["state_dict"] = {k: _half(v) for k, v in checkpoint["state_dict"].items()}
+                halved[job["name"]] = checkpoint
+        buffer = io.BytesIO()
+        torch.save(halved, buffer)
+        data = buffer.getvalue()
+        for k in range(0, len(data), PART_BYTES):
+            (out / f"{family}.pt.{k // PART_BYTES}").write_bytes(data[k:k + PART_BYTES])
+        print(family, len(halved), "extractors,", len(data), "bytes")
+
+
+def _half(tensor):
+    import torch
+
+    if not tensor.is_floating_point() or tensor.abs().max() >= torch.finfo(torch.float16).max:
+        return tensor
+    return tensor.half()
+
+
+def receive(folders: list[Path]) -> None:
+    """Unpack what :func:`collect` wrote (its files may have come back in several folders) into
+    ``runs/device/results/<job>/``, the paper-size weights cast back to float32."""
+    import torch
+
+    results = OUT / "results"
+    for folder in folders:
+        if (folder / "small.tar").exists():
+            with tarfile.open(folder / "small.tar") as tar:
+                tar.extractall(results, filter="data")
+    for family in PAPER_SIZE:
+        parts = sorted((p for folder in folders for p in folder.glob(f"{family}.pt.*")),
+                       key=lambda p: int(p.suffix[1:]))
+        if not parts:
+            continue
+        if [int(p.suffix[1:]) for p in parts] != list(range(len(parts))):
+            raise SystemExit(f"{family}: parts {[p.name for p in parts]} are not all there")
+        halved = torch.load(io.BytesIO(b"".join(p.read_bytes() for p in parts)), weights_only=False)
+        for name, checkpoint in halved.items():
+            checkpoint["state_dict"] = {k: v.float() if v.is_floating_point() else v
+                                        for k, v in checkpoint["state_dict"].items()}
+            (results / name).mkdir(parents=True, exist_ok=True)
+            torch.save(checkpoint, results / name / "extractor.pt")
+    print("received:", ", ".join(sorted(p.name for p in results.iterdir())) if results.exists() else "nothing")
+
+
 if __name__ == "__main__":
     command, *rest = sys.argv[1:] or ["help"]
     if command == "pack":
@@ -108,5 +182,9 @@ if __name__ == "__main__":
         write()
     elif command == "train" and rest:
         train_job(int(rest[0]), dict(arg.split("=", 1) for arg in rest[1:]))  # e.g. steps=2 device=cpu (a dry run)
+    elif command == "collect" and len(rest) == 2:
+        collect(Path(rest[0]), Path(rest[1]))
+    elif command == "receive" and rest:
+        receive([Path(r) for r in rest])
     else:
         raise SystemExit(__doc__)
