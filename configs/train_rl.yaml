@@ -1,20 +1,23 @@
 # Train an RL baseline (SB3 PPO or SAC) on a task's features [p, p*, q, stage, t], e.g.
-#   python tools/train_rl.py task=slit_open algo=ppo total_timesteps=200000 n_envs=2
+#   python tools/train_rl.py task=slit_open algo=ppo total_timesteps=200000 n_envs=8
 # Resume an interrupted run (continues from its latest checkpoint): resume=<run directory>.
 # Evaluate the result like any controller: python tools/run.py controller=rl controller.checkpoint=<run dir>/best
 defaults:
   - task: slit_open
-  - perception: oracle  # Key-Grid: perception=keygrid perception.weights=... env_kwargs.obs_mode=pointcloud
+  - perception: oracle  # Key-Grid: env=maniskill perception=keygrid perception.weights=... env_kwargs.obs_mode=pointcloud
                         #   env_kwargs.render_backend=sapien_cpu (it reads the camera; much slower)
   - _self_
 
+env: batched            # batched: n_envs sponges in one process (oracle features, kinematic arms);
+                        # maniskill: one ManiSkill env per process, any perception (SubprocVecEnv)
 algo: ppo               # ppo | sac
 seed: 0
 total_timesteps: 200000  # environment steps in total (a resumed run continues up to this)
-n_envs: 1               # one ManiSkill CPU env per process (SubprocVecEnv when > 1)
+n_envs: 8               # envs stepped together (env=maniskill: one process each)
 max_episode_steps: null  # control steps per episode; null = the task's (Task A: 400 = 40 s)
 env_kwargs:             # override the task's env_kwargs for training speed: no rendering, so success
-  obs_mode: state       # counts the features only (Task A's marker check needs the camera)
+  obs_mode: state       # counts the features only (Task A's marker check needs the camera); the batched
+                        # env takes only the task options (fem_device: its device)
   render_backend: none
 normalize:              # VecNormalize, saved with each checkpoint
   norm_obs: true

@@ -15,6 +15,7 @@ import control_plugins
 from control_plugins import ControlObservation
 from control_plugins.rl.checkpoint import PolicyMetadata, load_checkpoint, save_checkpoint
 from dom_experiments.config import CONFIG_DIR, register_resolvers
+from dom_experiments.rl_training.batched_env import make_batched_policy_env
 from dom_experiments.rl_training.curves import read_curves
 from dom_experiments.rl_training.env import make_feature_env
 from dom_experiments.rl_training.training import train_policy
@@ -23,7 +24,7 @@ from dom_tasks.agents import flat_qpos
 register_resolvers()
 STATE = dict(obs_mode="state", sim_backend="physx_cpu", render_backend="none")
 SPEED = 0.03  # rad/s, the tasks' joint speed clip
-TINY = ["max_episode_steps=16", "checkpoint_every=32", "eval.every=32", "eval.episodes=1", "verbose=0"]
+TINY = ["n_envs=1", "max_episode_steps=16", "checkpoint_every=32", "eval.every=32", "eval.episodes=1", "verbose=0"]
 
 
 def train_config(overrides):
@@ -42,7 +43,7 @@ def env():
 
 @pytest.fixture(scope="module")
 def ppo_run(tmp_path_factory):
-    """32 PPO steps on Task A (episodes of 16 steps), then resumed up to 64."""
+    """32 PPO steps on Task A (episodes of 16 steps; the batched env), then resumed up to 64."""
     run_dir = tmp_path_factory.mktemp("ppo")
     ppo = ["algo=ppo", "ppo.n_steps=32", "ppo.batch_size=32", "ppo.n_epochs=1"]
     train_policy(train_config(ppo + ["total_timesteps=32"]), run_dir)
@@ -72,6 +73,30 @@ def test_env_passes_sb3_checker_and_reward_is_minus_the_observed_feature_error(e
     order = np.argsort(errors)
     assert np.ptp(errors) > 0.005, "the actions moved the sponge: states with errors 5 mm or more apart"
     assert np.all(np.diff(np.asarray(rewards)[order]) < 0), "a larger error gives a smaller reward"
+
+
+def test_the_batched_policy_env_gives_the_maniskill_wrappers_observations(env):
+    """Same seed, same unit actions: the batched env's policy observations are the ManiSkill wrapper's (the
+    kinematic arms' gap to PhysX's drives aside), its episodes end and restart with the stage clock at 0."""
+    batched = make_batched_policy_env("DOM-SlitOpen-v1", 2, STATE, seed=5, max_episode_steps=4)
+    assert batched.observation_space.shape == (50,) and batched.get_attr("speed_limit") == [SPEED, SPEED]
+    first = batched.reset()
+    np.testing.assert_allclose(first[0], env.reset(seed=5)[0], atol=1e-6)
+    np.testing.assert_allclose(first[1], env.reset(seed=6)[0], atol=1e-6)
+    env.reset(seed=5)
+    rng = np.random.default_rng(7)
+    for step in range(1, 5):
+        action = rng.uniform(-1.5, 1.5, 12)  # beyond the box too: clipped to the speed limit by both
+        batched.step_async(np.stack([action, -action]))
+        obs, rewards, dones, infos = batched.step_wait()
+        expected, reward, _, truncated, info = env.step(action)
+        got = infos[0]["terminal_observation"] if dones[0] else obs[0]
+        np.testing.assert_allclose(got[:36], expected[:36], atol=2e-4)  # p, p* m
+        np.testing.assert_allclose(got[36:48], expected[36:48], atol=1e-3)  # q rad
+        np.testing.assert_allclose(got[48:], expected[48:], atol=1e-6)  # stage, t s
+        assert rewards[0] == pytest.approx(reward, abs=2e-4) and not infos[0]["fem_failure"]
+    assert dones.all() and infos[0]["TimeLimit.truncated"], "4 steps: the episodes' time limit"
+    assert obs[0][48:].tolist() == [0.0, 0.0] and not np.allclose(obs[0], got), "restarted, the clock at 0"
 
 
 def test_unit_actions_are_scaled_to_the_speed_limit(env):
@@ -128,7 +153,7 @@ def test_resuming_with_other_settings_is_refused(ppo_run):
 
 
 def test_sac_smoke_run_keeps_its_replay_buffer(tmp_path):
-    cfg = train_config(["algo=sac", "total_timesteps=16", "sac.learning_starts=8", "sac.batch_size=8",
+    cfg = train_config(["env=maniskill", "algo=sac", "total_timesteps=16", "sac.learning_starts=8", "sac.batch_size=8",
                         "sac.buffer_size=1000", "checkpoint_every=16", "eval.every=16"])
     final = train_policy(cfg, tmp_path)
     assert json.loads((final / "policy.json").read_text())["algo"] == "sac"

@@ -11,8 +11,11 @@ A run directory holds::
     learning_curve.png
 
 Launching :func:`train_policy` on a directory with checkpoints continues from the latest one (model,
-VecNormalize statistics, SAC's replay buffer) up to ``total_timesteps``. Environments: one ManiSkill CPU env
-per process (``SubprocVecEnv``; ``DummyVecEnv`` for one env), the evaluation env in this process.
+VecNormalize statistics, SAC's replay buffer) up to ``total_timesteps``. Environments (``env``): ``batched``
+(the default): all ``n_envs`` in one :class:`~dom_tasks.batched.env.BatchedSpongeEnv` in this process
+(:mod:`dom_experiments.rl_training.batched_env`; the oracle's features, kinematic arms), the evaluation env a
+second one of one env; ``maniskill``: one ManiSkill CPU env per process (``SubprocVecEnv``; ``DummyVecEnv`` for one
+env) with any perception plugin, the evaluation env in this process.
 """
 
 from __future__ import annotations
@@ -25,9 +28,10 @@ from typing import Any
 import yaml
 from stable_baselines3.common.callbacks import EvalCallback, EveryNTimesteps
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor, VecNormalize
 
 from control_plugins.rl.checkpoint import ALGORITHMS, MODEL, NORMALIZATION, REPLAY_BUFFER, PolicyMetadata
+from dom_experiments.rl_training.batched_env import make_batched_policy_env
 from dom_experiments.rl_training.callbacks import SaveCheckpointCallback, save_model_checkpoint
 from dom_experiments.rl_training.curves import best_eval_return, learning_curve_figure, session_dirs
 from dom_experiments.rl_training.env import make_feature_env
@@ -35,15 +39,19 @@ from dom_experiments.rl_training.env import make_feature_env
 CONFIG = "train_rl.yaml"
 RESUMABLE_KEYS = ("total_timesteps", "progress")
 """Config keys a resumed run may change."""
+ENVS = ("batched", "maniskill")
+"""The environments ``cfg["env"]`` chooses between (see the module)."""
 EVAL_SEED_OFFSET = 10_000
 """Evaluation episodes use seeds ``seed + EVAL_SEED_OFFSET + i``, apart from the training envs' seeds."""
+MONITOR_KEYS = ("is_success", "fem_failure")
+"""Per training episode in the Monitor logs, beside return, length and time."""
 STEP_DIR = re.compile(r"^step_(\d+)$")
 
 
 def train_policy(cfg: Mapping[str, Any], run_dir: str | Path) -> Path:
     """Train per ``cfg`` (the resolved ``configs/train_rl.yaml``) into ``run_dir``; returns ``final/``.
 
-    ``cfg`` keys: ``task`` and ``perception`` groups, ``algo`` (``ppo`` | ``sac``) with its SB3 keyword
+    ``cfg`` keys: ``env`` (one of :data:`ENVS`), ``task`` and ``perception`` groups, ``algo`` (``ppo`` | ``sac``) with its SB3 keyword
     arguments under ``cfg[algo]``, ``seed``, ``total_timesteps``, ``n_envs``, ``env_kwargs`` (override the
     task's), ``max_episode_steps``, ``normalize`` (VecNormalize's norm_obs, norm_reward, clip_obs,
     clip_reward), ``checkpoint_every``, ``save_replay_buffer``, ``eval`` (every, episodes, deterministic),
@@ -53,6 +61,11 @@ def train_policy(cfg: Mapping[str, Any], run_dir: str | Path) -> Path:
     algo = cfg["algo"]
     if algo not in ALGORITHMS:
         raise ValueError(f"algo must be one of {sorted(ALGORITHMS)}, got {algo!r}")
+    if cfg["env"] not in ENVS:
+        raise ValueError(f"env must be one of {ENVS}, got {cfg['env']!r}")
+    if cfg["env"] == "batched" and cfg["perception"]["name"] != "oracle":
+        raise ValueError(f"env=batched gives the oracle's features; perception={cfg['perception']['name']} needs "
+                         "env=maniskill (the camera and the perception plugin in each env's process)")
     if cfg["n_envs"] < 1 or cfg["total_timesteps"] < 1:
         raise ValueError(f"n_envs and total_timesteps must be >= 1, got {cfg['n_envs']}, {cfg['total_timesteps']}")
     _check_same_run(cfg, run_dir)
@@ -93,11 +106,15 @@ def latest_checkpoint(run_dir: str | Path) -> Path | None:
 
 
 def _vec_env(cfg: Mapping[str, Any], n_envs: int, seed: int, monitor_dir: Path) -> VecEnv:
-    env_kwargs = dict(env_id=cfg["task"]["env_id"], env_kwargs={**cfg["task"]["env_kwargs"], **cfg["env_kwargs"]},
-                      perception_cfg=cfg["perception"], max_episode_steps=cfg["max_episode_steps"])
     monitor_dir.mkdir(parents=True, exist_ok=True)
+    task_kwargs = {**cfg["task"]["env_kwargs"], **cfg["env_kwargs"]}
+    if cfg["env"] == "batched":
+        env = make_batched_policy_env(cfg["task"]["env_id"], n_envs, task_kwargs, seed, cfg["max_episode_steps"])
+        return VecMonitor(env, str(monitor_dir / "0.monitor.csv"), info_keywords=MONITOR_KEYS)
+    env_kwargs = dict(env_id=cfg["task"]["env_id"], env_kwargs=task_kwargs,
+                      perception_cfg=cfg["perception"], max_episode_steps=cfg["max_episode_steps"])
     return make_vec_env(make_feature_env, n_envs, seed, env_kwargs=env_kwargs, monitor_dir=str(monitor_dir),
-                        monitor_kwargs=dict(info_keywords=("is_success", "fem_failure")),
+                        monitor_kwargs=dict(info_keywords=MONITOR_KEYS),
                         vec_env_cls=SubprocVecEnv if n_envs > 1 else DummyVecEnv)
 
 

@@ -1,0 +1,123 @@
+"""The batched sponge env as an RL policy sees it: ``[p, p*, q, stage, t]`` observations, unit actions, one process.
+
+:func:`make_batched_policy_env` builds ``num_envs`` envs of a task in one
+:class:`~dom_tasks.batched.env.BatchedSpongeEnv` (``state`` observations, kinematic arms, one FEM solve for all)
+behind SB3's :class:`~dom_tasks.batched.sb3.BatchedSB3VecEnv`, wrapped in :class:`PolicyObservationVecEnv`: each
+env's observation is :func:`control_plugins.rl.features.policy_observation` of the
+:class:`~control_plugins.common.controller.ControlObservation` a controller would get (the oracle's ROI features
+``p`` and the stage's target ``p*``, m; ``q`` rad; the stage; ``t`` s since the stage started), the same 50 numbers
+as :class:`~dom_experiments.rl_training.env.FeatureObservationEnv` gives on the ManiSkill env, so a policy trained
+here runs as the ``rl`` controller unchanged. Actions ``(E, 12)`` in ``[-1, 1]`` are scaled by the joint speed
+limit (rad/s). Each env's info adds ``fem_failure`` (the episode ended on a failed FEM solve) to the adapter's.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
+
+from control_plugins.common.controller import ControlObservation
+from control_plugins.rl.features import joint_velocities, observation_size, policy_observation
+from dom_tasks.batched import BatchedSB3VecEnv, BatchedSpongeEnv
+from dom_tasks.batched.observations import state_layout
+from dom_tasks.common.joints import NUM_JOINTS
+
+MANISKILL_ONLY = ("obs_mode", "sim_backend", "render_backend")
+"""Keys of a task config's ``env_kwargs`` that choose the ManiSkill env's simulator and renderer (the batched env
+has neither; it always gives ``state`` observations here)."""
+
+
+def make_batched_policy_env(env_id: str, num_envs: int, env_kwargs: Mapping[str, Any], seed: int,
+                            max_episode_steps: int | None = None) -> PolicyObservationVecEnv:
+    """``num_envs`` envs of task ``env_id`` in one batched env, seeded ``seed`` (the first reset gives env ``i``
+    the seed ``seed + i``, as SB3's ``make_vec_env`` does), as :class:`PolicyObservationVecEnv`.
+
+    ``env_kwargs``: the task config's (``gym.make``'s) keyword arguments; those of :data:`MANISKILL_ONLY` are
+    left out, ``fem_device`` becomes the batched env's ``device``, the rest are task options.
+    """
+    options = {key: value for key, value in env_kwargs.items() if key not in MANISKILL_ONLY}
+    device = options.pop("fem_device", "cpu")
+    env = BatchedSpongeEnv(env_id, num_envs=num_envs, device=device, obs_mode="state", reward_mode="dense",
+                           max_episode_steps=max_episode_steps, **options)
+    vec_env = BatchedSB3VecEnv(env)
+    vec_env.seed(seed)
+    return PolicyObservationVecEnv(vec_env)
+
+
+class PolicyObservationVecEnv(VecEnvWrapper):
+    """``Box(observation_size(3n),)`` observations and ``Box(-1, 1, (12,))`` actions over a
+    :class:`~dom_tasks.batched.sb3.BatchedSB3VecEnv` in ``state`` mode (see the module).
+
+    Attributes:
+        speed_limit: the joint speed clip, rad/s (a unit action component is this).
+    """
+
+    def __init__(self, venv: BatchedSB3VecEnv):
+        env: BatchedSpongeEnv = venv.env
+        if env.obs_mode != "state":
+            raise ValueError(f"PolicyObservationVecEnv reads the batched env's state observation, got obs_mode="
+                             f"{env.obs_mode!r}")
+        widths = dict(state_layout(env.task_spec))
+        offsets = np.cumsum([0] + list(widths.values()))
+        self._slices = {name: slice(offsets[i], offsets[i + 1]) for i, name in enumerate(widths)}
+        self.speed_limit = float(env.task_options.joint_speed_clip)
+        self.control_timestep = 1.0 / env.task_options.control_freq
+        size = observation_size(widths["features"])
+        super().__init__(venv, gym.spaces.Box(-np.inf, np.inf, (size,), np.float32),
+                         gym.spaces.Box(-1.0, 1.0, (NUM_JOINTS,), np.float32))
+        self._stage = np.zeros(self.num_envs, dtype=np.int64)
+        self._stage_start = np.zeros(self.num_envs)
+
+    def reset(self) -> VecEnvObs:
+        state = self.venv.reset()
+        self._stage[:] = self._column(state, "stage")
+        self._stage_start[:] = self._column(state, "time")
+        return self._policy_observations(state)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.venv.step_async(np.stack([joint_velocities(action, self.speed_limit) for action in actions]))
+
+    def step_wait(self) -> VecEnvStepReturn:
+        state, rewards, dones, infos = self.venv.step_wait()
+        for index, (done, info) in enumerate(zip(dones, infos, strict=True)):
+            info["fem_failure"] = bool(info["fail"])
+            if done:
+                final = info["terminal_observation"][None]
+                self._follow_stage(final, index)
+                info["terminal_observation"] = self._policy_observations(final, [index])[0]
+                self._stage[index], self._stage_start[index] = 0, 0.0
+            else:
+                self._follow_stage(state[index][None], index)
+        return self._policy_observations(state), rewards, dones, infos
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """This wrapper's ``speed_limit`` and ``control_timestep`` per env; other attributes the batched env's."""
+        if attr_name in ("speed_limit", "control_timestep"):
+            return [getattr(self, attr_name) for _ in self.venv._get_indices(indices)]
+        return self.venv.get_attr(attr_name, indices)
+
+    def _follow_stage(self, state: np.ndarray, index: int) -> None:
+        """Note env ``index``'s stage switch (the stage's clock starts at the step that switched)."""
+        stage = int(self._column(state, "stage")[0])
+        if stage != self._stage[index]:
+            self._stage[index], self._stage_start[index] = stage, float(self._column(state, "time")[0])
+
+    def _policy_observations(self, state: np.ndarray, envs: list[int] | None = None) -> np.ndarray:
+        """``(len(state), observation_size)`` float32 of the ``state`` rows of envs ``envs`` (default: all, in
+        order)."""
+        envs = range(len(state)) if envs is None else envs
+        rows = []
+        for row, env in zip(state.astype(np.float64), envs, strict=True):
+            part = {name: row[where] for name, where in self._slices.items()}
+            rows.append(policy_observation(ControlObservation(
+                t=float(part["time"][0]) - self._stage_start[env], dt=self.control_timestep, q=part["q"],
+                p=part["features"], p_star=part["target_features"], stage=int(part["stage"][0]))))
+        return np.stack(rows)
+
+    def _column(self, state: np.ndarray, name: str) -> np.ndarray:
+        return state[:, self._slices[name]][:, 0]
