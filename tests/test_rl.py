@@ -85,7 +85,7 @@ def test_the_batched_policy_env_gives_the_maniskill_wrappers_observations(env):
     np.testing.assert_allclose(first[1], env.reset(seed=6)[0], atol=1e-6)
     env.reset(seed=5)
     rng = np.random.default_rng(7)
-    for step in range(1, 5):
+    for _ in range(4):
         action = rng.uniform(-1.5, 1.5, 12)  # beyond the box too: clipped to the speed limit by both
         batched.step_async(np.stack([action, -action]))
         obs, rewards, dones, infos = batched.step_wait()

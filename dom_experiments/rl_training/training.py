@@ -51,11 +51,11 @@ STEP_DIR = re.compile(r"^step_(\d+)$")
 def train_policy(cfg: Mapping[str, Any], run_dir: str | Path) -> Path:
     """Train per ``cfg`` (the resolved ``configs/train_rl.yaml``) into ``run_dir``; returns ``final/``.
 
-    ``cfg`` keys: ``env`` (one of :data:`ENVS`), ``task`` and ``perception`` groups, ``algo`` (``ppo`` | ``sac``) with its SB3 keyword
-    arguments under ``cfg[algo]``, ``seed``, ``total_timesteps``, ``n_envs``, ``env_kwargs`` (override the
-    task's), ``max_episode_steps``, ``normalize`` (VecNormalize's norm_obs, norm_reward, clip_obs,
-    clip_reward), ``checkpoint_every``, ``save_replay_buffer``, ``eval`` (every, episodes, deterministic),
-    ``device``, ``verbose``.
+    ``cfg`` keys: ``env`` (one of :data:`ENVS`), ``task`` and ``perception`` groups, ``algo`` (``ppo`` |
+    ``sac``) with its SB3 keyword arguments under ``cfg[algo]``, ``seed``, ``total_timesteps``, ``n_envs``,
+    ``env_kwargs`` (override the task's), ``max_episode_steps``, ``normalize`` (VecNormalize's norm_obs,
+    norm_reward, clip_obs, clip_reward), ``checkpoint_every``, ``save_replay_buffer``, ``eval`` (every, episodes,
+    deterministic), ``device``, ``verbose``.
     """
     run_dir = Path(run_dir)
     algo = cfg["algo"]
