@@ -9,8 +9,12 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from dom_experiments.collection.clouds import prepare_cloud, resampled_clouds
+from dom_experiments.collection.clouds import pixel_rankings, prepare_cloud, ranked_pixel_clouds, resampled_clouds
+from dom_tasks.scene.raycast_camera import PinholeCamera
 from perception import KeypointExtractor
+
+SAMPLINGS = ("farthest_point", "fixed_pixels")
+"""How :class:`FeatureReader` makes network inputs of a camera cloud (see its ``sampling``)."""
 
 
 class FeatureReader:
@@ -24,27 +28,46 @@ class FeatureReader:
         extractor: any perception plugin; its ``input_key`` says what it reads (the sponge's camera
             cloud ``"point_cloud"`` or the privileged ``"material_points"``).
         env: the task env (``env.unwrapped`` is a :class:`~dom_tasks.tasks.sponge_env.SpongeTaskEnv`).
-        num_points: camera clouds are prepared as the training data were (voxel thinning, outlier removal,
-            farthest point sampling to this many points; the paper: 2048).
-        resamples: with more than 1, the keypoints of a camera cloud are the mean over this many
-            ``num_points``-point farthest-point subsets of it from random starts
-            (:func:`~dom_experiments.collection.clouds.resampled_clouds`), one batch.
+        num_points: network inputs have this many points (the paper: 2048).
+        sampling: ``"farthest_point"``: camera clouds are prepared as the training data were (voxel thinning,
+            outlier removal, farthest point sampling from the first point,
+            :func:`~dom_experiments.collection.clouds.prepare_cloud`); ``"fixed_pixels"``: the points of the
+            best-ranked pixels in fixed rankings of the top camera's pixels, the cloud's extreme points always in
+            (:func:`~dom_experiments.collection.clouds.ranked_pixel_clouds`; smooth along a motion, where farthest
+            points are not).
+        resamples: with more than 1, the keypoints of a camera cloud are the mean over this many network inputs
+            of it, one batch: farthest-point subsets from random starts
+            (:func:`~dom_experiments.collection.clouds.resampled_clouds`), or the first ``resamples`` pixel
+            rankings.
         target_resamples: the same for the target clouds, read once per episode: their reading noise is a
             bias that the closed loop cannot average out.
-        seed: seeds those subsets.
+        seed: seeds the farthest-point subsets' starts (the pixel rankings are fixed: the same for every run).
     """
 
     def __init__(self, extractor: KeypointExtractor, env, num_points: int = 2048, resamples: int = 1,
-                 target_resamples: int = 1, seed: int = 0):
+                 target_resamples: int = 1, seed: int = 0, sampling: str = "farthest_point"):
         if min(resamples, target_resamples) < 1:
             raise ValueError(f"resamples and target_resamples must be >= 1, got {resamples}, {target_resamples}")
+        if sampling not in SAMPLINGS:
+            raise ValueError(f"sampling must be one of {SAMPLINGS}, got {sampling!r}")
         self.extractor = extractor
         self.task = env.unwrapped
         self.num_points = num_points
         self.resamples = resamples
         self.target_resamples = target_resamples
+        self.sampling = sampling
         self.rng = np.random.default_rng(seed)
         self.roi: np.ndarray | None = None
+        self.camera = self.rankings = None
+        if sampling == "fixed_pixels":
+            self.camera = PinholeCamera.from_config(self.task._default_sensor_configs[0])
+            self.rankings = pixel_rankings(max(resamples, target_resamples), self.camera.width * self.camera.height)
+
+    @classmethod
+    def from_config(cls, extractor: KeypointExtractor, env, cfg: Mapping[str, Any], seed: int) -> FeatureReader:
+        """The reader of an experiment config (``cloud_sampling``, ``cloud_resamples``, ``target_resamples``)."""
+        return cls(extractor, env, resamples=cfg["cloud_resamples"], target_resamples=cfg["target_resamples"],
+                   seed=seed, sampling=cfg["cloud_sampling"])
 
     def keypoints(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
         """All keypoints ``(K, 3)`` m of the current observation."""
@@ -68,17 +91,22 @@ class FeatureReader:
         return cloud
 
     def cloud_keypoints(self, cloud: np.ndarray, resamples: int | None = None) -> np.ndarray:
-        """Keypoints ``(K, 3)`` m of a camera cloud ``(M, 3)`` m: of the prepared cloud, or the mean over
-        ``resamples`` (default ``self.resamples``) subsets from random starts."""
+        """Keypoints ``(K, 3)`` m of a camera cloud ``(M, 3)`` m: of the one network input (farthest points: the
+        prepared cloud), or the mean over ``resamples`` (default ``self.resamples``) inputs."""
         resamples = self.resamples if resamples is None else resamples
-        if resamples == 1:
+        if resamples == 1 and self.sampling == "farthest_point":
             return self.extractor(prepare_cloud(cloud, self.num_points))
         return self.subset_keypoints(cloud, resamples).mean(axis=0)
 
     def subset_keypoints(self, cloud: np.ndarray, count: int) -> np.ndarray:
-        """Keypoints ``(count, K, 3)`` m of ``count`` farthest-point subsets of a camera cloud ``(M, 3)`` m from
-        random starts, one batch."""
-        return self.extractor(resampled_clouds(cloud, self.num_points, count, self.rng))
+        """Keypoints ``(count, K, 3)`` m of ``count`` network inputs of a camera cloud ``(M, 3)`` m, one batch:
+        farthest-point subsets from random starts, or the points of the first ``count`` pixel rankings."""
+        if self.sampling == "farthest_point":
+            return self.extractor(resampled_clouds(cloud, self.num_points, count, self.rng))
+        if count > len(self.rankings):
+            self.rankings = pixel_rankings(count, self.camera.width * self.camera.height)
+        return self.extractor(ranked_pixel_clouds(cloud, self.camera.pixel_index(cloud), self.num_points,
+                                                  self.rankings[:count]))
 
     def select_roi(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
         """Choose the ROI keypoints from a start observation; returns their indices ``(n,)``. A tracking

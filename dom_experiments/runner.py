@@ -41,9 +41,9 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
 
     ``cfg`` is the resolved experiment config (task, perception, controller groups plus ``seed``,
     ``trials``, ``duration_s``, ``hold_s``, ``calibration`` with ``samples`` and ``hold_steps``,
-    ``cloud_resamples``, ``target_resamples``, ``stage_switch``, ``force_task_mismatch``: run an extractor
-    trained on another task's data; ``filter``: the feature filter group, absent meaning none). Finished trials
-    found in ``run_dir`` (their ``metrics.json``) are kept and skipped; a trial that raises is recorded in
+    ``cloud_sampling``, ``cloud_resamples``, ``target_resamples``, ``stage_switch``, ``force_task_mismatch``: run an
+    extractor trained on another task's data; ``filter``: the feature filter group, absent meaning none). Finished
+    trials found in ``run_dir`` (their ``metrics.json``) are kept and skipped; a trial that raises is recorded in
     ``error.txt`` and the others go on.
     Every trial's :class:`TrialConfig` is built (and so validated) before anything is made or written.
     The steps (:func:`open_run`, :func:`make_env`, :func:`run_one_trial`, :func:`finish_run`) are what a study
@@ -120,8 +120,7 @@ def run_one_trial(cfg: Mapping[str, Any], run_dir: Path, index: int, config: Tri
     (trial / "error.txt").unlink(missing_ok=True)
     failure = None
     try:
-        reader = FeatureReader(extractor, env, resamples=cfg["cloud_resamples"],
-                               target_resamples=cfg["target_resamples"], seed=seed)
+        reader = FeatureReader.from_config(extractor, env, cfg, seed)
         log = run_trial(env, reader, control_plugins.make(cfg["controller"]), config, progress)
     except FemFailure as err:  # the physics gave out: a failed trial, recorded as such
         log, failure = err.log, err.message

@@ -59,7 +59,8 @@ def experiment(controller, trials=2):
                  "env_kwargs": {"obs_mode": "state", "sim_backend": "physx_cpu", "render_backend": "none"}},
         "perception": {"name": "oracle", "num_keypoints": 32},
         "controller": controller, "seed": 0, "trials": trials, "duration_s": 6.0, "hold_s": 1.0,
-        "calibration": {"samples": 20, "hold_steps": 1}, "cloud_resamples": 1, "target_resamples": 1,
+        "calibration": {"samples": 20, "hold_steps": 1}, "cloud_sampling": "farthest_point",
+        "cloud_resamples": 1, "target_resamples": 1,
         "stage_switch": "perceived", "force_task_mismatch": False,
     }
 

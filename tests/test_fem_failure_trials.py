@@ -41,7 +41,8 @@ def experiment(trials: int) -> dict:
                  "env_kwargs": {"obs_mode": "state", "sim_backend": "physx_cpu", "render_backend": "none"}},
         "perception": {"name": "oracle", "num_keypoints": 32},
         "controller": {"name": "pinv_p"}, "seed": 0, "trials": trials, "duration_s": 2.0, "hold_s": 1.0,
-        "calibration": {"samples": 10, "hold_steps": 1}, "cloud_resamples": 1, "target_resamples": 1,
+        "calibration": {"samples": 10, "hold_steps": 1}, "cloud_sampling": "farthest_point",
+        "cloud_resamples": 1, "target_resamples": 1,
         "stage_switch": "perceived", "force_task_mismatch": False,
     }
 

@@ -199,6 +199,7 @@ def test_a_short_trial_with_the_kalman_filter_and_the_noisy_oracle_logs_raw_and_
         "perception": {"name": "oracle", "num_keypoints": 32, "noise_mm": 2.8, "noise_seed": None},
         "controller": {"name": "ppc", "bounds": "task_a"}, "filter": {"name": "kalman", "jitter_readings": 8},
         "seed": 0, "trials": 1, "duration_s": 2.0, "hold_s": 1.0, "calibration": {"samples": 20, "hold_steps": 1},
+        "cloud_sampling": "farthest_point",
         "cloud_resamples": 1, "target_resamples": 1, "stage_switch": "perceived", "force_task_mismatch": False,
     }
     summary = run_experiment(cfg, tmp_path, progress=False)

@@ -9,17 +9,25 @@ farthest-point subset from the first point (:func:`~dom_experiments.collection.c
 clouds), one from a random point (the loop's reading) and the mean of ``--resamples`` of those, the RMS second
 difference of the cloud's centroid (:func:`perception.common.metrics.roughness`, mm per frame) beside the FEM
 material's: a network that reads the cloud cannot be smoother than what it is given.
+
+With ``--perception NAME`` (a learned extractor of configs/perception, its task's weights) it also prints the
+roughness of that extractor's keypoints (mm per frame) on each network input: the farthest-point subsets as above,
+and ``fixed pixels``: the 2048 sponge pixels of highest rank in a fixed random ranking of the camera's pixels (no
+voxels, no farthest points; from frame to frame the subset changes only where the sponge's silhouette does), one
+ranking and the mean over ``--resamples`` rankings.
 """
 
 from __future__ import annotations
 
 import argparse
+from typing import NamedTuple
 
 import gymnasium as gym
 import numpy as np
 import torch
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
+import perception
 from dom_experiments.collection.clouds import clean_cloud, prepare_cloud, resampled_clouds, voxel_thin
 from dom_experiments.collection.motions import make_motion
 from dom_experiments.config import group_config
@@ -34,6 +42,7 @@ def main() -> None:
     parser.add_argument("--voxel", type=float, default=0.0015, help="thinning cube, m (configs/collect.yaml)")
     parser.add_argument("--num-points", type=int, default=2048)
     parser.add_argument("--resamples", type=int, default=8)
+    parser.add_argument("--perception", default=None, help="a learned configs/perception option: keypoint roughness")
     args = parser.parse_args()
     if args.steps < 3:
         raise SystemExit("--steps must be at least 3")
@@ -47,11 +56,28 @@ def main() -> None:
     stages = ("raw camera points", f"voxel-thinned ({1e3 * args.voxel:g} mm)", "cleaned", "farthest-point, first",
               "farthest-point, random", f"mean of {args.resamples} farthest-point", "FEM material (all nodes)")
     centroids = {name: [] for name in stages}
+    extractor = None if args.perception is None else perception.make(
+        group_config("perception", args.perception, [f"task={args.task}"]))
+    inputs = ("farthest-point, first", "farthest-point, random", f"mean of {args.resamples} farthest-point",
+              "fixed pixels", f"mean of {args.resamples} fixed-pixel rankings")
+    keypoints = {name: [] for name in inputs}
+    rankings = np.stack([np.random.default_rng(1000 + k).permutation(task.task_options.camera_width
+                                                                      * task.task_options.camera_height)
+                         for k in range(args.resamples)])
     for step in range(args.steps):
         obs, _, _, _, info = env.step(motion(step, q))
         q = info["q"][0].numpy().astype(np.float64)
         raw = task.sponge_cloud(obs)
         subsets = resampled_clouds(raw, args.num_points, args.resamples, rng, voxel=args.voxel)
+        if extractor is not None:
+            pixels = sponge_pixels(obs, task.sponge_render.segmentation_id)
+            ranked = np.stack([pixels.points[np.argsort(ranking[pixels.index])[:args.num_points]]
+                               for ranking in rankings])
+            first = extractor(prepare_cloud(raw, args.num_points, args.voxel))
+            sampled, fixed = extractor(subsets), extractor(ranked)
+            for name, value in zip(inputs, (first, sampled[0], sampled.mean(axis=0), fixed[0], fixed.mean(axis=0)),
+                                   strict=True):
+                keypoints[name].append(value)
         prepared = (raw, voxel_thin(raw, args.voxel), clean_cloud(raw, args.num_points, args.voxel),
                     prepare_cloud(raw, args.num_points, args.voxel), subsets[0], subsets.reshape(-1, 3),
                     task.sponge_sim.positions[0])
@@ -61,6 +87,23 @@ def main() -> None:
     print(f"{args.task}, seed {args.seed}, {args.steps} steps of smooth motion, {len(raw)} camera points at the end")
     for name, values in centroids.items():
         print(f"{name:<32s} centroid roughness {1e3 * roughness(np.array(values)[:, None]):6.3f} mm")
+    for name, values in keypoints.items() if extractor is not None else ():
+        print(f"{args.perception} on {name:<36s} keypoint roughness {1e3 * roughness(np.array(values)):6.3f} mm")
+
+
+class SpongePixels(NamedTuple):
+    """The sponge's camera points ``points (M, 3)`` world m and their pixel indices ``index (M,)`` (row-major)."""
+
+    points: np.ndarray
+    index: np.ndarray
+
+
+def sponge_pixels(obs: dict, segmentation_id: int) -> SpongePixels:
+    """The sponge's pixels of a ManiSkill ``pointcloud`` observation (one env), as ``sponge_cloud`` selects them."""
+    cloud = obs["pointcloud"]
+    xyzw, segmentation = cloud["xyzw"][0], cloud["segmentation"][0].reshape(-1)
+    mask = ((segmentation == segmentation_id) & (xyzw[:, 3] > 0)).cpu().numpy()
+    return SpongePixels(xyzw[:, :3].cpu().numpy()[mask].astype(np.float32), np.nonzero(mask)[0])
 
 
 if __name__ == "__main__":

@@ -36,8 +36,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     cfg = compose_experiment(["stage_switch=perceived", *args.overrides])
     env = make_env(cfg)
-    reader = FeatureReader(make_extractor(cfg), env, resamples=cfg["cloud_resamples"],
-                           target_resamples=cfg["target_resamples"], seed=cfg["seed"])
+    reader = FeatureReader.from_config(make_extractor(cfg), env, cfg, cfg["seed"])
     try:
         steps = descend_features(env, reader, dict(np.load(args.log)), args.from_step, args.iterations, cfg["seed"],
                                  args.move_steps, args.probe_steps, args.probe_resamples, args.damping)

@@ -67,8 +67,7 @@ def bench(cfg: dict, steps: int, full: bool) -> dict:
         config = TrialConfig.from_experiment(cfg, 0)
         duration = config.duration_s if full else steps * env.unwrapped.control_timestep
         config = dataclasses.replace(config, duration_s=duration, hold_s=duration)  # no early end on success
-        reader = FeatureReader(extractor, env, resamples=cfg["cloud_resamples"],
-                               target_resamples=cfg["target_resamples"], seed=config.seed)
+        reader = FeatureReader.from_config(extractor, env, cfg, config.seed)
         _, clock = timed_trial(env, reader, control_plugins.make(cfg["controller"]), config)
     finally:
         env.close()

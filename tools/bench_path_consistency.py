@@ -67,8 +67,7 @@ def main() -> None:
             name, _, weights = option.partition("=")
             run_cfg = compose_experiment([*base, f"perception={name}", *([f"perception.weights={weights}"]
                                                                           if weights else [])])
-            reader = FeatureReader(make_extractor(run_cfg), env, resamples=run_cfg["cloud_resamples"],
-                                   target_resamples=run_cfg["target_resamples"], seed=args.seed)
+            reader = FeatureReader.from_config(make_extractor(run_cfg), env, run_cfg, args.seed)
             report = consistency(recording, reader, control_plugins.make(run_cfg["controller"]),
                                  probe_resamples=args.probe_resamples, dt=env.unwrapped.control_timestep,
                                  progress=False)

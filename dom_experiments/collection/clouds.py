@@ -12,6 +12,14 @@ point with fewer than ``min_neighbours`` other points within ``radius`` m (isola
 flying pixels at the silhouette). The statistical filter (mean kNN distance beyond mean + k std) was rejected:
 on these noise-free clouds it drops ~5 % genuine points, the side walls that the top camera sees at a grazing
 angle and so more sparsely. The simulated camera has no sensor noise, so here the filter drops (almost) nothing.
+
+Farthest points are the paper's, but as a function of the sponge's shape they are rough: a small deformation
+changes which voxel keeps which point and then the whole farthest-point cascade, and the networks' bounding-box
+normalisation follows the subset's extreme points (``tools/bench_cloud_roughness.py``: along a smooth motion the
+raw camera points' centroid is 0.16 mm rough per frame, the farthest-point subset's 0.9-1.1 mm, and Key-Grid's
+keypoints on it 1.9 mm). :func:`ranked_pixel_clouds` is the smooth alternative: the points of the best-ranked
+pixels in fixed random rankings of the camera's pixels (from frame to frame the subset changes only where the
+sponge's silhouette does), with the cloud's extreme points always in, so the subset's bounding box is the cloud's.
 """
 
 from __future__ import annotations
@@ -48,6 +56,43 @@ def resampled_clouds(cloud: np.ndarray, num_points: int, count: int, rng: np.ran
     starts = torch.from_numpy(rng.choice(len(inliers), count, replace=count > len(inliers)))
     copies = torch.from_numpy(inliers)[None].expand(count, -1, -1).contiguous()
     return inliers[farthest_point_sample(copies, num_points, starts).numpy()]
+
+
+def pixel_rankings(count: int, num_pixels: int, seed: int = 0) -> np.ndarray:
+    """``(count, num_pixels)`` int64: ``count`` fixed random rankings of a camera's pixels (each row the rank of
+    every pixel, row-major pixel order), the same for the same ``seed``."""
+    if count < 1 or num_pixels < 1:
+        raise ValueError(f"need count >= 1 and num_pixels >= 1, got {count}, {num_pixels}")
+    rng = np.random.default_rng(seed)
+    return np.stack([rng.permutation(num_pixels) for _ in range(count)])
+
+
+def ranked_pixel_clouds(cloud: np.ndarray, pixels: np.ndarray, num_points: int, rankings: np.ndarray,
+                        radius: float = 0.005, min_neighbours: int = 4) -> np.ndarray:
+    """``(K, num_points, 3)`` float32: per ranking of ``rankings (K, P)`` (:func:`pixel_rankings`), the points of
+    ``cloud (M, 3)`` m seen by its best-ranked pixels, ``pixels (M,)`` being each point's pixel index; radius
+    outliers removed first (:func:`inlier_mask`), the cloud's extreme points (per axis the lowest and highest) always
+    among them. No voxels, no farthest points (see the module). ``ValueError`` if fewer than ``num_points`` points
+    are left."""
+    cloud = _check_cloud(cloud)
+    pixels = np.asarray(pixels)
+    if pixels.shape != (len(cloud),):
+        raise ValueError(f"pixels must give one pixel index per point ({len(cloud)},), got {pixels.shape}")
+    rankings = np.asarray(rankings)
+    if rankings.ndim != 2 or len(cloud) and not 0 <= pixels.min() <= pixels.max() < rankings.shape[1]:
+        raise ValueError(f"rankings must be (K, P) with every pixel index in [0, P); got {rankings.shape}")
+    keep = np.flatnonzero(inlier_mask(cloud, radius, min_neighbours))
+    if len(keep) < num_points:
+        raise ValueError(f"cloud has {len(keep)} points left of {len(cloud)} after outlier removal, fewer than "
+                         f"{num_points}")
+    inliers, chosen = cloud[keep], []
+    for ranking in rankings:
+        order = np.argsort(ranking[pixels[keep]], kind="stable")  # best-ranked first
+        ranked = inliers[order]
+        extremes = np.unique(np.r_[ranked.argmin(axis=0), ranked.argmax(axis=0)])  # ties: the best-ranked
+        rest = np.setdiff1d(np.arange(len(order)), extremes)[:num_points - len(extremes)]
+        chosen.append(order[np.r_[extremes, rest]])
+    return inliers[np.stack(chosen)]
 
 
 def clean_cloud(cloud: np.ndarray, num_points: int, voxel: float = 0.0015, radius: float = 0.005,

@@ -90,6 +90,26 @@ class PinholeCamera:
         return cls(int(config.width), int(config.height), intrinsic, cam2world, float(config.near),
                    float(config.far))
 
+    def pixel_index(self, points: np.ndarray) -> np.ndarray:
+        """Row-major index ``(M,)`` int64 of the pixel each world point ``points (M, 3)`` m projects into.
+
+        For a camera cloud that is the pixel that saw the point, up to the camera's storage of positions (whole
+        millimetres in the ManiSkill camera, see :class:`RaycastOptions`: a point within ~1 mm of a pixel's edge
+        may land in its neighbour). ``ValueError`` for a point behind the camera or outside the image."""
+        points = np.asarray(points, dtype=np.float64)
+        if points.ndim != 2 or points.shape[1] != 3:
+            raise ValueError(f"points must have shape (M, 3), got {points.shape}")
+        world2cam = np.linalg.inv(self.cam2world)
+        local = points @ world2cam[:3, :3].T + world2cam[:3, 3]
+        if not (local[:, 2] > 0).all():
+            raise ValueError("pixel_index: a point lies behind the camera")
+        u, v = np.floor((local / local[:, 2:]) @ self.intrinsic[:2].T).T
+        outside = (u < 0) | (u >= self.width) | (v < 0) | (v >= self.height)
+        if outside.any():
+            raise ValueError(f"pixel_index: {int(outside.sum())} point(s) project outside the "
+                             f"{self.width} x {self.height} image")
+        return (v * self.width + u).astype(np.int64)
+
 
 @dataclass(frozen=True)
 class RaycastOptions:
