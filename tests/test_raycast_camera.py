@@ -98,6 +98,8 @@ def test_pixel_index_gives_back_the_pixel_that_saw_each_point():
         camera.pixel_index(np.array([[0.0, 0.0, 1.0]]))
     with pytest.raises(ValueError, match="outside the 64 x 48 image"):
         camera.pixel_index(np.array([[1.0, 0.0, 0.0]]))
+    edge = np.array([[(64 + 1.5 - 31.3) / 50.0 * 0.3, 0.0, 0.0]])  # 1.5 px beyond the right edge: the edge pixel
+    assert camera.pixel_index(edge) % camera.width == 63
 
 
 def test_positions_are_truncated_to_millimetres_in_the_camera_frame_as_maniskill_stores_them():

@@ -38,6 +38,10 @@ from scipy.spatial.transform import Rotation
 from dom_tasks.scene.occluders import Occluders, ray_shape_entry
 from dom_tasks.softbody.mesh import TetMesh
 
+EDGE_TOLERANCE_PX = 2.0
+"""How far outside the image (px) :meth:`PinholeCamera.pixel_index` takes a point as seen by the edge pixel: the
+camera's stored positions put points seen at the image's edge up to ~1 px beyond it."""
+
 
 @dataclass(frozen=True)
 class PinholeCamera:
@@ -95,7 +99,8 @@ class PinholeCamera:
 
         For a camera cloud that is the pixel that saw the point, up to the camera's storage of positions (whole
         millimetres in the ManiSkill camera, see :class:`RaycastOptions`: a point within ~1 mm of a pixel's edge
-        may land in its neighbour). ``ValueError`` for a point behind the camera or outside the image."""
+        may land in its neighbour, one at the image's edge just outside it, taken as the edge pixel).
+        ``ValueError`` for a point behind the camera or more than :data:`EDGE_TOLERANCE_PX` outside the image."""
         points = np.asarray(points, dtype=np.float64)
         if points.ndim != 2 or points.shape[1] != 3:
             raise ValueError(f"points must have shape (M, 3), got {points.shape}")
@@ -103,11 +108,14 @@ class PinholeCamera:
         local = points @ world2cam[:3, :3].T + world2cam[:3, 3]
         if not (local[:, 2] > 0).all():
             raise ValueError("pixel_index: a point lies behind the camera")
-        u, v = np.floor((local / local[:, 2:]) @ self.intrinsic[:2].T).T
-        outside = (u < 0) | (u >= self.width) | (v < 0) | (v >= self.height)
+        u, v = ((local / local[:, 2:]) @ self.intrinsic[:2].T).T
+        outside = ((u < -EDGE_TOLERANCE_PX) | (u >= self.width + EDGE_TOLERANCE_PX) | (v < -EDGE_TOLERANCE_PX)
+                   | (v >= self.height + EDGE_TOLERANCE_PX))
         if outside.any():
             raise ValueError(f"pixel_index: {int(outside.sum())} point(s) project outside the "
                              f"{self.width} x {self.height} image")
+        u = np.clip(np.floor(u), 0, self.width - 1)
+        v = np.clip(np.floor(v), 0, self.height - 1)
         return (v * self.width + u).astype(np.int64)
 
 
