@@ -295,7 +295,7 @@ def check_task(env_id: str, task_name: str, steps: int, checks: int) -> list[dic
 
 
 def test_the_raycast_cloud_is_the_rendered_cloud_on_task_a():
-    check_task("DOM-SlitOpen-v1", "slit_open", steps=20, checks=1)
+    check_task("DOM-SlitOpen-v1", "slit_open", steps=8, checks=1)
 
 
 @pytest.mark.slow

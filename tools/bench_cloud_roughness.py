@@ -2,25 +2,25 @@
 cloud preparation, along a smooth motion of the sponge.
 
 ``python tools/bench_cloud_roughness.py [--task slit_open] [--steps 40] [--seed 0] [--voxel 0.0015]
-[--num-points 2048] [--resamples 8]``: drives the arms with the held-out sets' smooth sinusoids
+[--num-points 2048] [--resamples 8] [--perception NAME]``: drives the arms with the held-out sets' smooth sinusoids
 (:class:`~dom_experiments.collection.motions.SmoothSinusoids`) and prints, for the raw camera points of the sponge,
 the voxel-thinned cloud, the cleaned one (:func:`~dom_experiments.collection.clouds.clean_cloud`), its
 farthest-point subset from the first point (:func:`~dom_experiments.collection.clouds.prepare_cloud`, the training
-clouds), one from a random point (the loop's reading) and the mean of ``--resamples`` of those, the RMS second
-difference of the cloud's centroid (:func:`perception.common.metrics.roughness`, mm per frame) beside the FEM
-material's: a network that reads the cloud cannot be smoother than what it is given.
+clouds), one from a random point (the loop's reading), the mean of ``--resamples`` of those and the fixed-pixel
+input of ``cloud_sampling=fixed_pixels``, the RMS second difference of the cloud's centroid
+(:func:`perception.common.metrics.roughness`, mm per frame) beside the FEM material's: a network that reads the
+cloud cannot be smoother than what it is given.
 
 With ``--perception NAME`` (a learned extractor of configs/perception, its task's weights) it also prints the
 roughness of that extractor's keypoints (mm per frame) on each network input: the farthest-point subsets as above,
-and ``fixed pixels``: the 2048 sponge pixels of highest rank in a fixed random ranking of the camera's pixels (no
-voxels, no farthest points; from frame to frame the subset changes only where the sponge's silhouette does), one
-ranking and the mean over ``--resamples`` rankings.
+and the fixed-pixel inputs of ``cloud_sampling=fixed_pixels``
+(:func:`~dom_experiments.collection.clouds.ranked_pixel_clouds`: no voxels, no farthest points), one ranking and
+the mean over ``--resamples`` rankings.
 """
 
 from __future__ import annotations
 
 import argparse
-from typing import NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -28,9 +28,18 @@ import torch
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
-from dom_experiments.collection.clouds import clean_cloud, prepare_cloud, resampled_clouds, voxel_thin
+from dom_experiments.collection.clouds import (
+    clean_cloud,
+    pixel_rankings,
+    prepare_cloud,
+    ranked_pixel_clouds,
+    resampled_clouds,
+    voxel_thin,
+)
 from dom_experiments.collection.motions import make_motion
 from dom_experiments.config import group_config
+from dom_experiments.features import FeatureReader
+from dom_tasks.scene.raycast_camera import PinholeCamera
 from perception.common.metrics import roughness
 
 
@@ -54,32 +63,31 @@ def main() -> None:
     q = info["q"][0].numpy().astype(np.float64)
     motion = make_motion({"kind": "smooth"}, rng, q, task.control_timestep, task.task_options.joint_speed_clip)
     stages = ("raw camera points", f"voxel-thinned ({1e3 * args.voxel:g} mm)", "cleaned", "farthest-point, first",
-              "farthest-point, random", f"mean of {args.resamples} farthest-point", "FEM material (all nodes)")
+              "farthest-point, random", f"mean of {args.resamples} farthest-point", "fixed pixels",
+              "FEM material (all nodes)")
+    camera = PinholeCamera.from_config(task._default_sensor_configs[0])
+    ranking = pixel_rankings(1, camera.width * camera.height)
     centroids = {name: [] for name in stages}
     extractor = None if args.perception is None else perception.make(
         group_config("perception", args.perception, [f"task={args.task}"]))
     inputs = ("farthest-point, first", "farthest-point, random", f"mean of {args.resamples} farthest-point",
               "fixed pixels", f"mean of {args.resamples} fixed-pixel rankings")
     keypoints = {name: [] for name in inputs}
-    rankings = np.stack([np.random.default_rng(1000 + k).permutation(task.task_options.camera_width
-                                                                      * task.task_options.camera_height)
-                         for k in range(args.resamples)])
+    fixed_pixels = None if extractor is None else FeatureReader(extractor, env, sampling="fixed_pixels")
     for step in range(args.steps):
         obs, _, _, _, info = env.step(motion(step, q))
         q = info["q"][0].numpy().astype(np.float64)
         raw = task.sponge_cloud(obs)
         subsets = resampled_clouds(raw, args.num_points, args.resamples, rng, voxel=args.voxel)
         if extractor is not None:
-            pixels = sponge_pixels(obs, task.sponge_render.segmentation_id)
-            ranked = np.stack([pixels.points[np.argsort(ranking[pixels.index])[:args.num_points]]
-                               for ranking in rankings])
             first = extractor(prepare_cloud(raw, args.num_points, args.voxel))
-            sampled, fixed = extractor(subsets), extractor(ranked)
+            sampled, fixed = extractor(subsets), fixed_pixels.subset_keypoints(raw, args.resamples)
             for name, value in zip(inputs, (first, sampled[0], sampled.mean(axis=0), fixed[0], fixed.mean(axis=0)),
                                    strict=True):
                 keypoints[name].append(value)
         prepared = (raw, voxel_thin(raw, args.voxel), clean_cloud(raw, args.num_points, args.voxel),
                     prepare_cloud(raw, args.num_points, args.voxel), subsets[0], subsets.reshape(-1, 3),
+                    ranked_pixel_clouds(raw, camera.pixel_index(raw), args.num_points, ranking)[0],
                     task.sponge_sim.positions[0])
         for name, points in zip(stages, prepared, strict=True):
             centroids[name].append(np.asarray(points, dtype=np.float64).mean(axis=0))
@@ -90,20 +98,6 @@ def main() -> None:
     for name, values in keypoints.items() if extractor is not None else ():
         print(f"{args.perception} on {name:<36s} keypoint roughness {1e3 * roughness(np.array(values)):6.3f} mm")
 
-
-class SpongePixels(NamedTuple):
-    """The sponge's camera points ``points (M, 3)`` world m and their pixel indices ``index (M,)`` (row-major)."""
-
-    points: np.ndarray
-    index: np.ndarray
-
-
-def sponge_pixels(obs: dict, segmentation_id: int) -> SpongePixels:
-    """The sponge's pixels of a ManiSkill ``pointcloud`` observation (one env), as ``sponge_cloud`` selects them."""
-    cloud = obs["pointcloud"]
-    xyzw, segmentation = cloud["xyzw"][0], cloud["segmentation"][0].reshape(-1)
-    mask = ((segmentation == segmentation_id) & (xyzw[:, 3] > 0)).cpu().numpy()
-    return SpongePixels(xyzw[:, :3].cpu().numpy()[mask].astype(np.float32), np.nonzero(mask)[0])
 
 
 if __name__ == "__main__":
