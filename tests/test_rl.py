@@ -99,6 +99,23 @@ def test_the_batched_policy_env_gives_the_maniskill_wrappers_observations(env):
     assert obs[0][48:].tolist() == [0.0, 0.0] and not np.allclose(obs[0], got), "restarted, the clock at 0"
 
 
+def test_ending_an_episode_on_a_failed_solve_costs_the_rest_of_it():
+    """A failed FEM solve ends the episode; its reward charges the error for every step left to the time limit, so
+    that breaking the solver never pays more than staying."""
+    batched = make_batched_policy_env("DOM-SlitOpen-v1", 1, STATE, seed=3, max_episode_steps=10)
+    batched.reset()
+    for _ in range(3):
+        batched.step_async(np.full((1, 12), 0.5))
+        _, rewards, dones, infos = batched.step_wait()
+    steady = float(rewards[0])
+    batched.venv.env.sim.solver.inject_failure()
+    batched.step_async(np.full((1, 12), 0.5))
+    _, rewards, dones, infos = batched.step_wait()
+    assert dones[0] and infos[0]["fem_failure"] and not infos[0]["TimeLimit.truncated"]
+    assert rewards[0] == pytest.approx(-infos[0]["error_norm"] * (1 + 10 - 4), rel=1e-5)  # this step and 6 more
+    assert rewards[0] < 6 * steady, "worse than the 7 steps it cut short would have been at that error"
+
+
 def test_unit_actions_are_scaled_to_the_speed_limit(env):
     env.reset(seed=2)
     q0 = env.unwrapped.agent.agents[0].robot.get_qpos()[0].numpy().copy()

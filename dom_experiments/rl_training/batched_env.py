@@ -8,7 +8,8 @@ env's observation is :func:`control_plugins.rl.features.policy_observation` of t
 ``p`` and the stage's target ``p*``, m; ``q`` rad; the stage; ``t`` s since the stage started), the same 50 numbers
 as :class:`~dom_experiments.rl_training.env.FeatureObservationEnv` gives on the ManiSkill env, so a policy trained
 here runs as the ``rl`` controller unchanged. Actions ``(E, 12)`` in ``[-1, 1]`` are scaled by the joint speed
-limit (rad/s). Each env's info adds ``fem_failure`` (the episode ended on a failed FEM solve) to the adapter's.
+limit (rad/s). Each env's info adds ``fem_failure`` (the episode ended on a failed FEM solve) to the adapter's; such
+a step's reward is :func:`~dom_experiments.rl_training.failure.failed_solve_reward`.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvO
 
 from control_plugins.common.controller import ControlObservation
 from control_plugins.rl.features import joint_velocities, observation_size, policy_observation
+from dom_experiments.rl_training.failure import failed_solve_reward
 from dom_tasks.batched import BatchedSB3VecEnv, BatchedSpongeEnv
 from dom_tasks.batched.observations import state_layout
 from dom_tasks.common.joints import NUM_JOINTS
@@ -67,6 +69,7 @@ class PolicyObservationVecEnv(VecEnvWrapper):
         self._slices = {name: slice(offsets[i], offsets[i + 1]) for i, name in enumerate(widths)}
         self.speed_limit = float(env.task_options.joint_speed_clip)
         self.control_timestep = 1.0 / env.task_options.control_freq
+        self.max_episode_steps = env.max_episode_steps
         size = observation_size(widths["features"])
         super().__init__(venv, gym.spaces.Box(-np.inf, np.inf, (size,), np.float32),
                          gym.spaces.Box(-1.0, 1.0, (NUM_JOINTS,), np.float32))
@@ -88,6 +91,10 @@ class PolicyObservationVecEnv(VecEnvWrapper):
             info["fem_failure"] = bool(info["fail"])
             if done:
                 final = info["terminal_observation"][None]
+                if info["fem_failure"]:
+                    elapsed = round(float(self._column(final, "time")[0]) / self.control_timestep)
+                    rewards[index] = failed_solve_reward(float(rewards[index]), info["error_norm"],
+                                                         self.max_episode_steps - elapsed)
                 self._follow_stage(final, index)
                 info["terminal_observation"] = self._policy_observations(final, [index])[0]
                 self._stage[index], self._stage_start[index] = 0, 0.0

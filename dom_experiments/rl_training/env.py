@@ -9,7 +9,8 @@ reward, ``-error_norm`` (m, ground-truth ROI) plus the success bonus; episodes e
 limit. It does the unbatching that ManiSkill's ``CPUGymWrapper`` does (which cannot sit under the feature
 reader: the reader reads ManiSkill's batched info), and its ``info`` holds only per-step scalars:
 ``error_norm`` m, ``stage``, ``success`` / ``is_success`` (what SB3's EvalCallback counts), ``fem_converged``,
-``clipped_actions``.
+``clipped_actions``; a step that ends the episode on a failed FEM solve is rewarded
+:func:`~dom_experiments.rl_training.failure.failed_solve_reward`.
 
 With ``render_backend="none"`` the task cannot render, so success counts the features only (Task A's marker
 check needs the camera).
@@ -28,6 +29,7 @@ import perception
 from control_plugins.common.controller import ControlObservation
 from control_plugins.rl.features import joint_velocities, observation_size, policy_observation
 from dom_experiments.features import FeatureReader
+from dom_experiments.rl_training.failure import failed_solve_reward
 from dom_tasks.common.joints import NUM_JOINTS
 
 INFO_KEYS = ("error_norm", "stage", "success", "fem_converged", "clipped_actions")
@@ -43,7 +45,9 @@ def make_feature_env(env_id: str, env_kwargs: Mapping[str, Any], perception_cfg:
         if max_episode_steps <= 0:
             raise ValueError(f"max_episode_steps must be > 0, got {max_episode_steps}")
         kwargs["max_episode_steps"] = max_episode_steps
-    return FeatureObservationEnv(gym.make(env_id, **kwargs), perception.make(perception_cfg))
+    env = gym.make(env_id, **kwargs)
+    return FeatureObservationEnv(env, perception.make(perception_cfg),
+                                 kwargs.get("max_episode_steps", env.unwrapped.task_spec.max_episode_steps))
 
 
 class FeatureObservationEnv(gym.Wrapper):
@@ -52,15 +56,17 @@ class FeatureObservationEnv(gym.Wrapper):
     Args:
         env: a ManiSkill sponge task from ``gym.make`` (``num_envs = 1``, CPU simulation).
         extractor: the perception plugin that gives the features (oracle: the privileged material points).
+        max_episode_steps: the episode's time limit in control steps (``env``'s).
     """
 
-    def __init__(self, env: gym.Env, extractor: perception.KeypointExtractor):
+    def __init__(self, env: gym.Env, extractor: perception.KeypointExtractor, max_episode_steps: int):
         super().__init__(env)
         self.task = env.unwrapped
         if self.task.num_envs != 1:
             raise ValueError(f"FeatureObservationEnv takes one env per process, got num_envs={self.task.num_envs}")
         self.reader = FeatureReader(extractor, env)
         self.speed_limit = float(self.task.task_options.joint_speed_clip)
+        self.max_episode_steps = max_episode_steps
         size = observation_size(3 * self.task.task_spec.roi_size)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (NUM_JOINTS,), np.float32)
@@ -79,8 +85,12 @@ class FeatureObservationEnv(gym.Wrapper):
         stage = int(info["stage"][0])
         if stage != self.stage:
             self.stage, self.stage_start = stage, self._time(info)
-        return (self._observation(obs, info), float(reward[0]), bool(terminated[0]), bool(truncated[0]),
-                self._info(info))
+        plain = self._info(info)
+        reward = float(reward[0])
+        if plain["fem_failure"]:
+            reward = failed_solve_reward(reward, plain["error_norm"],
+                                         self.max_episode_steps - int(info["elapsed_steps"][0]))
+        return self._observation(obs, info), reward, bool(terminated[0]), bool(truncated[0]), plain
 
     def control_observation(self, obs: Any, info: Mapping[str, Any]) -> ControlObservation:
         """What a controller would receive now (as in :func:`dom_experiments.trial.run_trial`)."""
