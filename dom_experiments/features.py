@@ -32,9 +32,9 @@ class FeatureReader:
         sampling: ``"farthest_point"``: camera clouds are prepared as the training data were (voxel thinning,
             outlier removal, farthest point sampling from the first point,
             :func:`~dom_experiments.collection.clouds.prepare_cloud`); ``"fixed_pixels"``: the points of the
-            best-ranked pixels in fixed rankings of the top camera's pixels, the cloud's extreme points always in
-            (:func:`~dom_experiments.collection.clouds.ranked_pixel_clouds`; smooth along a motion, where farthest
-            points are not).
+            best-ranked pixels in fixed rankings of the top camera's pixels
+            (:func:`~dom_experiments.collection.clouds.ranked_pixel_clouds`; smoother along a motion than farthest
+            points).
         resamples: with more than 1, the keypoints of a camera cloud are the mean over this many network inputs
             of it, one batch: farthest-point subsets from random starts
             (:func:`~dom_experiments.collection.clouds.resampled_clouds`), or the first ``resamples`` pixel
@@ -73,16 +73,18 @@ class FeatureReader:
         """All keypoints ``(K, 3)`` m of the current observation."""
         if self.extractor.input_key == "material_points":
             return self.reading(None, info["material_points"][0].numpy())
-        return self.reading(self._camera_cloud(obs), None)
+        return self.reading(self._camera_cloud(obs), None, self._camera_pixels(obs))
 
-    def reading(self, cloud: np.ndarray | None, material_points: np.ndarray | None) -> np.ndarray:
-        """All keypoints ``(K, 3)`` m of a recorded frame: its camera cloud ``(M, 3)`` m or, for an extractor of
-        material points, those ``(P, 3)`` m (only the one the extractor reads is needed)."""
+    def reading(self, cloud: np.ndarray | None, material_points: np.ndarray | None,
+                pixels: np.ndarray | None = None) -> np.ndarray:
+        """All keypoints ``(K, 3)`` m of a recorded frame: its camera cloud ``(M, 3)`` m (and, for fixed-pixel
+        inputs, the pixels ``(M,)`` that saw it, see :meth:`subset_keypoints`) or, for an extractor of material
+        points, those ``(P, 3)`` m (only what the extractor reads is needed)."""
         if self.extractor.input_key == "material_points":
             return self.extractor(material_points)
         if self.extractor.input_key != "point_cloud":
             raise ValueError(f"unknown extractor input_key {self.extractor.input_key!r}")
-        return self.cloud_keypoints(cloud)
+        return self.cloud_keypoints(cloud, pixels=pixels)
 
     def _camera_cloud(self, obs: Any) -> np.ndarray:
         cloud = self.task.sponge_cloud(obs)
@@ -90,37 +92,47 @@ class FeatureReader:
             raise ValueError("the camera sees no sponge point: empty point cloud")
         return cloud
 
-    def cloud_keypoints(self, cloud: np.ndarray, resamples: int | None = None) -> np.ndarray:
+    def _camera_pixels(self, obs: Any) -> np.ndarray | None:
+        """The pixels that saw the camera cloud, where fixed-pixel inputs need them."""
+        return self.task.sponge_pixels(obs) if self.sampling == "fixed_pixels" else None
+
+    def cloud_keypoints(self, cloud: np.ndarray, resamples: int | None = None,
+                        pixels: np.ndarray | None = None) -> np.ndarray:
         """Keypoints ``(K, 3)`` m of a camera cloud ``(M, 3)`` m: of the one network input (farthest points: the
-        prepared cloud), or the mean over ``resamples`` (default ``self.resamples``) inputs."""
+        prepared cloud), or the mean over ``resamples`` (default ``self.resamples``) inputs (``pixels``: see
+        :meth:`subset_keypoints`)."""
         resamples = self.resamples if resamples is None else resamples
         if resamples == 1 and self.sampling == "farthest_point":
             return self.extractor(prepare_cloud(cloud, self.num_points))
-        return self.subset_keypoints(cloud, resamples).mean(axis=0)
+        return self.subset_keypoints(cloud, resamples, pixels).mean(axis=0)
 
-    def subset_keypoints(self, cloud: np.ndarray, count: int) -> np.ndarray:
+    def subset_keypoints(self, cloud: np.ndarray, count: int, pixels: np.ndarray | None = None) -> np.ndarray:
         """Keypoints ``(count, K, 3)`` m of ``count`` network inputs of a camera cloud ``(M, 3)`` m, one batch:
-        farthest-point subsets from random starts, or the points of the first ``count`` pixel rankings."""
+        farthest-point subsets from random starts, or the points of the first ``count`` pixel rankings, ``pixels
+        (M,)`` being the pixels that saw the points (the env's ``sponge_pixels``; None: where each point projects,
+        which the camera's whole-millimetre positions put one pixel off for many points, making the inputs
+        rougher: use it for recorded clouds only)."""
         if self.sampling == "farthest_point":
             return self.extractor(resampled_clouds(cloud, self.num_points, count, self.rng))
         if count > len(self.rankings):
             self.rankings = pixel_rankings(count, self.camera.width * self.camera.height)
-        return self.extractor(ranked_pixel_clouds(cloud, self.camera.pixel_index(cloud), self.num_points,
-                                                  self.rankings[:count]))
+        pixels = self.camera.pixel_index(cloud) if pixels is None else pixels
+        return self.extractor(ranked_pixel_clouds(cloud, pixels, self.num_points, self.rankings[:count]))
 
     def select_roi(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
         """Choose the ROI keypoints from a start observation; returns their indices ``(n,)``. A tracking
         extractor's sequence starts here (:meth:`~perception.KeypointExtractor.start_sequence`)."""
         cloud = self._camera_cloud(obs) if self.extractor.input_key == "point_cloud" else None
-        return self.select_roi_of(cloud, info["material_points"][0].numpy(), info["features"][0].numpy())
+        pixels = self._camera_pixels(obs) if self.extractor.input_key == "point_cloud" else None
+        return self.select_roi_of(cloud, info["material_points"][0].numpy(), info["features"][0].numpy(), pixels)
 
     def select_roi_of(self, cloud: np.ndarray | None, material_points: np.ndarray | None,
-                      roi_material: np.ndarray) -> np.ndarray:
+                      roi_material: np.ndarray, pixels: np.ndarray | None = None) -> np.ndarray:
         """:meth:`select_roi` for a recorded start frame (see :meth:`reading`) and its ROI material points
         ``(3n,)`` m."""
         if self.extractor.input_key == "point_cloud":
             self.extractor.start_sequence(prepare_cloud(cloud, self.num_points))
-        keypoints = self.reading(cloud, material_points)
+        keypoints = self.reading(cloud, material_points, pixels)
         roi_points = np.asarray(roi_material).reshape(-1, 3)
         if len(keypoints) < len(roi_points):
             raise ValueError(f"{len(keypoints)} keypoints cannot cover {len(roi_points)} ROI points")
@@ -143,7 +155,8 @@ class FeatureReader:
         if oracle:  # the recorded points, not a reading: the oracle's noise_mm is jitter of the scene in view
             return self.roi_features(np.asarray(info[key][0][stage].numpy(), dtype=np.float32))
         cloud = np.asarray(info[key][stage], dtype=np.float32)
-        return self.roi_features(self.cloud_keypoints(cloud, self.target_resamples))
+        pixels = info["target_pixels"][stage] if self.sampling == "fixed_pixels" and "target_pixels" in info else None
+        return self.roi_features(self.cloud_keypoints(cloud, self.target_resamples, pixels))
 
     def roi_features(self, keypoints: np.ndarray) -> np.ndarray:
         """The features ``(3n,)`` m of all keypoints ``(K, 3)`` m: the ROI ones, flattened."""

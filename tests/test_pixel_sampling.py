@@ -45,7 +45,7 @@ def box_frames(steps: int = 14):
     return frames
 
 
-def test_the_best_ranked_pixels_and_the_extreme_points_are_kept():
+def test_the_best_ranked_pixels_are_kept_in_rank_order():
     rng = np.random.default_rng(0)
     cloud = rng.uniform(-0.05, 0.05, (3000, 3)).astype(np.float32)
     cloud[:, 2] *= 0.02  # a dense sheet: no radius outliers
@@ -54,15 +54,12 @@ def test_the_best_ranked_pixels_and_the_extreme_points_are_kept():
     subsets = ranked_pixel_clouds(cloud, pixels, 500, rankings)
     assert subsets.shape == (2, 500, 3) and not np.array_equal(subsets[0], subsets[1])
     for subset, ranking in zip(subsets, rankings, strict=True):
-        np.testing.assert_array_equal(subset.min(axis=0), cloud.min(axis=0))  # the cloud's bounding box
-        np.testing.assert_array_equal(subset.max(axis=0), cloud.max(axis=0))
-        extremes = np.unique(np.r_[cloud.argmin(axis=0), cloud.argmax(axis=0)])
-        others = np.setdiff1d(np.arange(len(cloud)), extremes)
-        best = others[np.argsort(ranking[pixels[others]])[:500 - len(extremes)]]
-        np.testing.assert_array_equal(subset[len(extremes):], cloud[best])
+        np.testing.assert_array_equal(subset, cloud[np.argsort(ranking[pixels])[:500]])
     np.testing.assert_array_equal(pixel_rankings(1, 5000, seed=3)[0], rankings[0])  # fixed rankings
-    lone = np.vstack([cloud, [[1.0, 1.0, 1.0]]])  # a radius outlier is never taken, not even as an extreme
-    assert not (ranked_pixel_clouds(lone, np.r_[pixels, 4999], 500, rankings) == 1.0).any()
+    lone = np.vstack([cloud, [[1.0, 1.0, 1.0]]])  # a radius outlier is never taken, however well ranked
+    best = np.argsort(rankings[0])[0]
+    seen_by = np.r_[np.where(pixels == best, 4999, pixels), best]  # the outlier seen by the best-ranked pixel
+    assert not (ranked_pixel_clouds(lone, seen_by, 500, rankings) == 1.0).any()
 
 
 def test_bad_input_is_refused():
@@ -78,19 +75,16 @@ def test_bad_input_is_refused():
 
 
 def test_fixed_pixel_inputs_move_smoothly_where_farthest_points_jump():
-    """A box's centroid and bounding box move smoothly (second differences ~0): read through fixed pixels they
-    stay several times smoother than through the farthest-point subset the paper's preparation gives."""
+    """A box's centroid moves smoothly (second differences ~0): read through fixed pixels it stays several times
+    smoother than through the farthest-point subset of the paper's preparation."""
     frames = box_frames()
     rankings = pixel_rankings(1, CONFIG.width * CONFIG.height)
     extractor = CloudCentroid()
     fixed = np.stack([extractor(ranked_pixel_clouds(cloud, pixels, 2048, rankings)[0]) for cloud, pixels in frames])
     farthest = np.stack([extractor(prepare_cloud(cloud, 2048)) for cloud, _ in frames])
-    whole = np.stack([extractor(cloud) for cloud, _ in frames])
     smooth, rough = (np.array([roughness(k[:, i:i + 1]) for i in range(2)]) for k in (fixed, farthest))
     print(f"roughness (centroid, box centre): fixed pixels {1e3 * smooth} mm, farthest points {1e3 * rough} mm")
-    assert smooth[0] < 0.3 * rough[0]  # the box's centre moves in pixel steps: the whole cloud's, not smoother
-    assert smooth[1] < rough[1] and smooth[1] == pytest.approx(roughness(whole[:, 1:]), abs=1e-6)
-    np.testing.assert_allclose(fixed[:, 1], whole[:, 1], atol=1e-6)  # the whole cloud's bounding box
+    assert smooth[0] < 0.3 * rough[0]
 
 
 def test_the_feature_reader_reads_fixed_pixels_of_the_top_camera():

@@ -252,9 +252,11 @@ def keypoint_agreement(extractor, raycast: np.ndarray, rendered: np.ndarray, sub
 def compare_with_rendered(task, obs, raycast: RaycastCamera, extractor) -> dict:
     """The ray-cast view of the task's current state against its rendered camera: pixel sets, Chamfer, keypoints."""
     frame = raycast.cast(task.sponge_sim.positions, task_occluders(task))
-    rendered = capture_object_cloud(task.scene.sensors[CAMERA_UID], task.sponge_render.segmentation_id)[0]
+    rendered, pixels, _ = capture_object_cloud(task.scene.sensors[CAMERA_UID], task.sponge_render.segmentation_id)
     segmentation = obs["pointcloud"]["segmentation"][0].reshape(-1).numpy() == task.sponge_render.segmentation_id
     np.testing.assert_array_equal(task.sponge_cloud(obs), rendered)
+    np.testing.assert_array_equal(task.sponge_pixels(obs), pixels)
+    np.testing.assert_array_equal(pixels, np.flatnonzero(segmentation))
     hit = frame.hit[0].numpy()
     offset, jitter = keypoint_agreement(extractor, frame.cloud(0), rendered)
     single = extractor(prepare_cloud(frame.cloud(0), 2048)) - extractor(prepare_cloud(rendered, 2048))

@@ -81,13 +81,14 @@ def main() -> None:
         subsets = resampled_clouds(raw, args.num_points, args.resamples, rng, voxel=args.voxel)
         if extractor is not None:
             first = extractor(prepare_cloud(raw, args.num_points, args.voxel))
-            sampled, fixed = extractor(subsets), fixed_pixels.subset_keypoints(raw, args.resamples)
+            sampled = extractor(subsets)
+            fixed = fixed_pixels.subset_keypoints(raw, args.resamples, task.sponge_pixels(obs))
             for name, value in zip(inputs, (first, sampled[0], sampled.mean(axis=0), fixed[0], fixed.mean(axis=0)),
                                    strict=True):
                 keypoints[name].append(value)
         prepared = (raw, voxel_thin(raw, args.voxel), clean_cloud(raw, args.num_points, args.voxel),
                     prepare_cloud(raw, args.num_points, args.voxel), subsets[0], subsets.reshape(-1, 3),
-                    ranked_pixel_clouds(raw, camera.pixel_index(raw), args.num_points, ranking)[0],
+                    ranked_pixel_clouds(raw, task.sponge_pixels(obs), args.num_points, ranking)[0],
                     task.sponge_sim.positions[0])
         for name, points in zip(stages, prepared, strict=True):
             centroids[name].append(np.asarray(points, dtype=np.float64).mean(axis=0))

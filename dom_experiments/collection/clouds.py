@@ -17,9 +17,9 @@ Farthest points are the paper's, but as a function of the sponge's shape they ar
 changes which voxel keeps which point and then the whole farthest-point cascade, and the networks' bounding-box
 normalisation follows the subset's extreme points (``tools/bench_cloud_roughness.py``: along a smooth motion the
 raw camera points' centroid is 0.16 mm rough per frame, the farthest-point subset's 0.9-1.1 mm, and Key-Grid's
-keypoints on it 1.9 mm). :func:`ranked_pixel_clouds` is the smooth alternative: the points of the best-ranked
+keypoints on it 1.9 mm). :func:`ranked_pixel_clouds` is the smoother alternative: the points of the best-ranked
 pixels in fixed random rankings of the camera's pixels (from frame to frame the subset changes only where the
-sponge's silhouette does), with the cloud's extreme points always in, so the subset's bounding box is the cloud's.
+sponge's silhouette does).
 """
 
 from __future__ import annotations
@@ -70,10 +70,15 @@ def pixel_rankings(count: int, num_pixels: int, seed: int = 0) -> np.ndarray:
 def ranked_pixel_clouds(cloud: np.ndarray, pixels: np.ndarray, num_points: int, rankings: np.ndarray,
                         radius: float = 0.005, min_neighbours: int = 4) -> np.ndarray:
     """``(K, num_points, 3)`` float32: per ranking of ``rankings (K, P)`` (:func:`pixel_rankings`), the points of
-    ``cloud (M, 3)`` m seen by its best-ranked pixels, ``pixels (M,)`` being each point's pixel index; radius
-    outliers removed first (:func:`inlier_mask`), the cloud's extreme points (per axis the lowest and highest) always
-    among them. No voxels, no farthest points (see the module). ``ValueError`` if fewer than ``num_points`` points
-    are left."""
+    ``cloud (M, 3)`` m seen by its best-ranked pixels (in rank order), ``pixels (M,)`` being each point's pixel
+    index; radius outliers removed first (:func:`inlier_mask`). No voxels, no farthest points (see the module).
+    ``ValueError`` if fewer than ``num_points`` points are left.
+
+    The cloud's extreme points are not forced in: that would make the subset's bounding box (the networks'
+    normalisation) the whole cloud's, but the extreme points, which hop between the sponge's corners from frame
+    to frame, also start the networks' own farthest-point sampling
+    (:func:`~dom_tasks.common.point_ops.outermost_point`): with them Key-Grid's keypoints were rougher (1.71 against
+    1.20 mm per frame, Task A, 40 smooth steps)."""
     cloud = _check_cloud(cloud)
     pixels = np.asarray(pixels)
     if pixels.shape != (len(cloud),):
@@ -85,14 +90,8 @@ def ranked_pixel_clouds(cloud: np.ndarray, pixels: np.ndarray, num_points: int, 
     if len(keep) < num_points:
         raise ValueError(f"cloud has {len(keep)} points left of {len(cloud)} after outlier removal, fewer than "
                          f"{num_points}")
-    inliers, chosen = cloud[keep], []
-    for ranking in rankings:
-        order = np.argsort(ranking[pixels[keep]], kind="stable")  # best-ranked first
-        ranked = inliers[order]
-        extremes = np.unique(np.r_[ranked.argmin(axis=0), ranked.argmax(axis=0)])  # ties: the best-ranked
-        rest = np.setdiff1d(np.arange(len(order)), extremes)[:num_points - len(extremes)]
-        chosen.append(order[np.r_[extremes, rest]])
-    return inliers[np.stack(chosen)]
+    chosen = np.stack([np.argsort(ranking[pixels[keep]], kind="stable")[:num_points] for ranking in rankings])
+    return cloud[keep][chosen]
 
 
 def clean_cloud(cloud: np.ndarray, num_points: int, voxel: float = 0.0015, radius: float = 0.005,

@@ -8,7 +8,8 @@ Observations follow ManiSkill (``obs_mode="state"`` / ``"pointcloud"`` / ...); p
 ``info``: ``material_points`` (1, 32, 3) m, the ROI ``features`` (1, 18) and ``target_features``, errors,
 stage, success, whether the FEM converged (its full status, with timings, is ``env.fem_status``). At reset,
 ``info`` also holds, per stage, ``target_clouds`` (the camera's sponge points (M, 3) m at the target, when
-rendering) and ``target_material_points`` (1, stages, 32, 3) m.
+rendering) with their ``target_pixels`` (M,) (the row-major pixels that saw them) and ``target_material_points``
+(1, stages, 32, 3) m.
 
 Actions: a flat (12,) or (1, 12) array (left arm first) or ManiSkill's dict ``{"ur3-0": (6,), "ur3-1": (6,)}``,
 rad/s. Checked before anything is counted or sent (:func:`~dom_tasks.agents.dual_arm.check_action`): another
@@ -62,7 +63,7 @@ from dom_tasks.agents import (
     tcp_poses,
 )
 from dom_tasks.agents.dual_arm import arms_drive_state, set_arms_drive_state
-from dom_tasks.scene.camera import CAMERA_UID, capture_object_cloud, select_points, top_camera_config
+from dom_tasks.scene.camera import CAMERA_UID, capture_object_cloud, select_pixels, select_points, top_camera_config
 from dom_tasks.scene.sponge_render import SpongeRenderMesh
 from dom_tasks.softbody import SoftBodySim, SolveStatus, TablePlane
 from dom_tasks.tasks.evaluation import dense_reward, roi_error, switches_stage
@@ -309,8 +310,8 @@ class SpongeTaskEnv(BaseEnv):
                       positions=self.sponge_sim.positions[ONLY_ENV])
         if self.render_backend_enabled:
             self._update_render()
-            target["cloud"], target["rgb"] = capture_object_cloud(self.scene.sensors[CAMERA_UID],
-                                                                  self.sponge_render.segmentation_id)
+            target["cloud"], target["pixels"], target["rgb"] = capture_object_cloud(
+                self.scene.sensors[CAMERA_UID], self.sponge_render.segmentation_id)
         return target
 
     def _reach(self, samples, start_qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -439,15 +440,22 @@ class SpongeTaskEnv(BaseEnv):
             info["target_material_points"] = torch.from_numpy(stacked)[None]  # (1, stages, 32, 3)
             if all("cloud" in target for target in self.targets):
                 info["target_clouds"] = [target["cloud"] for target in self.targets]  # per stage, (M, 3)
+                info["target_pixels"] = [target["pixels"] for target in self.targets]  # per stage, (M,)
         return info
 
     def _get_obs_extra(self, info: dict):
         return dict(tcp_pose=tcp_poses(self.agent).reshape(-1, 14), stage=torch.tensor([[float(self.stage)]]))
 
     def sponge_cloud(self, obs: dict) -> np.ndarray:
-        """The sponge's camera points (M, 3) m from a ``pointcloud`` observation."""
+        """The sponge's camera points (M, 3) m from a ``pointcloud`` observation, in pixel order."""
         cloud = obs["pointcloud"]
         return select_points(cloud["xyzw"][ONLY_ENV], cloud["segmentation"][ONLY_ENV],
+                             self.sponge_render.segmentation_id)
+
+    def sponge_pixels(self, obs: dict) -> np.ndarray:
+        """The row-major pixel indices (M,) int64 that saw :meth:`sponge_cloud`'s points, in its order."""
+        cloud = obs["pointcloud"]
+        return select_pixels(cloud["xyzw"][ONLY_ENV], cloud["segmentation"][ONLY_ENV],
                              self.sponge_render.segmentation_id)
 
     # ------------------------------------------------------------------ env state
@@ -547,8 +555,8 @@ class SpongeTaskEnv(BaseEnv):
             reset_arms(self.agent, target["qpos"], self.layout)
             self.sponge_render.update(target["positions"][self.mesh.surface_node_ids])
             self.scene.update_render(update_sensors=True, update_human_render_cameras=False)
-            target["cloud"], target["rgb"] = capture_object_cloud(self.scene.sensors[CAMERA_UID],
-                                                                  self.sponge_render.segmentation_id)
+            target["cloud"], target["pixels"], target["rgb"] = capture_object_cloud(
+                self.scene.sensors[CAMERA_UID], self.sponge_render.segmentation_id)
         restore_arms(self.agent, arms_now)
         self._update_render()
 
