@@ -358,6 +358,9 @@ def test_the_ray_cast_cloud_is_the_maniskill_env_rendered_cloud(pointcloud_singl
         env.close()
     print(f"Chamfer ray-cast vs rendered, mm: {np.round(gaps, 3).tolist()}")
     assert len(task.sponge_cloud(obs_m)) > 1000 and max(gaps) <= 2.0
+    mine, theirs = pointcloud_single.sponge_pixels(obs_b), task.sponge_pixels(obs_m)  # the pixels that see it
+    assert len(mine) == len(pointcloud_single.sponge_cloud(obs_b))
+    assert len(np.intersect1d(mine, theirs)) / len(np.union1d(mine, theirs)) > 0.99
     torch.testing.assert_close(obs_b["state"][0, -1], torch.tensor(0.4))  # the state beside it: 4 steps at 10 Hz
 
 

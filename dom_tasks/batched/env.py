@@ -1,6 +1,6 @@
 """The batched sponge env: ``num_envs`` copies of a dom task in one object, kinematic arms, one FEM for all.
 
-Public API: :class:`BatchedSpongeEnv` (``reset``, ``step``, ``advance_stage``, ``sponge_cloud``),
+Public API: :class:`BatchedSpongeEnv` (``reset``, ``step``, ``advance_stage``, ``sponge_cloud``, ``sponge_pixels``),
 :data:`OBS_MODES`, :class:`StepTimings`.
 
 Each step, for all envs at once: joint velocities (E, 12) rad/s -> clipped and integrated
@@ -40,7 +40,7 @@ import dom_tasks.envs  # noqa: F401  (registers the tasks, whose classes hold th
 from dom_tasks.batched.arms import KinematicArms
 from dom_tasks.batched.camera import task_camera
 from dom_tasks.batched.kinematics import DualArmKinematics
-from dom_tasks.batched.observations import OBS_MODES, observation_space, observe, sponge_cloud
+from dom_tasks.batched.observations import OBS_MODES, observation_space, observe, sponge_cloud, sponge_pixels
 from dom_tasks.batched.targets import EpisodeTargets, TargetSampler
 from dom_tasks.softbody import SoftBodySim, SolveStatus, TablePlane
 from dom_tasks.tasks.evaluation import dense_reward, roi_error, switches_stage
@@ -261,6 +261,10 @@ class BatchedSpongeEnv:
         """Env ``env_index``'s sponge camera points (M, 3) float32 world m from a ``"pointcloud"`` observation
         (:func:`~dom_tasks.batched.observations.sponge_cloud`; as the ManiSkill env's ``sponge_cloud(obs)``)."""
         return sponge_cloud(obs, env_index)
+
+    def sponge_pixels(self, obs: dict, env_index: int = 0) -> np.ndarray:
+        """The pixels (M,) that saw :meth:`sponge_cloud`'s points (as the ManiSkill env's ``sponge_pixels(obs)``)."""
+        return sponge_pixels(obs, env_index)
 
     # ------------------------------------------------------------------ evaluation
     def material_points(self) -> torch.Tensor:

@@ -1,7 +1,7 @@
 """The batched env's observations: what each ``obs_mode`` holds, its layout and its gymnasium space.
 
 Public API: :data:`OBS_MODES`, :func:`state_layout`, :func:`observe`, :func:`observation_space`,
-:func:`sponge_cloud`.
+:func:`sponge_cloud`, :func:`sponge_pixels`.
 
 - ``"state"``: (E, 64) float32, the entries of :func:`state_layout` side by side: the joint positions ``q``
   (12) rad, the TCP poses ``tcp_poses`` (14: per arm position m and quaternion wxyz), the ROI ``features`` (18)
@@ -67,6 +67,13 @@ def sponge_cloud(obs: dict, env_index: int = 0) -> np.ndarray:
     if not 0 <= env_index < len(obs["hit"]):
         raise IndexError(f"env_index must be in [0, {len(obs['hit'])}), got {env_index}")
     return obs["points"][env_index][obs["hit"][env_index]].numpy()
+
+
+def sponge_pixels(obs: dict, env_index: int = 0) -> np.ndarray:
+    """The row-major pixel indices (M,) int64 that saw :func:`sponge_cloud`'s points (the same arguments), in its
+    order."""
+    sponge_cloud(obs, env_index)  # the same checks
+    return np.flatnonzero(obs["hit"][env_index].numpy())
 
 
 def observation_space(obs_mode: str, spec: SpongeTaskSpec, options: SpongeTaskOptions) -> gym.Space:
