@@ -90,8 +90,12 @@ def ranked_pixel_clouds(cloud: np.ndarray, pixels: np.ndarray, num_points: int, 
     if len(keep) < num_points:
         raise ValueError(f"cloud has {len(keep)} points left of {len(cloud)} after outlier removal, fewer than "
                          f"{num_points}")
-    chosen = np.stack([np.argsort(ranking[pixels[keep]], kind="stable")[:num_points] for ranking in rankings])
-    return cloud[keep][chosen]
+    chosen = []
+    for ranking in rankings:
+        ranks = ranking[pixels[keep]]
+        best = np.argpartition(ranks, num_points - 1)[:num_points]  # the num_points lowest ranks, unordered
+        chosen.append(best[np.argsort(ranks[best], kind="stable")])
+    return cloud[keep][np.stack(chosen)]
 
 
 def clean_cloud(cloud: np.ndarray, num_points: int, voxel: float = 0.0015, radius: float = 0.005,
