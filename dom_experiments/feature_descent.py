@@ -69,7 +69,7 @@ def descend_features(env, reader: FeatureReader, log: Mapping[str, np.ndarray], 
     def perceived(frame: Frame) -> np.ndarray:
         if reader.extractor.input_key == "material_points":
             return reader.roi_features(reader.reading(None, frame.material_points))
-        return reader.roi_features(reader.subset_keypoints(frame.cloud, probe_resamples).mean(axis=0))
+        return reader.roi_features(reader.subset_keypoints(frame.cloud, probe_resamples, frame.pixels).mean(axis=0))
 
     def state(iteration: int, singular: np.ndarray | None = None) -> DescentStep:
         frame = current["frame"]

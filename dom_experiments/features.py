@@ -10,7 +10,6 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from dom_experiments.collection.clouds import pixel_rankings, prepare_cloud, ranked_pixel_clouds, resampled_clouds
-from dom_tasks.scene.raycast_camera import PinholeCamera
 from perception import KeypointExtractor
 
 SAMPLINGS = ("farthest_point", "fixed_pixels")
@@ -58,10 +57,11 @@ class FeatureReader:
         self.sampling = sampling
         self.rng = np.random.default_rng(seed)
         self.roi: np.ndarray | None = None
-        self.camera = self.rankings = None
+        self.rankings = None
         if sampling == "fixed_pixels":
-            self.camera = PinholeCamera.from_config(self.task._default_sensor_configs[0])
-            self.rankings = pixel_rankings(max(resamples, target_resamples), self.camera.width * self.camera.height)
+            options = self.task.task_options
+            self.num_pixels = options.camera_width * options.camera_height
+            self.rankings = pixel_rankings(max(resamples, target_resamples), self.num_pixels)
 
     @classmethod
     def from_config(cls, extractor: KeypointExtractor, env, cfg: Mapping[str, Any], seed: int) -> FeatureReader:
@@ -73,7 +73,7 @@ class FeatureReader:
         """All keypoints ``(K, 3)`` m of the current observation."""
         if self.extractor.input_key == "material_points":
             return self.reading(None, info["material_points"][0].numpy())
-        return self.reading(self._camera_cloud(obs), None, self._camera_pixels(obs))
+        return self.reading(self._camera_cloud(obs), None, self.camera_pixels(obs))
 
     def reading(self, cloud: np.ndarray | None, material_points: np.ndarray | None,
                 pixels: np.ndarray | None = None) -> np.ndarray:
@@ -92,8 +92,8 @@ class FeatureReader:
             raise ValueError("the camera sees no sponge point: empty point cloud")
         return cloud
 
-    def _camera_pixels(self, obs: Any) -> np.ndarray | None:
-        """The pixels that saw the camera cloud, where fixed-pixel inputs need them."""
+    def camera_pixels(self, obs: Any) -> np.ndarray | None:
+        """The pixels ``(M,)`` that saw the camera cloud where fixed-pixel inputs need them (else None)."""
         return self.task.sponge_pixels(obs) if self.sampling == "fixed_pixels" else None
 
     def cloud_keypoints(self, cloud: np.ndarray, resamples: int | None = None,
@@ -109,21 +109,21 @@ class FeatureReader:
     def subset_keypoints(self, cloud: np.ndarray, count: int, pixels: np.ndarray | None = None) -> np.ndarray:
         """Keypoints ``(count, K, 3)`` m of ``count`` network inputs of a camera cloud ``(M, 3)`` m, one batch:
         farthest-point subsets from random starts, or the points of the first ``count`` pixel rankings, ``pixels
-        (M,)`` being the pixels that saw the points (the env's ``sponge_pixels``; None: where each point projects,
-        which the camera's whole-millimetre positions put one pixel off for many points, making the inputs
-        rougher: use it for recorded clouds only)."""
+        (M,)`` being the pixels that saw the points (the env's ``sponge_pixels``; required for fixed pixels:
+        ``ValueError`` without them)."""
         if self.sampling == "farthest_point":
             return self.extractor(resampled_clouds(cloud, self.num_points, count, self.rng))
+        if pixels is None:
+            raise ValueError("fixed-pixel inputs need the pixels that saw the cloud (the env's sponge_pixels(obs))")
         if count > len(self.rankings):
-            self.rankings = pixel_rankings(count, self.camera.width * self.camera.height)
-        pixels = self.camera.pixel_index(cloud) if pixels is None else pixels
+            self.rankings = pixel_rankings(count, self.num_pixels)
         return self.extractor(ranked_pixel_clouds(cloud, pixels, self.num_points, self.rankings[:count]))
 
     def select_roi(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
         """Choose the ROI keypoints from a start observation; returns their indices ``(n,)``. A tracking
         extractor's sequence starts here (:meth:`~perception.KeypointExtractor.start_sequence`)."""
         cloud = self._camera_cloud(obs) if self.extractor.input_key == "point_cloud" else None
-        pixels = self._camera_pixels(obs) if self.extractor.input_key == "point_cloud" else None
+        pixels = self.camera_pixels(obs) if self.extractor.input_key == "point_cloud" else None
         return self.select_roi_of(cloud, info["material_points"][0].numpy(), info["features"][0].numpy(), pixels)
 
     def select_roi_of(self, cloud: np.ndarray | None, material_points: np.ndarray | None,
@@ -155,7 +155,7 @@ class FeatureReader:
         if oracle:  # the recorded points, not a reading: the oracle's noise_mm is jitter of the scene in view
             return self.roi_features(np.asarray(info[key][0][stage].numpy(), dtype=np.float32))
         cloud = np.asarray(info[key][stage], dtype=np.float32)
-        pixels = info["target_pixels"][stage] if self.sampling == "fixed_pixels" and "target_pixels" in info else None
+        pixels = info["target_pixels"][stage] if self.sampling == "fixed_pixels" else None
         return self.roi_features(self.cloud_keypoints(cloud, self.target_resamples, pixels))
 
     def roi_features(self, keypoints: np.ndarray) -> np.ndarray:

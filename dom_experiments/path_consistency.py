@@ -53,12 +53,14 @@ from dom_tasks.tasks.scripted import joint_line_action
 
 @dataclass(frozen=True)
 class Frame:
-    """What one step leaves: ``q (12,)`` rad, the camera's sponge ``cloud (M, 3)`` m, the task's
+    """What one step leaves: ``q (12,)`` rad, the camera's sponge ``cloud (M, 3)`` m and the ``pixels (M,)`` that
+    saw it (the env's ``sponge_pixels``, for fixed-pixel inputs), the task's
     ``material_points (P_m, 3)`` m (the oracle's keypoints), the ROI material points ``roi (3n,)`` m and all FEM
     ``nodes (P, 3)`` m; ``stage`` the task stage it was taken in."""
 
     q: np.ndarray
     cloud: np.ndarray
+    pixels: np.ndarray
     material_points: np.ndarray
     roi: np.ndarray
     nodes: np.ndarray
@@ -270,7 +272,7 @@ def consistency(recording: PathRecording, reader: FeatureReader, controller: Est
     """Measure ``reader``'s features along ``recording`` (module docstring); ``controller`` is calibrated here on
     the recording's calibration motions as read by ``reader`` (single readings, as in a trial)."""
     start = recording.start
-    reader.select_roi_of(start.cloud, start.material_points, start.roi)
+    reader.select_roi_of(start.cloud, start.material_points, start.roi, start.pixels)
     work = len(recording.calibration_frames) + len(recording.path) + len(recording.end) \
         + len(recording.waypoints) * (1 + 2 * NUM_JOINTS)
     bar = tqdm(total=work, desc=f"reading with {type(reader.extractor).__name__}", unit="frame",
@@ -279,7 +281,7 @@ def consistency(recording: PathRecording, reader: FeatureReader, controller: Est
     def read(frame: Frame) -> np.ndarray:
         """The loop's single reading of ``frame``'s features ``(3n,)`` m."""
         bar.update(1)
-        return reader.roi_features(reader.reading(frame.cloud, frame.material_points))
+        return reader.roi_features(reader.reading(frame.cloud, frame.material_points, frame.pixels))
 
     def read_halves(frame: Frame) -> np.ndarray:
         """``(2, 3n)`` m: the mean features over each half of ``probe_resamples`` subsets (material readers: two
@@ -288,7 +290,7 @@ def consistency(recording: PathRecording, reader: FeatureReader, controller: Est
         if reader.extractor.input_key == "material_points":
             samples = np.stack([reader.reading(None, frame.material_points) for _ in range(2)])
         else:
-            samples = reader.subset_keypoints(frame.cloud, max(2 * (probe_resamples // 2), 2))
+            samples = reader.subset_keypoints(frame.cloud, max(2 * (probe_resamples // 2), 2), frame.pixels)
         halves = np.stack([half.mean(axis=0) for half in np.array_split(samples, 2)])
         return np.stack([reader.roi_features(h) for h in halves])
 
@@ -344,5 +346,6 @@ def consistency(recording: PathRecording, reader: FeatureReader, controller: Est
 def frame_of(task, obs, info) -> Frame:
     """The :class:`Frame` of one step of ``task`` (its observation ``obs`` and ``info``)."""
     return Frame(q=info["q"][0].numpy().astype(np.float64), cloud=task.sponge_cloud(obs),
+                 pixels=task.sponge_pixels(obs),
                  material_points=info["material_points"][0].numpy(), roi=info["features"][0].numpy().astype(np.float64),
                  nodes=task.sponge_sim.positions[0].astype(np.float64), stage=int(info["stage"][0]))

@@ -35,7 +35,7 @@ BASE = RNG.uniform(-0.1, 0.1, (POINTS, 3))
 def plant_frame(q: np.ndarray, curvature: float = 0.0) -> Frame:
     """The material points of a plant linear in ``q`` (plus ``curvature`` times a quadratic term), m."""
     points = BASE + (GAIN @ q + curvature * np.sum(q**2)).reshape(POINTS, 3)
-    return Frame(q=q, cloud=np.empty((0, 3)), material_points=points.astype(np.float32),
+    return Frame(q=q, cloud=np.empty((0, 3)), pixels=np.empty(0, np.int64), material_points=points.astype(np.float32),
                  roi=points[:3].reshape(-1), nodes=points, stage=0)
 
 

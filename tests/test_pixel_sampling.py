@@ -89,12 +89,14 @@ def test_fixed_pixel_inputs_move_smoothly_where_farthest_points_jump():
 
 def test_the_feature_reader_reads_fixed_pixels_of_the_top_camera():
     frames = box_frames(2)
-    env = SimpleNamespace(unwrapped=SimpleNamespace(_default_sensor_configs=[CONFIG]))
+    options = SimpleNamespace(camera_width=CONFIG.width, camera_height=CONFIG.height)
+    env = SimpleNamespace(unwrapped=SimpleNamespace(task_options=options))
     reader = FeatureReader(CloudCentroid(), env, num_points=1024, resamples=3, sampling="fixed_pixels")
     cloud, pixels = frames[1]
-    np.testing.assert_array_equal(reader.camera.pixel_index(cloud), pixels)
     expected = CloudCentroid()(ranked_pixel_clouds(cloud, pixels, 1024, pixel_rankings(3, 320 * 240))).mean(axis=0)
-    np.testing.assert_allclose(reader.cloud_keypoints(cloud), expected, atol=1e-7)
-    np.testing.assert_allclose(reader.cloud_keypoints(cloud), reader.cloud_keypoints(cloud[::-1]), atol=1e-7)
+    np.testing.assert_allclose(reader.cloud_keypoints(cloud, pixels=pixels), expected, atol=1e-7)
+    np.testing.assert_allclose(reader.cloud_keypoints(cloud[::-1], pixels=pixels[::-1]), expected, atol=1e-7)
+    with pytest.raises(ValueError, match="need the pixels that saw the cloud"):
+        reader.cloud_keypoints(cloud)  # never guessed from the points' positions
     with pytest.raises(ValueError, match="sampling must be one of"):
         FeatureReader(CloudCentroid(), env, sampling="voxels")

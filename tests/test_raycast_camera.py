@@ -83,25 +83,6 @@ def test_a_box_under_the_camera_gives_exact_depths_points_and_projected_area():
         assert abs(frame.hit[env].sum().item() - sides[0] * sides[1]) <= sides[0] + sides[1] + 1
 
 
-def test_pixel_index_gives_back_the_pixel_that_saw_each_point():
-    mesh = voxel_sponge(BOX_SIZE, pitch=0.02)
-    camera = down_camera()
-    positions = box_positions(mesh, [[0.012, -0.007, 0.05]])
-    exact = RaycastCamera(mesh, camera, options=EXACT).cast(positions)
-    np.testing.assert_array_equal(camera.pixel_index(exact.cloud(0)), np.flatnonzero(exact.hit[0].numpy()))
-    stored = RaycastCamera(mesh, camera).cast(positions)  # whole millimetres: off by at most one pixel
-    index = camera.pixel_index(stored.cloud(0))
-    seen = np.flatnonzero(stored.hit[0].numpy())
-    assert (np.abs(index % camera.width - seen % camera.width) <= 1).all()
-    assert (np.abs(index // camera.width - seen // camera.width) <= 1).all()
-    with pytest.raises(ValueError, match="behind the camera"):
-        camera.pixel_index(np.array([[0.0, 0.0, 1.0]]))
-    with pytest.raises(ValueError, match="outside the 64 x 48 image"):
-        camera.pixel_index(np.array([[1.0, 0.0, 0.0]]))
-    edge = np.array([[(64 + 1.5 - 31.3) / 50.0 * 0.3, 0.0, 0.0]])  # 1.5 px beyond the right edge: the edge pixel
-    assert camera.pixel_index(edge) % camera.width == 63
-
-
 def test_positions_are_truncated_to_millimetres_in_the_camera_frame_as_maniskill_stores_them():
     mesh = voxel_sponge(BOX_SIZE, pitch=0.02)
     camera, positions = down_camera(), box_positions(mesh, [[0.0031, -0.0047, 0.1123]])

@@ -39,7 +39,6 @@ from dom_experiments.collection.clouds import (
 from dom_experiments.collection.motions import make_motion
 from dom_experiments.config import group_config
 from dom_experiments.features import FeatureReader
-from dom_tasks.scene.raycast_camera import PinholeCamera
 from perception.common.metrics import roughness
 
 
@@ -65,8 +64,7 @@ def main() -> None:
     stages = ("raw camera points", f"voxel-thinned ({1e3 * args.voxel:g} mm)", "cleaned", "farthest-point, first",
               "farthest-point, random", f"mean of {args.resamples} farthest-point", "fixed pixels",
               "FEM material (all nodes)")
-    camera = PinholeCamera.from_config(task._default_sensor_configs[0])
-    ranking = pixel_rankings(1, camera.width * camera.height)
+    ranking = pixel_rankings(1, task.task_options.camera_width * task.task_options.camera_height)
     centroids = {name: [] for name in stages}
     extractor = None if args.perception is None else perception.make(
         group_config("perception", args.perception, [f"task={args.task}"]))

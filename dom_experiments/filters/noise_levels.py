@@ -35,15 +35,17 @@ def static_jitter(reader: FeatureReader, obs: Any, info: Mapping[str, Any], read
     observation (ROI selected), pooled per axis over the keypoints (x, y and z each get the root-mean-square of
     their keypoints' standard deviations, from ``n (readings - 1)`` degrees of freedom), at least
     :data:`MIN_JITTER_M`. A camera extractor reads the cloud in a new random order each time (``seed`` seeds the
-    orders); the oracle reads the material points again (its noise, if any, is drawn afresh)."""
+    orders; fixed-pixel inputs do not depend on the order, so they read a static scene alike: their noise is
+    the floor); the oracle reads the material points again (its noise, if any, is drawn afresh)."""
     if readings < 2:
         raise ValueError(f"static_jitter needs readings >= 2, got {readings}")
     if reader.roi is None:
         raise RuntimeError("select_roi() must run before static_jitter()")
     if reader.extractor.input_key == "point_cloud":
-        cloud, rng = reader.task.sponge_cloud(obs), np.random.default_rng(seed)
-        samples = [reader.cloud_keypoints(cloud[rng.permutation(len(cloud))])[reader.roi].reshape(-1)
-                   for _ in range(readings)]
+        cloud, pixels, rng = reader.task.sponge_cloud(obs), reader.camera_pixels(obs), np.random.default_rng(seed)
+        orders = [rng.permutation(len(cloud)) for _ in range(readings)]
+        samples = [reader.cloud_keypoints(cloud[order], pixels=None if pixels is None else pixels[order])[reader.roi]
+                   .reshape(-1) for order in orders]
     else:
         samples = [reader.features(obs, info) for _ in range(readings)]
     variance = np.var(np.asarray(samples, dtype=np.float64), axis=0, ddof=1).reshape(-1, 3)

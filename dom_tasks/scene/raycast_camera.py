@@ -38,10 +38,6 @@ from scipy.spatial.transform import Rotation
 from dom_tasks.scene.occluders import Occluders, ray_shape_entry
 from dom_tasks.softbody.mesh import TetMesh
 
-EDGE_TOLERANCE_PX = 2.0
-"""How far outside the image (px) :meth:`PinholeCamera.pixel_index` takes a point as seen by the edge pixel: the
-camera's stored positions put points seen at the image's edge up to ~1 px beyond it."""
-
 
 @dataclass(frozen=True)
 class PinholeCamera:
@@ -94,29 +90,6 @@ class PinholeCamera:
         return cls(int(config.width), int(config.height), intrinsic, cam2world, float(config.near),
                    float(config.far))
 
-    def pixel_index(self, points: np.ndarray) -> np.ndarray:
-        """Row-major index ``(M,)`` int64 of the pixel each world point ``points (M, 3)`` m projects into.
-
-        For a camera cloud that is the pixel that saw the point, up to the camera's storage of positions (whole
-        millimetres in the ManiSkill camera, see :class:`RaycastOptions`: a point within ~1 mm of a pixel's edge
-        may land in its neighbour, one at the image's edge just outside it, taken as the edge pixel).
-        ``ValueError`` for a point behind the camera or more than :data:`EDGE_TOLERANCE_PX` outside the image."""
-        points = np.asarray(points, dtype=np.float64)
-        if points.ndim != 2 or points.shape[1] != 3:
-            raise ValueError(f"points must have shape (M, 3), got {points.shape}")
-        world2cam = np.linalg.inv(self.cam2world)
-        local = points @ world2cam[:3, :3].T + world2cam[:3, 3]
-        if not (local[:, 2] > 0).all():
-            raise ValueError("pixel_index: a point lies behind the camera")
-        u, v = ((local / local[:, 2:]) @ self.intrinsic[:2].T).T
-        outside = ((u < -EDGE_TOLERANCE_PX) | (u >= self.width + EDGE_TOLERANCE_PX) | (v < -EDGE_TOLERANCE_PX)
-                   | (v >= self.height + EDGE_TOLERANCE_PX))
-        if outside.any():
-            raise ValueError(f"pixel_index: {int(outside.sum())} point(s) project outside the "
-                             f"{self.width} x {self.height} image")
-        u = np.clip(np.floor(u), 0, self.width - 1)
-        v = np.clip(np.floor(v), 0, self.height - 1)
-        return (v * self.width + u).astype(np.int64)
 
 
 @dataclass(frozen=True)
