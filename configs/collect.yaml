@@ -14,7 +14,8 @@ cloud:  # dom_tasks/collection/clouds.py
   voxel: 0.0015  # m, thinning cube (one camera point kept per cube)
   radius: 0.005  # m, radius outlier removal: a point needs min_neighbours others within radius
   min_neighbours: 4
-subsets: 2  # more farthest-point subsets of each camera cloud, from random starts (sampling-consistency training)
+subsets: 2  # more network inputs of each camera cloud (sampling-consistency training): farthest points from random starts, or the next pixel rankings
+sampling: farthest_point  # or fixed_pixels: the points of the best-ranked pixels of fixed rankings (the loop's cloud_sampling=fixed_pixels)
 threads: 1  # torch CPU threads (farthest point sampling)
 max_restarts: 5  # FEM-failure restarts allowed per episode
 episode_budget: null  # record at most this many new episodes now (null: all); rerun for the rest

@@ -9,11 +9,14 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from dom_experiments.collection.clouds import pixel_rankings, prepare_cloud, ranked_pixel_clouds, resampled_clouds
+from dom_experiments.collection.clouds import (
+    SAMPLINGS,
+    pixel_rankings,
+    prepare_cloud,
+    ranked_pixel_clouds,
+    resampled_clouds,
+)
 from perception import KeypointExtractor
-
-SAMPLINGS = ("farthest_point", "fixed_pixels")
-"""How :class:`FeatureReader` makes network inputs of a camera cloud (see its ``sampling``)."""
 
 
 class FeatureReader:

@@ -17,7 +17,14 @@ from dom_experiments.collection import (
     collect,
     prepare_cloud,
 )
-from dom_experiments.collection.clouds import clean_cloud, inlier_mask, resampled_clouds, voxel_thin
+from dom_experiments.collection.clouds import (
+    clean_cloud,
+    inlier_mask,
+    pixel_rankings,
+    ranked_pixel_clouds,
+    resampled_clouds,
+    voxel_thin,
+)
 from dom_experiments.collection.episodes import record_episode
 from perception.common.dataset import CloudDataset, file_hash
 
@@ -188,6 +195,27 @@ def test_extra_subsets_leave_the_motion_unchanged(task):
     assert plain_record.subsets.shape == (2, 0, 64, 3) and with_subsets.subsets.shape == (2, 3, 64, 3)
     for name in ("q", "q_dot", "p", "clouds", "nodes"):
         np.testing.assert_array_equal(getattr(plain_record, name), getattr(with_subsets, name))
+
+
+def test_fixed_pixel_inputs_are_the_ranked_pixels_of_the_camera_cloud_and_leave_the_motion_unchanged(task):
+    """``sampling="fixed_pixels"``: the frame's inputs are the first 1 + K fixed rankings' points of the camera
+    cloud, as the loop's reader makes them; the episode's motion is that of farthest points."""
+    options = {"num_points": 64}
+    farthest = record_episode(task, {"kind": "smooth"}, steps=2, seed=(0, 4), cloud_options=options, subsets=2)
+    fixed = record_episode(task, {"kind": "smooth"}, steps=2, seed=(0, 4), cloud_options=options, subsets=2,
+                           sampling="fixed_pixels")
+    for name in ("q", "q_dot", "p", "nodes"):
+        np.testing.assert_array_equal(getattr(farthest, name), getattr(fixed, name))
+    env = task.unwrapped
+    obs = env.get_obs()  # the last step's scene, rendered again
+    rankings = pixel_rankings(3, env.task_options.camera_width * env.task_options.camera_height)
+    expected = ranked_pixel_clouds(env.sponge_cloud(obs), env.sponge_pixels(obs), 64, rankings)
+    np.testing.assert_array_equal(np.concatenate([fixed.clouds[-1:], fixed.subsets[-1]]), expected)
+    assert not np.array_equal(fixed.clouds[-1], farthest.clouds[-1])
+    with pytest.raises(ValueError, match="sampling must be one of"):
+        record_episode(task, {"kind": "smooth"}, steps=1, seed=(0, 4), cloud_options=options, sampling="voxels")
+    with pytest.raises(ValueError, match="sampling must be one of"):
+        CollectionConfig(env_id=TASK, sets=TINY.sets, sampling="voxels")
 
 
 def test_prepare_cloud_drops_isolated_points_and_keeps_a_spread_subset():

@@ -27,7 +27,7 @@ def main(cfg: DictConfig) -> None:
     sets = tuple(SetSpec(name=name, **OmegaConf.to_container(spec)) for name, spec in cfg.sets.items())
     config = CollectionConfig(env_id=cfg.task.env_id, sets=sets, env_kwargs=OmegaConf.to_container(cfg.task.env_kwargs),
                               seed=cfg.seed, num_points=cfg.num_points, max_restarts=cfg.max_restarts,
-                              subsets=cfg.subsets, **OmegaConf.to_container(cfg.cloud))
+                              subsets=cfg.subsets, sampling=cfg.sampling, **OmegaConf.to_container(cfg.cloud))
     report = collect(config, cfg.out_dir, episode_budget=cfg.episode_budget, progress=cfg.progress)
     print(f"{cfg.task.name} -> {cfg.out_dir}")
     print(json.dumps(report, indent=2))

@@ -30,6 +30,10 @@ from scipy.spatial import cKDTree
 
 from dom_tasks.common.point_ops import farthest_point_sample
 
+SAMPLINGS = ("farthest_point", "fixed_pixels")
+"""How network inputs are made of a camera cloud: :func:`prepare_cloud` / :func:`resampled_clouds`, or
+:func:`ranked_pixel_clouds` of fixed :func:`pixel_rankings` (the collection's and the loop's ``sampling``)."""
+
 
 def prepare_cloud(cloud: np.ndarray, num_points: int, voxel: float = 0.0015, radius: float = 0.005,
                   min_neighbours: int = 4) -> np.ndarray:

@@ -38,6 +38,7 @@ from tqdm import tqdm
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 from control_plugins.gdoom.motion_data import MotionSequences
+from dom_experiments.collection.clouds import SAMPLINGS
 from dom_experiments.collection.episodes import EpisodeRecord, record_episode
 from dom_tasks.common.plain import plain
 from perception.common.dataset import CloudDataset
@@ -71,7 +72,10 @@ class CollectionConfig:
         voxel, radius, min_neighbours: voxel thinning (m) and radius outlier filter (m, count) of
             :func:`dom_experiments.collection.clouds.prepare_cloud`.
         max_restarts: FEM-failure restarts allowed per episode.
-        subsets: extra farthest-point subsets ``K`` of each camera cloud, from random starts (0: none).
+        subsets: extra network inputs ``K`` of each camera cloud (0: none), for a sampling-consistency loss.
+        sampling: how the network inputs are made of a camera cloud: ``"farthest_point"`` (voxels, outliers,
+            farthest points; extra subsets from random starts) or ``"fixed_pixels"`` (outliers, then the best-ranked
+            pixels of fixed rankings, as the loop's ``cloud_sampling=fixed_pixels``; ``voxel`` plays no part).
     """
 
     env_id: str
@@ -84,18 +88,24 @@ class CollectionConfig:
     min_neighbours: int = 4
     max_restarts: int = 5
     subsets: int = 0
+    sampling: str = "farthest_point"
 
     def __post_init__(self) -> None:
         if self.subsets < 0:
             raise ValueError(f"subsets must be >= 0, got {self.subsets}")
+        if self.sampling not in SAMPLINGS:
+            raise ValueError(f"sampling must be one of {SAMPLINGS}, got {self.sampling!r}")
 
     def generating_config(self, spec: SetSpec) -> dict[str, Any]:
-        """The JSON-able config that determines the contents of set ``spec`` (``subsets`` only when > 0, so
-        that sets collected before the option existed still match)."""
+        """The JSON-able config that determines the contents of set ``spec`` (``subsets`` only when > 0 and
+        ``sampling`` only when not farthest points, so that sets collected before the options existed still
+        match)."""
         everything = asdict(self)
         del everything["sets"]
         if not self.subsets:
             del everything["subsets"]
+        if self.sampling == "farthest_point":
+            del everything["sampling"]
         return {**everything, "env_kwargs": self.collection_env_kwargs(), "set": asdict(spec)}
 
     def collection_env_kwargs(self) -> dict[str, Any]:
@@ -161,7 +171,8 @@ def _collect_set(env, config: CollectionConfig, spec: SetSpec, out_dir: Path, ep
     with bar:
         for index in todo:
             record = record_episode(env, spec.motion, spec.steps, (config.seed, stream, index), cloud_options,
-                                    config.max_restarts, on_step=bar.update, subsets=config.subsets)
+                                    config.max_restarts, on_step=bar.update, subsets=config.subsets,
+                                    sampling=config.sampling)
             record.save(paths[index])
             restarts += record.restarts
             bar.set_postfix(fem_restarts=restarts)

@@ -12,7 +12,13 @@ from typing import Any
 
 import numpy as np
 
-from dom_experiments.collection.clouds import prepare_cloud, resampled_clouds
+from dom_experiments.collection.clouds import (
+    SAMPLINGS,
+    pixel_rankings,
+    prepare_cloud,
+    ranked_pixel_clouds,
+    resampled_clouds,
+)
 from dom_experiments.collection.motions import make_motion
 
 SUBSET_STREAM = 1  # appended to an attempt's seed for the random starts of its extra cloud subsets
@@ -23,9 +29,11 @@ class EpisodeRecord:
     """``T`` control steps of one episode (``P`` FEM nodes, ``n`` ROI material points).
 
     Attributes:
-        clouds: ``(T, N, 3)`` float32, m: the prepared sponge cloud after each step.
-        subsets: ``(T, K, N, 3)`` float32, m: ``K`` more farthest-point subsets of the same camera cloud, each
-            from a random start (:func:`~dom_experiments.collection.clouds.resampled_clouds`); ``K`` may be 0.
+        clouds: ``(T, N, 3)`` float32, m: the prepared sponge cloud after each step (farthest points, or the first
+            pixel ranking's points, see :func:`record_episode`'s ``sampling``).
+        subsets: ``(T, K, N, 3)`` float32, m: ``K`` more network inputs of the same camera cloud: farthest-point
+            subsets from random starts (:func:`~dom_experiments.collection.clouds.resampled_clouds`) or the next
+            ``K`` pixel rankings' points; ``K`` may be 0.
         nodes: ``(T, P, 3)`` float32, m: all FEM node positions after each step.
         q: ``(T + 1, 12)`` rad: joint positions at the start and after each step.
         q_dot: ``(T, 12)`` rad/s: the commanded joint velocities.
@@ -56,7 +64,8 @@ class EpisodeRecord:
 
 
 def record_episode(env, motion: dict[str, Any], steps: int, seed: tuple[int, ...], cloud_options: dict[str, Any],
-                   max_restarts: int = 5, on_step=None, subsets: int = 0) -> EpisodeRecord:
+                   max_restarts: int = 5, on_step=None, subsets: int = 0,
+                   sampling: str = "farthest_point") -> EpisodeRecord:
     """Run one episode of ``steps`` motions on ``env`` (a sponge task with ``obs_mode="pointcloud"``).
 
     Args:
@@ -64,14 +73,20 @@ def record_episode(env, motion: dict[str, Any], steps: int, seed: tuple[int, ...
         motion: config of :func:`dom_experiments.collection.motions.make_motion`.
         steps: control steps ``T``.
         seed: entropy of the episode's motion; the attempt number is appended to it.
-        cloud_options: keyword arguments of :func:`dom_experiments.collection.clouds.prepare_cloud`.
+        cloud_options: keyword arguments of :func:`dom_experiments.collection.clouds.prepare_cloud` (fixed
+            pixels use its ``num_points``, ``radius`` and ``min_neighbours``).
         max_restarts: attempts beyond the first before giving up (``RuntimeError``).
         on_step: called after each recorded step (e.g. a progress bar's ``update``), and with ``-k`` when an
             attempt of ``k`` recorded steps is discarded.
-        subsets: extra farthest-point subsets ``K`` of each camera cloud (their random starts come from a stream
-            of their own, so the motion is the same for every ``K``).
+        subsets: extra network inputs ``K`` of each camera cloud (farthest points: their random starts come from a
+            stream of their own, so the motion is the same for every ``K``).
+        sampling: ``"farthest_point"`` (the paper's preparation) or ``"fixed_pixels"``: the points of the best-ranked
+            pixels in the fixed rankings of :func:`~dom_experiments.collection.clouds.pixel_rankings` (the first
+            for ``clouds``, the next ``K`` for ``subsets``), as the loop's ``FeatureReader(sampling="fixed_pixels")``
+            reads them.
     """
     task = env.unwrapped
+    inputs = _network_inputs(task, cloud_options, subsets, sampling)
     speed, dt = task.task_options.joint_speed_clip, task.control_timestep
     for attempt in range(max_restarts + 1):
         rng = np.random.default_rng([*seed, attempt])
@@ -89,10 +104,9 @@ def record_episode(env, motion: dict[str, Any], steps: int, seed: tuple[int, ...
             qs.append(q)
             ps.append(p)
             commands.append(q_dot)
-            cloud = task.sponge_cloud(obs)
-            clouds.append(prepare_cloud(cloud, **cloud_options))
-            extra.append(resampled_clouds(cloud, count=subsets, rng=subset_rng, **cloud_options) if subsets
-                         else np.empty((0, *clouds[-1].shape), np.float32))
+            prepared, more = inputs(task.sponge_cloud(obs), task.sponge_pixels(obs), subset_rng)
+            clouds.append(prepared)
+            extra.append(more)
             nodes.append(task.sponge_sim.positions[0].astype(np.float32))
             if on_step is not None:
                 on_step(1)
@@ -103,6 +117,27 @@ def record_episode(env, motion: dict[str, Any], steps: int, seed: tuple[int, ...
             on_step(-len(commands))
     raise RuntimeError(f"the FEM did not converge in {max_restarts + 1} attempts of episode seed {seed}: "
                        f"{task.fem_status}")
+
+
+def _network_inputs(task, cloud_options: dict[str, Any], subsets: int, sampling: str):
+    """``inputs(cloud (M, 3), pixels (M,), rng) -> (cloud (N, 3), subsets (K, N, 3))``: one frame's network inputs."""
+    if sampling == "fixed_pixels":
+        options = task.task_options
+        rankings = pixel_rankings(1 + subsets, options.camera_width * options.camera_height)
+        pixel_options = {key: value for key, value in cloud_options.items() if key != "voxel"}
+
+        def inputs(cloud, pixels, rng):
+            ranked = ranked_pixel_clouds(cloud, pixels, rankings=rankings, **pixel_options)
+            return ranked[0], ranked[1:]
+    elif sampling == "farthest_point":
+        def inputs(cloud, pixels, rng):
+            prepared = prepare_cloud(cloud, **cloud_options)
+            more = resampled_clouds(cloud, count=subsets, rng=rng, **cloud_options) if subsets else \
+                np.empty((0, *prepared.shape), np.float32)
+            return prepared, more
+    else:
+        raise ValueError(f"sampling must be one of {SAMPLINGS}, got {sampling!r}")
+    return inputs
 
 
 def _state(info: dict) -> tuple[np.ndarray, np.ndarray]:
