@@ -1,6 +1,9 @@
 # The README's two commands. Both set up first (tools/setup.sh is idempotent).
 PY := .venv/bin/python
 ARGS ?=
+# pytest-xdist workers: one per core of the 2-core CI machine; a module's tests stay on one worker (their
+# module-scoped fixtures, e.g. a collected dataset, are built once). TEST_WORKERS=0 runs in this process.
+TEST_WORKERS ?= 2
 
 .PHONY: setup run test lint
 
@@ -13,7 +16,7 @@ run: setup
 
 ## Set up if needed, then run the default test suite and ruff.
 test: setup
-	$(PY) -m pytest $(ARGS)
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadscope $(ARGS)
 	.venv/bin/ruff check .
 
 lint: setup

@@ -17,7 +17,7 @@ from omegaconf import OmegaConf
 from dom_experiments import run_experiment
 from dom_experiments.config import CONFIG_DIR, compose_experiment, register_resolvers
 from dom_experiments.study import ExecutionOptions, StudySpec, check_same_study, run_study, table_rows, write_tables
-from dom_experiments.study.execution import THREAD_VARIABLES
+from dom_experiments.study.execution import THREAD_VARIABLES, open_study
 from dom_experiments.study.grid import record_study
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -75,6 +75,14 @@ def test_a_changed_grid_is_refused_naming_the_difference(tmp_path):
     assert result.returncode != 0 and "seeds: 2 -> 3" in result.stderr
     assert (tmp_path / "study.yaml").read_bytes() == recorded and sorted(p.name for p in tmp_path.iterdir()) == [
         "study.yaml"], "a refused resume writes nothing"
+
+
+def test_a_cell_with_an_untrained_extractor_is_refused_before_the_study_writes_anything(tmp_path):
+    spec = study_spec("study=tiny", "study.axes.perception=[keygrid_fast]",
+                      'study.overrides=["perception.weights=/nonexistent/extractor.pt"]')
+    with pytest.raises(FileNotFoundError, match="no checkpoint at /nonexistent/extractor.pt"):
+        open_study(spec, tmp_path / "study")
+    assert not (tmp_path / "study").exists()
 
 
 @pytest.fixture(scope="module")

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from dom_experiments.files import write_text
-from dom_experiments.runner import crashed_result, finish_run, open_run, trial_dir
+from dom_experiments.runner import crashed_result, finish_run, make_extractor, open_run, trial_configs, trial_dir
 from dom_experiments.study.grid import Cell, StudySpec, record_study
 
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
@@ -166,6 +166,13 @@ def open_study(spec: StudySpec, study_dir: Path
     each cell's experiment config (by cell name)."""
     cells = spec.cells()
     experiments = [spec.experiment(cell) for cell in cells]
+    checked = set()  # every cell's trials and extractor before anything is written (open_run checks one cell)
+    for cfg in experiments:
+        trial_configs(cfg)
+        key = json.dumps([cfg["perception"], cfg["task"]["name"], cfg["force_task_mismatch"]], sort_keys=True)
+        if key not in checked:
+            make_extractor(cfg)
+            checked.add(key)
     record_study(spec, study_dir)
     jobs, found = [], {}
     for cell, cfg in zip(cells, experiments, strict=True):

@@ -1,0 +1,12 @@
+# keygrid_fast for fixed-pixel inputs (README "Fixed-pixel inputs"): the task's keygrid_fast_consistency model,
+# 300 more steps on clouds collected with sampling=fixed_pixels, with the consistency (across pixel rankings) and
+# temporal-smoothness terms, e.g.
+#   python tools/collect.py task=<task> sampling=fixed_pixels out_dir=data/<task>_fixed_pixels
+#   python tools/train_perception.py dataset=data/<task>_fixed_pixels/train.npz perception=keygrid_fast
+#     perception.weights=models/perception/keygrid_fast_consistency_<task>.pt train.steps=300
+#     train.consistency_weight=5 train.smoothness_weight=20
+# Read it as it was trained: cloud_sampling=fixed_pixels.
+defaults:
+  - keygrid_fast
+  - _self_
+weights: models/perception/keygrid_fast_fixed_pixels_${task.name}.pt
