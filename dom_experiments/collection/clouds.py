@@ -140,14 +140,16 @@ def inlier_mask(cloud: np.ndarray, radius: float = 0.005, min_neighbours: int = 
     Most points of a camera cloud have that many among their :data:`ORDER_REACH` neighbours on either side in
     cloud order (along the camera's rows): those are inliers at once (counted with a 1e-9 margin on the squared
     radius, so rounding cannot make one that the kd-tree would not count); the kd-tree counts the neighbours of
-    the others only. The mask is the one of counting every point's neighbours with the kd-tree."""
+    the others only (and the tree is built only if there are any). The mask is the one of counting every point's
+    neighbours with the kd-tree."""
     cloud = _check_cloud(cloud)
     if not radius > 0 or min_neighbours < 1:
         raise ValueError(f"need radius > 0 m and min_neighbours >= 1; got {radius}, {min_neighbours}")
     inliers = _close_in_order(cloud, radius * radius * (1 - 1e-9)) >= min_neighbours
     doubtful = np.flatnonzero(~inliers)
-    counts = cKDTree(cloud).query_ball_point(cloud[doubtful], radius, return_length=True) - 1  # minus the point
-    inliers[doubtful] = counts >= min_neighbours
+    if len(doubtful):  # often none: the tree (~11 ms for a 32k-point camera cloud) is built only when needed
+        counts = cKDTree(cloud).query_ball_point(cloud[doubtful], radius, return_length=True) - 1  # minus the point
+        inliers[doubtful] = counts >= min_neighbours
     return inliers
 
 
