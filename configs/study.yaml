@@ -4,7 +4,7 @@
 #   python tools/study.py study=table3_oracle resume=<study dir>     # keeps finished trials, runs the rest
 defaults:
   - _self_
-  - study: ???  # configs/study/: table3_oracle, table3_keygrid, tiny
+  - study: ???  # configs/study/: table3_oracle, table3_keygrid, table3_keygrid_fixed_pixels, tiny
 
 study:
   workers: null            # trials at once; null: every CPU Ray has / threads_per_worker
