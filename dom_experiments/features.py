@@ -62,8 +62,7 @@ class FeatureReader:
         self.roi: np.ndarray | None = None
         self.rankings = None
         if sampling == "fixed_pixels":
-            options = self.task.task_options
-            self.num_pixels = options.camera_width * options.camera_height
+            self.num_pixels = self.task.task_options.camera_pixels
             self.rankings = pixel_rankings(max(resamples, target_resamples), self.num_pixels)
 
     @classmethod

@@ -208,7 +208,7 @@ def test_fixed_pixel_inputs_are_the_ranked_pixels_of_the_camera_cloud_and_leave_
         np.testing.assert_array_equal(getattr(farthest, name), getattr(fixed, name))
     env = task.unwrapped
     obs = env.get_obs()  # the last step's scene, rendered again
-    rankings = pixel_rankings(3, env.task_options.camera_width * env.task_options.camera_height)
+    rankings = pixel_rankings(3, env.task_options.camera_pixels)
     expected = ranked_pixel_clouds(env.sponge_cloud(obs), env.sponge_pixels(obs), 64, rankings)
     np.testing.assert_array_equal(np.concatenate([fixed.clouds[-1:], fixed.subsets[-1]]), expected)
     assert not np.array_equal(fixed.clouds[-1], farthest.clouds[-1])

@@ -12,6 +12,7 @@ from dom_experiments.features import FeatureReader
 from dom_tasks.scene.camera import top_camera_config
 from dom_tasks.scene.raycast_camera import PinholeCamera, RaycastCamera, RaycastOptions
 from dom_tasks.softbody import voxel_sponge
+from dom_tasks.tasks.options import SpongeTaskOptions
 from perception import KeypointExtractor
 from perception.common.metrics import roughness
 
@@ -89,7 +90,7 @@ def test_fixed_pixel_inputs_move_smoothly_where_farthest_points_jump():
 
 def test_the_feature_reader_reads_fixed_pixels_of_the_top_camera():
     frames = box_frames(2)
-    options = SimpleNamespace(camera_width=CONFIG.width, camera_height=CONFIG.height)
+    options = SpongeTaskOptions(camera_width=CONFIG.width, camera_height=CONFIG.height)
     env = SimpleNamespace(unwrapped=SimpleNamespace(task_options=options))
     reader = FeatureReader(CloudCentroid(), env, num_points=1024, resamples=3, sampling="fixed_pixels")
     cloud, pixels = frames[1]

@@ -64,7 +64,7 @@ def main() -> None:
     stages = ("raw camera points", f"voxel-thinned ({1e3 * args.voxel:g} mm)", "cleaned", "farthest-point, first",
               "farthest-point, random", f"mean of {args.resamples} farthest-point", "fixed pixels",
               "FEM material (all nodes)")
-    ranking = pixel_rankings(1, task.task_options.camera_width * task.task_options.camera_height)
+    ranking = pixel_rankings(1, task.task_options.camera_pixels)
     centroids = {name: [] for name in stages}
     extractor = None if args.perception is None else perception.make(
         group_config("perception", args.perception, [f"task={args.task}"]))
@@ -75,18 +75,18 @@ def main() -> None:
     for step in range(args.steps):
         obs, _, _, _, info = env.step(motion(step, q))
         q = info["q"][0].numpy().astype(np.float64)
-        raw = task.sponge_cloud(obs)
+        raw, pixels = task.sponge_cloud(obs), task.sponge_pixels(obs)
         subsets = resampled_clouds(raw, args.num_points, args.resamples, rng, voxel=args.voxel)
         if extractor is not None:
             first = extractor(prepare_cloud(raw, args.num_points, args.voxel))
             sampled = extractor(subsets)
-            fixed = fixed_pixels.subset_keypoints(raw, args.resamples, task.sponge_pixels(obs))
+            fixed = fixed_pixels.subset_keypoints(raw, args.resamples, pixels)
             for name, value in zip(inputs, (first, sampled[0], sampled.mean(axis=0), fixed[0], fixed.mean(axis=0)),
                                    strict=True):
                 keypoints[name].append(value)
         prepared = (raw, voxel_thin(raw, args.voxel), clean_cloud(raw, args.num_points, args.voxel),
                     prepare_cloud(raw, args.num_points, args.voxel), subsets[0], subsets.reshape(-1, 3),
-                    ranked_pixel_clouds(raw, task.sponge_pixels(obs), args.num_points, ranking)[0],
+                    ranked_pixel_clouds(raw, pixels, args.num_points, ranking)[0],
                     task.sponge_sim.positions[0])
         for name, points in zip(stages, prepared, strict=True):
             centroids[name].append(np.asarray(points, dtype=np.float64).mean(axis=0))

@@ -122,8 +122,7 @@ def record_episode(env, motion: dict[str, Any], steps: int, seed: tuple[int, ...
 def _network_inputs(task, cloud_options: dict[str, Any], subsets: int, sampling: str):
     """``inputs(cloud (M, 3), pixels (M,), rng) -> (cloud (N, 3), subsets (K, N, 3))``: one frame's network inputs."""
     if sampling == "fixed_pixels":
-        options = task.task_options
-        rankings = pixel_rankings(1 + subsets, options.camera_width * options.camera_height)
+        rankings = pixel_rankings(1 + subsets, task.task_options.camera_pixels)
         pixel_options = {key: value for key, value in cloud_options.items() if key != "voxel"}
 
         def inputs(cloud, pixels, rng):

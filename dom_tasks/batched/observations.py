@@ -90,6 +90,6 @@ def observation_space(obs_mode: str, spec: SpongeTaskSpec, options: SpongeTaskOp
     state = gym.spaces.Box(-np.inf, np.inf, (width,), np.float32)
     if obs_mode == "state":
         return state
-    pixels = options.camera_width * options.camera_height
+    pixels = options.camera_pixels
     return gym.spaces.Dict(state=state, points=gym.spaces.Box(-np.inf, np.inf, (pixels, 3), np.float32),
                            hit=gym.spaces.MultiBinary(pixels))

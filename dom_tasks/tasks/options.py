@@ -106,6 +106,11 @@ class SpongeTaskOptions:
         return UR3.with_joint_speed_clip(self.joint_speed_clip)
 
     @property
+    def camera_pixels(self) -> int:
+        """The top camera's pixel count, ``camera_width * camera_height`` (row-major pixel indices are below it)."""
+        return self.camera_width * self.camera_height
+
+    @property
     def material(self) -> NeoHookeanMaterial:
         """The sponge's material."""
         return NeoHookeanMaterial(self.youngs_modulus, self.poisson_ratio, self.density)
