@@ -70,6 +70,7 @@ from dom_tasks.tasks.evaluation import dense_reward, roi_error, switches_stage
 from dom_tasks.tasks.options import SpongeTaskOptions
 from dom_tasks.tasks.placement import place_task_sponge
 from dom_tasks.tasks.spec import SpongeTaskSpec
+from dom_tasks.tasks.surface_error import SurfaceSplit, TriangleSurface, surface_split
 from dom_tasks.tasks.targets import ArmIK, draw_stage_target, reach_offsets
 
 TABLE_HALF_SIZE = (0.6, 0.4, 0.02)
@@ -403,6 +404,14 @@ class SpongeTaskEnv(BaseEnv):
         points = self.material_points() if points is None else points
         error, norm = roi_error(points, self.targets[self.stage]["material_points"], self.roi)
         return error, float(norm)
+
+    def surface_split(self) -> SurfaceSplit:
+        """The ROI material points' error against the current stage's target, split at the sponge's surface
+        there into the part the shape shows and the part along the surface
+        (:mod:`dom_tasks.tasks.surface_error`); the norm of ``total`` is ``info["true_error_norm"]``."""
+        target = self.targets[self.stage]
+        surface = TriangleSurface(target["positions"][self.mesh.surface_node_ids], self.mesh.surface_faces_local())
+        return surface_split(self.material_points()[self.roi], target["material_points"][self.roi], surface)
 
     def task_success(self, stage_reached: bool) -> bool:
         """Hook: the task's own success condition on top of the features (Task A: the marker is seen)."""
