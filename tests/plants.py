@@ -106,15 +106,18 @@ class Rollout:
 
 
 def rollout(
-    controller: Controller, plant: DualArmStripPlant, q0: np.ndarray, p_star: np.ndarray, steps: int, dt: float
+    controller: Controller, plant: DualArmStripPlant, q0: np.ndarray, p_star: np.ndarray, steps: int, dt: float,
+    feature_noise: np.ndarray | None = None,
 ) -> Rollout:
     """Run ``controller`` on ``plant`` from ``q0`` toward ``p_star`` for ``steps`` periods of ``dt`` s (stage 0;
-    the caller has calibrated it). Joints integrate exactly: ``q += dt q_dot``; features are ``f(q)``."""
+    the caller has calibrated it). Joints integrate exactly: ``q += dt q_dot``; features are ``f(q)``, read by
+    the controller with ``feature_noise[k]`` (``(steps, 3n)`` m) added when given (``error`` stays the true one)."""
     controller.reset({"stage": 0})
     q = np.asarray(q0, dtype=np.float64)
     qs, errors, commands, norms = [q], [plant.features(q) - p_star], [], []
     for k in range(steps):
-        obs = ControlObservation(t=k * dt, dt=dt, q=q, p=plant.features(q), p_star=p_star)
+        noise = 0.0 if feature_noise is None else feature_noise[k]
+        obs = ControlObservation(t=k * dt, dt=dt, q=q, p=plant.features(q) + noise, p_star=p_star)
         q_dot = controller.act(obs)
         estimator = getattr(controller, "estimator", None)
         norms.append(np.linalg.norm(estimator.weights) if estimator is not None else np.nan)

@@ -11,10 +11,12 @@ import numpy as np
 import pytest
 from plants import rollout
 
+import control_plugins
 from control_plugins.common.rbf_jacobian import RBFJacobian
 from control_plugins.pinv_p import PseudoInversePController
 from control_plugins.ppc import CompositePPCController, PPCController
 from control_plugins.ppc.performance import performance
+from dom_experiments.config import group_config
 
 DT = 0.1
 STEPS = 600  # 60 s
@@ -114,3 +116,37 @@ def test_weights_stay_below_the_sigma_modification_bound_over_a_long_run(plant, 
     z_max = np.sqrt(18) * limit * MU_INF / (MU_INF**2 * (1 - limit**2))
     bound = max(run.weight_norm[0], 1.0 * np.sqrt(10) * z_max * 0.03 * np.sqrt(12) / 0.05)
     assert np.isfinite(run.weight_norm).all() and run.weight_norm.max() < bound
+
+
+def conditioned_and_paper_ppc(calibration):
+    """``controller=ppc`` and ``controller=ppc_conditioned`` as their configs compose (Task A's bounds)."""
+    made = []
+    for option in ("ppc", "ppc_conditioned"):
+        config = group_config("controller", option, ["task=slit_open"])
+        made.append(calibrated(control_plugins.make(config), calibration))
+    return made
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_conditioned_ppc_settles_where_the_paper_gains_chatter_at_the_speed_limit(plant, calibration, seed):
+    """With Kz = 1 m^2/s the barrier term is ~1e4 e inside a 1 cm bound, so the command sits at the 0.03 rad/s
+    limit even at the target: the arms chatter around it for ever and feature noise walks them away.
+    ``ppc_conditioned`` (Kz = 1e-4 m^2/s, damping 0.05 m/rad) keeps every error inside its bounds as well, comes
+    to rest at the target, and under 0.3 mm of feature noise travels and wanders less. Last 20 s of 60."""
+    p_star = target(plant, seed)
+    for noise in (0.0, 3e-4):
+        readings = np.random.default_rng(seed).normal(0.0, noise, (STEPS, 18))  # m, per coordinate and step
+        travel, final, saturated = [], [], []
+        for controller in conditioned_and_paper_ppc(calibration):
+            run = rollout(controller, plant, plant.start, p_star, STEPS, DT, feature_noise=readings)
+            assert bound_ratio(run).max() < 1.0
+            last = run.t[1:] > 40.0
+            saturated.append((np.abs(run.q_dot[last]).max(axis=1) > 0.0299).mean())
+            travel.append(np.abs(np.diff(run.q[1:][last], axis=0)).sum())  # rad, summed over joints
+            final.append(np.linalg.norm(run.error[-1]))
+        (paper_travel, conditioned_travel), (paper_final, conditioned_final) = travel, final
+        assert saturated[0] > 0.9 and saturated[1] < 0.05
+        if noise == 0.0:
+            assert paper_travel > 1.0 and conditioned_travel < 1e-3 and conditioned_final < 1e-6 < paper_final
+        else:
+            assert conditioned_travel < 0.5 * paper_travel and conditioned_final < 0.3 * paper_final
