@@ -19,6 +19,7 @@ from dom_experiments.config import CONFIG_DIR, compose_experiment, register_reso
 from dom_experiments.study import ExecutionOptions, StudySpec, check_same_study, run_study, table_rows, write_tables
 from dom_experiments.study.execution import THREAD_VARIABLES, open_study
 from dom_experiments.study.grid import record_study
+from dom_experiments.study.paper import METHOD_NAMES, TABLE3, paper_result
 
 ROOT = Path(__file__).resolve().parents[1]
 register_resolvers()
@@ -192,3 +193,12 @@ def test_tools_run_with_the_workers_threads_gives_the_study_logs_bit_for_bit(kil
                             capture_output=True, text=True, cwd=ROOT, env={**os.environ, **threads})
     assert result.returncode == 0, result.stderr[-2000:]
     assert_same_logs(study_dir / cell.name, tmp_path, spec.seeds)
+
+
+def test_a_variant_of_the_papers_method_is_compared_with_the_papers_row():
+    """``ppc_conditioned`` is PPC with other constants: its rows carry the paper's PPC result; a controller the
+    paper does not have gets none."""
+    for task in ("slit_open", "square_grab", "letter_shape"):
+        assert paper_result(task, "ppc_conditioned") == TABLE3[(task, "ppc")] == paper_result(task, "ppc")
+        assert paper_result(task, "rl") is None
+    assert METHOD_NAMES["ppc_conditioned"].startswith(METHOD_NAMES["ppc"])

@@ -30,8 +30,11 @@ class PaperResult:
 
 PAPER_TRIALS = 20
 """Real-robot trials per task and method in Table III."""
-METHOD_NAMES = {"ppc": "PPC (ours)", "gmlc": "GMLC", "gdoom": "G-DOOM"}
+METHOD_NAMES = {"ppc": "PPC (ours)", "ppc_conditioned": "PPC (ours), conditioned",
+                "ppc_composite": "PPC (ours), composite", "gmlc": "GMLC", "gdoom": "G-DOOM"}
 """dom's controller -> the paper's name for the method."""
+PAPER_METHOD = {"ppc_conditioned": "ppc", "ppc_composite": "ppc"}
+"""dom's controller configs that are the paper's method with other constants -> that method's config."""
 TABLE3: dict[tuple[str, str], PaperResult] = {
     ("slit_open", "ppc"): PaperResult(1.3, 0.4, 22, 4, 1.00),
     ("slit_open", "gmlc"): PaperResult(1.7, 0.3, 28, 6, 0.95),
@@ -47,5 +50,6 @@ TABLE3: dict[tuple[str, str], PaperResult] = {
 
 
 def paper_result(task: str | None, controller: str | None) -> PaperResult | None:
-    """Table III's entry for a task and controller (config names), None if the paper has none."""
-    return TABLE3.get((task, controller))
+    """Table III's entry for a task and controller (config names; a variant of the paper's method, e.g.
+    ``ppc_conditioned``, gets the method's entry), None if the paper has none."""
+    return TABLE3.get((task, PAPER_METHOD.get(controller, controller)))
