@@ -96,3 +96,19 @@ def test_a_task_name_is_found_from_its_env_id():
     assert task_name("DOM-SquareGrab-v1") == "square_grab"
     with pytest.raises(ValueError, match="no configs/task option has env_id 'DOM-Nope-v1'"):
         task_name("DOM-Nope-v1")
+
+
+def test_ppc_variants_change_only_what_they_name_and_keep_the_tasks_bounds():
+    """ppc_composite, ppc_conditioned and ppc_composite_conditioned compose configs/controller/ppc.yaml: the task's
+    bounds column, the paper's constants, and only their own keys changed."""
+    for task, column in (("slit_open", "task_a"), ("square_grab", "task_b"), ("letter_shape", "task_c")):
+        paper = group_config("controller", "ppc", [f"task={task}"])
+        variants = {option: group_config("controller", option, [f"task={task}"])
+                    for option in ("ppc_composite", "ppc_conditioned", "ppc_composite_conditioned")}
+        changed = {option: {k for k in config if config[k] != paper[k]} for option, config in variants.items()}
+        assert paper["bounds"] == column and all(config["bounds"] == column for config in variants.values())
+        assert changed == {"ppc_composite": {"name", "prediction_step"}, "ppc_conditioned": {"damping", "kz"},
+                           "ppc_composite_conditioned": {"name", "prediction_step", "damping", "kz"}}
+    built = control_plugins.make(variants["ppc_composite_conditioned"])
+    assert type(built).__name__ == "CompositePPCController"
+    assert (built.damping, built.kz, built.prediction_step) == (0.05, 1e-4, 0.5)

@@ -199,6 +199,7 @@ def test_a_variant_of_the_papers_method_is_compared_with_the_papers_row():
     """``ppc_conditioned`` is PPC with other constants: its rows carry the paper's PPC result; a controller the
     paper does not have gets none."""
     for task in ("slit_open", "square_grab", "letter_shape"):
-        assert paper_result(task, "ppc_conditioned") == TABLE3[(task, "ppc")] == paper_result(task, "ppc")
+        for variant in ("ppc_conditioned", "ppc_composite", "ppc_composite_conditioned"):
+            assert paper_result(task, variant) == TABLE3[(task, "ppc")] == paper_result(task, "ppc")
         assert paper_result(task, "rl") is None
     assert METHOD_NAMES["ppc_conditioned"].startswith(METHOD_NAMES["ppc"])

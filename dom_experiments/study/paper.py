@@ -31,9 +31,10 @@ class PaperResult:
 PAPER_TRIALS = 20
 """Real-robot trials per task and method in Table III."""
 METHOD_NAMES = {"ppc": "PPC (ours)", "ppc_conditioned": "PPC (ours), conditioned",
-                "ppc_composite": "PPC (ours), composite", "gmlc": "GMLC", "gdoom": "G-DOOM"}
+                "ppc_composite": "PPC (ours), composite",
+                "ppc_composite_conditioned": "PPC (ours), composite, conditioned", "gmlc": "GMLC", "gdoom": "G-DOOM"}
 """dom's controller -> the paper's name for the method."""
-PAPER_METHOD = {"ppc_conditioned": "ppc", "ppc_composite": "ppc"}
+PAPER_METHOD = {"ppc_conditioned": "ppc", "ppc_composite": "ppc", "ppc_composite_conditioned": "ppc"}
 """dom's controller configs that are the paper's method with other constants -> that method's config."""
 TABLE3: dict[tuple[str, str], PaperResult] = {
     ("slit_open", "ppc"): PaperResult(1.3, 0.4, 22, 4, 1.00),
