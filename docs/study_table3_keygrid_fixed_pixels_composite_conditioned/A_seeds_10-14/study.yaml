@@ -1,0 +1,19 @@
+name: table3_keygrid_fixed_pixels_conditioned
+axes:
+  controller:
+  - ppc_composite
+  task:
+  - slit_open
+  perception:
+  - keygrid_fast_fixed_pixels
+  filter:
+  - kalman
+seeds: 5
+seed: 10
+overrides:
+- calibration.hold_steps=5
+- cloud_sampling=fixed_pixels
+- cloud_resamples=1
+- +task.env_kwargs.fem_time_budget_s=30
+- controller.damping=0.05
+- controller.kz=1e-4

@@ -1,0 +1,17 @@
+name: table3_keygrid_fixed_pixels_conditioned
+axes:
+  controller:
+  - ppc_composite_conditioned
+  task:
+  - slit_open
+  perception:
+  - keygrid_fast_fixed_pixels
+  filter:
+  - kalman
+seeds: 5
+seed: 20
+overrides:
+- calibration.hold_steps=5
+- cloud_sampling=fixed_pixels
+- cloud_resamples=1
+- +task.env_kwargs.fem_time_budget_s=30
