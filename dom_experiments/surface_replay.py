@@ -78,36 +78,48 @@ def replay_surface_split(env, log: Mapping[str, np.ndarray], seed: int, toleranc
 
 @dataclass(frozen=True)
 class TrialSurface:
-    """One trial's replayed split: its seed, its ground-truth ``success`` and ``series``."""
+    """One trial's replayed split: its seed, its ground-truth ``success`` and ``series``; or, for a trial that was
+    not replayed (its FEM failed, it crashed, it has no log), ``series=None`` and why in ``not_replayed``."""
 
     seed: int
     success: bool
-    series: SurfaceSeries
+    series: SurfaceSeries | None
+    not_replayed: str = ""
 
     def summary(self) -> dict[str, Any]:
-        """The split at the lowest ground-truth error and at the last step (t in s, norms in cm)."""
+        """The split at the lowest ground-truth error and at the last step (t in s, norms in cm), or why the trial
+        was not replayed."""
+        if self.series is None:
+            return {"seed": self.seed, "success": self.success, "not_replayed": self.not_replayed}
         return {"seed": self.seed, "success": self.success,
                 "lowest": self.series.at(int(self.series.total.argmin())), "end": self.series.at(-1)}
 
 
 def replay_run(run_dir: Path, progress: bool = True) -> list[TrialSurface]:
     """:func:`replay_surface_split` for every finished trial of a run (a ``tools/run.py`` directory or a study
-    cell: ``experiment.yaml`` beside ``trial_*/log.npz``), in one state-only env of the run's task."""
+    cell: ``experiment.yaml`` beside ``trial_*/metrics.json``), in one state-only env of the run's task. Trials
+    whose FEM failed or that crashed are listed, not replayed (their log, if any, ends at the failure)."""
     config = Path(run_dir) / "experiment.yaml"
     if not config.exists():
         raise FileNotFoundError(f"{run_dir} holds no experiment.yaml: not a run directory")
     task_cfg = yaml.safe_load(config.read_text())["task"]
-    trials = sorted(p.parent for p in Path(run_dir).glob("trial_*/log.npz") if (p.parent / "metrics.json").exists())
+    trials = sorted(p.parent for p in Path(run_dir).glob("trial_*/metrics.json"))
     if not trials:
-        raise FileNotFoundError(f"{run_dir} holds no finished trial (trial_*/log.npz with metrics.json)")
+        raise FileNotFoundError(f"{run_dir} holds no finished trial (trial_*/metrics.json)")
     env = gym.make(task_cfg["env_id"], **{**task_cfg["env_kwargs"], "obs_mode": "state"}, stage_switch="perceived")
     try:
         results = []
         for trial in tqdm(trials, desc=f"replaying {Path(run_dir).name}", unit="trial", disable=not progress):
             metrics = read_json(trial / "metrics.json")
+            seed, success = int(metrics["seed"]), bool(metrics["success"])
+            outcome = metrics.get("outcome", "")
+            if outcome in ("failed", "crashed") or not (trial / "log.npz").exists():
+                reason = metrics.get("failure", "") if outcome == "failed" else "no log"
+                results.append(TrialSurface(seed, success, None, f"{outcome or 'unscored'}: {reason}".strip(": ")))
+                continue
             with np.load(trial / "log.npz") as log:
-                series = replay_surface_split(env, dict(log), int(metrics["seed"]))
-            results.append(TrialSurface(seed=int(metrics["seed"]), success=bool(metrics["success"]), series=series))
+                series = replay_surface_split(env, dict(log), seed)
+            results.append(TrialSurface(seed, success, series))
         return results
     finally:
         env.close()

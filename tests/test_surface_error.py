@@ -6,10 +6,13 @@ import numpy as np
 import pytest
 import torch
 import trimesh
+import yaml
 from trimesh.triangles import closest_point
 
 import dom_tasks.envs  # noqa: F401
-from dom_experiments.surface_replay import replay_surface_split
+from dom_experiments.config import compose_experiment
+from dom_experiments.files import write_json
+from dom_experiments.surface_replay import replay_run, replay_surface_split
 from dom_tasks.tasks.scripted import joint_line_action
 from dom_tasks.tasks.surface_error import TriangleSurface, surface_split
 
@@ -109,3 +112,19 @@ def test_a_replayed_log_reproduces_its_error_and_a_foreign_one_is_refused(env):
     assert series.total[-1] < series.total[0]  # the joint line toward the target lowers the error
     with pytest.raises(ValueError, match="differs from the logged"):
         replay_surface_split(env, {**log, "true_error_norm": log["true_error_norm"] + 0.01}, seed=3)
+
+
+def test_a_run_lists_its_failed_and_crashed_trials_instead_of_replaying_them(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "experiment.yaml").write_text(yaml.safe_dump({"task": compose_experiment(["task=slit_open"])["task"]}))
+    for seed, metrics in ((1, {"outcome": "failed", "failure": "FEM failure at t = 3.0 s: not converged"}),
+                          (2, {"outcome": "crashed", "crashed": True})):
+        (run / f"trial_00{seed}_seed{seed}").mkdir()
+        write_json(run / f"trial_00{seed}_seed{seed}" / "metrics.json", {"seed": seed, "success": False, **metrics})
+    failed, crashed = replay_run(run, progress=False)
+    assert failed.series is None and failed.not_replayed == "failed: FEM failure at t = 3.0 s: not converged"
+    assert crashed.series is None and crashed.not_replayed == "crashed: no log"
+    assert failed.summary() == {"seed": 1, "success": False, "not_replayed": failed.not_replayed}
+    with pytest.raises(FileNotFoundError, match="not a run directory"):
+        replay_run(tmp_path, progress=False)

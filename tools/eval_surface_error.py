@@ -3,8 +3,9 @@
 
 ``python tools/eval_surface_error.py RUN_DIR [RUN_DIR ...] [--out DIR]``: each RUN_DIR a ``tools/run.py`` run, a
 study cell, or a study (its cells); each finished trial is replayed from its ``log.npz`` on a state-only env (no
-rendering, ~10 s a 40 s trial). Prints, per trial, the ROI error norm at its lowest and at the end, with its
-parts normal to and along the target surface (cm). ``--out`` (a new directory) keeps ``surface_error.json`` and
+rendering, ~10 s a 40 s trial; a trial whose FEM failed or that crashed is listed, not replayed). Prints, per
+trial, the ROI error norm at its lowest and at the end, with its parts normal to and along the target surface
+(cm). ``--out`` (a new directory) keeps ``surface_error.json`` and
 a figure per run, ``<run>.png``: each trial's normal and along parts over time.
 """
 
@@ -38,7 +39,7 @@ def run_dirs(paths: list[Path]) -> list[Path]:
 
 def figure(trials: list[TrialSurface], path: Path, title: str) -> None:
     fig, ax = plt.subplots(figsize=(7, 3.6))
-    for i, trial in enumerate(trials):
+    for i, trial in enumerate(t for t in trials if t.series is not None):
         colour = f"C{i % 10}"
         s = trial.series
         ax.plot(s.t, s.normal * 100, color=colour, label=f"seed {trial.seed} {'(success)' if trial.success else ''}")
@@ -70,6 +71,9 @@ def main() -> None:
         print("| --- | --- | --- | --- |")
         for trial in trials:
             row = trial.summary()
+            if trial.series is None:
+                print(f"| {trial.seed} | {'yes' if trial.success else 'no'} | not replayed: {trial.not_replayed} | |")
+                continue
             low, end = row["lowest"], row["end"]
             print(f"| {trial.seed} | {'yes' if trial.success else 'no'} | {low['t']:.1f}: {low['total_cm']:.2f} / "
                   f"{low['normal_cm']:.2f} / {low['along_cm']:.2f} | {end['total_cm']:.2f} / {end['normal_cm']:.2f} / "
