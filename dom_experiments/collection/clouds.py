@@ -139,17 +139,16 @@ def inlier_mask(cloud: np.ndarray, radius: float = 0.005, min_neighbours: int = 
 
     Most points of a camera cloud have that many among their :data:`ORDER_REACH` neighbours on either side in
     cloud order (along the camera's rows): those are inliers at once (counted with a 1e-9 margin on the squared
-    radius, so rounding cannot make one that the kd-tree would not count); the kd-tree counts the neighbours of
-    the others only (and the tree is built only if there are any). The mask is the one of counting every point's
-    neighbours with the kd-tree."""
+    radius, so rounding cannot make one that the kd-tree would not count); a kd-tree counts the neighbours of
+    the others only (:func:`_neighbour_counts`). The mask is the one of counting every point's neighbours with a
+    kd-tree over the whole cloud."""
     cloud = _check_cloud(cloud)
     if not radius > 0 or min_neighbours < 1:
         raise ValueError(f"need radius > 0 m and min_neighbours >= 1; got {radius}, {min_neighbours}")
     inliers = _close_in_order(cloud, radius * radius * (1 - 1e-9)) >= min_neighbours
     doubtful = np.flatnonzero(~inliers)
-    if len(doubtful):  # often none: the tree (~11 ms for a 32k-point camera cloud) is built only when needed
-        counts = cKDTree(cloud).query_ball_point(cloud[doubtful], radius, return_length=True) - 1  # minus the point
-        inliers[doubtful] = counts >= min_neighbours
+    if len(doubtful):
+        inliers[doubtful] = _neighbour_counts(cloud, doubtful, radius) >= min_neighbours
     return inliers
 
 
@@ -159,14 +158,36 @@ ORDER_REACH = 4
 
 def _close_in_order(cloud: np.ndarray, square_radius: float) -> np.ndarray:
     """Per point of ``cloud (M, 3)``, how many of its :data:`ORDER_REACH` neighbours on either side in cloud order
-    lie within ``sqrt(square_radius)`` (float64 distances): ``(M,)`` int."""
-    points = cloud.astype(np.float64)
-    counts = np.zeros(len(points), dtype=np.int64)
+    lie within ``sqrt(square_radius)`` (float64 distances): ``(M,)`` int. Coordinates as rows (``(3, M)``), so
+    each squared distance is three contiguous products (4x faster than a sum over the points' last axis)."""
+    x, y, z = cloud.T.astype(np.float64)
+    counts = np.zeros(len(cloud), dtype=np.int64)
     for offset in range(1, ORDER_REACH + 1):
-        close = ((points[offset:] - points[:-offset]) ** 2).sum(axis=1) <= square_radius
+        dx, dy, dz = x[offset:] - x[:-offset], y[offset:] - y[:-offset], z[offset:] - z[:-offset]
+        close = dx * dx + dy * dy + dz * dz <= square_radius
         counts[offset:] += close
         counts[:-offset] += close
     return counts
+
+
+_AROUND = np.stack(np.meshgrid(*[[-1, 0, 1]] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
+"""``(27, 3)``: a cube's offsets to itself and its 26 neighbours."""
+
+
+def _neighbour_counts(cloud: np.ndarray, queries: np.ndarray, radius: float) -> np.ndarray:
+    """``(Q,)`` int: how many other points of ``cloud (M, 3)`` lie within ``radius`` m of each point
+    ``cloud[queries]`` (``queries (Q,)`` indices), counted as a kd-tree over the whole cloud counts them.
+
+    The tree holds only the points in the cubes (of side just over ``radius``) around the queried points' cubes,
+    which hold every point within ``radius`` of them: for a 32k-point camera cloud with a few hundred queries it
+    costs 2-5 ms, a tree over the whole cloud 8-9 ms."""
+    cells = np.floor(cloud.astype(np.float64) / (radius * (1 + 1e-6))).astype(np.int64)
+    cells -= cells.min(axis=0) - 1  # a margin of one cube on every side
+    shape = tuple(cells.max(axis=0) + 2)
+    keys = np.ravel_multi_index(tuple(cells.T), shape)
+    around = np.ravel_multi_index(tuple((cells[queries][:, None] + _AROUND).reshape(-1, 3).T), shape)
+    near = np.flatnonzero(np.isin(keys, around))
+    return cKDTree(cloud[near]).query_ball_point(cloud[queries], radius, return_length=True) - 1  # minus itself
 
 
 def _check_cloud(cloud: np.ndarray) -> np.ndarray:
