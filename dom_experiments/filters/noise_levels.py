@@ -43,7 +43,8 @@ def static_jitter(reader: FeatureReader, obs: Any, info: Mapping[str, Any], read
         raise RuntimeError("select_roi() must run before static_jitter()")
     if reader.extractor.input_key == "point_cloud":
         cloud, pixels, rng = reader.task.sponge_cloud(obs), reader.camera_pixels(obs), np.random.default_rng(seed)
-        orders = [rng.permutation(len(cloud)) for _ in range(readings)]
+        shuffle = reader.sampling == "farthest_point"  # fixed-pixel inputs are the same in any order
+        orders = [rng.permutation(len(cloud)) if shuffle else np.arange(len(cloud)) for _ in range(readings)]
         samples = [reader.cloud_keypoints(cloud[order], pixels=None if pixels is None else pixels[order])[reader.roi]
                    .reshape(-1) for order in orders]
     else:
