@@ -16,6 +16,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 from dom_tasks.agents import FlatDualArmAction
 from dom_tasks.scene.aruco import detect_marker
+from dom_tasks.scene.camera import CAMERA_UID, capture_object_cloud
 from dom_tasks.tasks.letter_shape import LetterShapeEnv
 from dom_tasks.tasks.options import STAGE_SWITCHES, SpongeTaskOptions
 from dom_tasks.tasks.slit_open import MARKER_ID, SlitOpenEnv
@@ -50,28 +51,43 @@ def slit_gap(env) -> float:
     return float(abs(positions[0, 0] - positions[1, 0]))
 
 
+def fresh_sponge_cloud(task) -> np.ndarray:
+    """The sponge's points of a camera render made now, bypassing the env's capture cache."""
+    return capture_object_cloud(task.scene.sensors[CAMERA_UID], task.sponge_render.segmentation_id).points
+
+
 def test_scripted_arms_moving_apart_open_the_slit_and_reveal_the_marker():
     env = gym.make("DOM-SlitOpen-v1", **CAMERA)
     try:
         obs, info = env.reset(seed=0)
         task = env.unwrapped
         start_cloud = task.sponge_cloud(obs)
+        captures = []  # the elapsed step of every camera render from here on
+        camera = task.scene.sensors[CAMERA_UID]
+        camera_capture = camera.capture
+        camera.capture = lambda: (captures.append(int(task.elapsed_steps.item())), camera_capture())[1]
         assert not task.task_success(True), "the marker must be hidden under the closed sponge"
+        assert captures == [], "the marker check looks at the reset's render"
         assert detect_marker(task.targets[0]["rgb"], MARKER_ID), "the target's camera frame shows the marker"
         q0, q_target = info["q"][0].numpy(), task.targets[0]["qpos"]
         duration = np.abs(q_target - q0).max() / 0.03  # s, straight joint-space line at the speed limit
         steps = int(np.ceil(duration / task.control_timestep))
         q_dot = (q_target - q0) / (steps * task.control_timestep)
-        gaps = [slit_gap(task)]
+        gaps, marker_checks = [slit_gap(task)], []
         for _ in range(steps + 5):
             obs, reward, terminated, truncated, info = env.step(q_dot if len(gaps) <= steps else np.zeros(12))
             gaps.append(slit_gap(task))
+            marker_checks += [int(task.elapsed_steps.item())] * bool(info["stage_success"].item())
         assert gaps[-1] > gaps[0] + 0.03
         assert np.all(np.diff(gaps[: steps + 1]) > -1e-4), "the gap grows monotonically while the arms pull"
         assert info["error_norm"].item() < task.task_spec.success_threshold
         assert task.task_success(True), "ArUco marker not detected in the camera image with the slit open"
         assert bool(info["success"].item())
+        # a render for each step's observation, and one before it where the step's evaluation looked for the
+        # marker; the check after the step reads the observation's render, which shows the scene as it is
+        assert marker_checks and captures == sorted(list(range(1, steps + 6)) + marker_checks)
         end_cloud = task.sponge_cloud(obs)
+        np.testing.assert_allclose(end_cloud, fresh_sponge_cloud(task), atol=1e-6)
         assert end_cloud[:, 0].max() - end_cloud[:, 0].min() > start_cloud[:, 0].max() - start_cloud[:, 0].min()
         assert info["clipped_actions"].item() == 0
     finally:

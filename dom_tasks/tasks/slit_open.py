@@ -86,9 +86,10 @@ class SlitOpenEnv(SpongeTaskEnv):
     def task_success(self, stage_reached: bool) -> bool:
         if not (stage_reached and self.render_backend_enabled):
             return stage_reached
+        if not self.sensors_show_scene:  # (after an observation of this scene, its render shows it)
+            self.scene.update_render(update_sensors=True, update_human_render_cameras=False)
+            self.capture_sensor_data()
         camera = self.scene.sensors[CAMERA_UID]
-        self.scene.update_render(update_sensors=True, update_human_render_cameras=False)
-        camera.capture()
         rgb = camera.get_obs(rgb=True, depth=False, position=False, segmentation=False)["rgb"][ONLY_ENV]
         rgb = rgb.cpu().numpy()
         return detect_marker(rgb, MARKER_ID)

@@ -146,6 +146,10 @@ class SpongeTaskEnv(BaseEnv):
     """The last control step's solve (None at reset): converged, message, tries, sub-steps, wall time."""
     fem_failure: tuple[int, str] | None = None
     """(step, solver's message) of the failed solve that ended this episode, None while it goes on."""
+    sensors_show_scene: bool = False
+    """Whether the sensors hold a picture of the scene as it is now (:meth:`capture_sensor_data`, e.g. the last
+    observation's): cleared by every step, reset and state restore and every move of the sponge's render mesh.
+    A check that looks through the camera (Task A's marker) reads that picture instead of rendering again."""
 
     def __init__(self, *, num_envs: int = 1, robot_uids=("ur3", "ur3"), **kwargs):
         if num_envs != 1:
@@ -258,6 +262,7 @@ class SpongeTaskEnv(BaseEnv):
     # ------------------------------------------------------------------ episodes
     def reset(self, seed=None, options=None):
         gym.Env.reset(self, seed=seed if isinstance(seed, int) else None)  # gymnasium's np_random, as checkers expect
+        self.sensors_show_scene = False
         return super().reset(seed=seed, options=options)
 
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
@@ -330,8 +335,15 @@ class SpongeTaskEnv(BaseEnv):
 
     def _show_sponge(self) -> None:
         """Move the sponge's render mesh (if rendering) to the FEM's current surface."""
+        self.sensors_show_scene = False
         if self.sponge_render is not None:
             self.sponge_render.update(self.sponge_sim.surface_vertices()[ONLY_ENV])
+
+    def capture_sensor_data(self):
+        """ManiSkill's capture of every sensor (the scene's render state brought up to date first, as ManiSkill's
+        observations do); afterwards :attr:`sensors_show_scene` holds until the scene changes."""
+        super().capture_sensor_data()
+        self.sensors_show_scene = True
 
     def _update_render(self) -> None:
         """The sponge's render mesh and the scene's render state (sensors included) brought up to date."""
@@ -357,6 +369,7 @@ class SpongeTaskEnv(BaseEnv):
                                f"({message}); reset the env")
         checked = check_action(self.agent, action)  # refusals come before anything is counted or sent
         self.clipped_actions += checked.beyond_bounds
+        self.sensors_show_scene = False
         self._arms_before_step = arms_state(self.agent)
         start = time.perf_counter()
         result = super().step(action_dict(self.agent, checked.flat))
@@ -505,6 +518,7 @@ class SpongeTaskEnv(BaseEnv):
         an ulp or two apart), exactly from a reset's state. :attr:`fem_status` and :attr:`step_timings` are
         empty until then. ``env_idx``: ManiSkill's, the one env."""
         state = dict(state)
+        self.sensors_show_scene = False
         drives, sponge, task, targets = (state.pop(key) for key in ("arm_drives", "sponge", "task", "targets"))
         controller = state.pop("controller", None)
         super().set_state_dict(state, env_idx)
