@@ -1,0 +1,11 @@
+# skeleton_merger_fast for fixed-pixel inputs, trained as keygrid_fast_fixed_pixels's last stage (README "The three extractors
+# at equal size, with the new training"): the task's committed skeleton_merger_fast model, 300 more steps on clouds collected
+# with sampling=fixed_pixels, with the consistency (across pixel rankings) and temporal-smoothness terms, e.g.
+#   python tools/train_perception.py dataset=data/<task>_fixed_pixels/train.npz perception=skeleton_merger_fast
+#     perception.weights=models/perception/skeleton_merger_fast_<task>.pt train.steps=300
+#     train.consistency_weight=5 train.smoothness_weight=20
+# Read it as it was trained: cloud_sampling=fixed_pixels.
+defaults:
+  - skeleton_merger_fast
+  - _self_
+weights: models/perception/skeleton_merger_fast_fixed_pixels_${task.name}.pt
