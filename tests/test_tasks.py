@@ -57,7 +57,7 @@ def fresh_sponge_cloud(task) -> np.ndarray:
 
 
 def test_scripted_arms_moving_apart_open_the_slit_and_reveal_the_marker():
-    env = gym.make("DOM-SlitOpen-v1", **CAMERA)
+    env = gym.make("DOM-SlitOpen-v1", render_mode="rgb_array", **CAMERA)
     try:
         obs, info = env.reset(seed=0)
         task = env.unwrapped
@@ -88,6 +88,9 @@ def test_scripted_arms_moving_apart_open_the_slit_and_reveal_the_marker():
         assert marker_checks and captures == sorted(list(range(1, steps + 6)) + marker_checks)
         end_cloud = task.sponge_cloud(obs)
         np.testing.assert_allclose(end_cloud, fresh_sponge_cloud(task), atol=1e-6)
+        renders = len(captures)
+        env.render()  # the overview frame updates the render state: the next look takes a new picture
+        assert task.task_success(True) and len(captures) == renders + 1
         assert end_cloud[:, 0].max() - end_cloud[:, 0].min() > start_cloud[:, 0].max() - start_cloud[:, 0].min()
         assert info["clipped_actions"].item() == 0
     finally:

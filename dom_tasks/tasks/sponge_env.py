@@ -148,7 +148,8 @@ class SpongeTaskEnv(BaseEnv):
     """(step, solver's message) of the failed solve that ended this episode, None while it goes on."""
     sensors_show_scene: bool = False
     """Whether the sensors hold a picture of the scene as it is now (:meth:`capture_sensor_data`, e.g. the last
-    observation's): cleared by every step, reset and state restore and every move of the sponge's render mesh.
+    observation's): cleared by every step, reset, state restore, ``render`` and every move of the sponge's render
+    mesh.
     A check that looks through the camera (Task A's marker) reads that picture instead of rendering again."""
 
     def __init__(self, *, num_envs: int = 1, robot_uids=("ur3", "ur3"), **kwargs):
@@ -344,6 +345,12 @@ class SpongeTaskEnv(BaseEnv):
         observations do); afterwards :attr:`sensors_show_scene` holds until the scene changes."""
         super().capture_sensor_data()
         self.sensors_show_scene = True
+
+    def render(self):
+        """ManiSkill's ``render``; it updates the scene's render state, after which SAPIEN's sensors must take a
+        new picture before one is read, so :attr:`sensors_show_scene` is cleared."""
+        self.sensors_show_scene = False
+        return super().render()
 
     def _update_render(self) -> None:
         """The sponge's render mesh and the scene's render state (sensors included) brought up to date."""
