@@ -15,6 +15,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from gymnasium.error import ResetNeeded
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 from dom_tasks.agents import flat_qpos, tcp_poses
@@ -276,6 +277,29 @@ def test_bad_construction_and_reset_arguments_are_refused(batch):
         BatchedSpongeEnv("DOM-SlitOpen-v1", speed=1.0)
     with pytest.raises(ValueError, match="joint_speed_clip must be a finite number"):
         BatchedSpongeEnv("DOM-SlitOpen-v1", joint_speed_clip="fast")
+
+
+def test_a_step_before_the_first_reset_is_refused_and_names_the_envs():
+    """As gymnasium's order enforcing refuses the ManiSkill env's: an env that was never reset has no targets,
+    so its step (or stage advance) would score a made-up episode; the adapters pass the error on."""
+    env = BatchedSpongeEnv("DOM-SlitOpen-v1", num_envs=2)
+    with pytest.raises(ResetNeeded, match=r"step: env\(s\) \[0, 1\] never reset: call reset\(\) first"):
+        env.step(np.zeros((2, 12)))
+    with pytest.raises(ResetNeeded, match=r"step: env\(s\) \[0, 1\] never reset"):
+        BatchedGymVectorEnv(env).step(np.zeros((2, 12), np.float32))
+    with pytest.raises(ResetNeeded, match=r"step: env\(s\) \[0, 1\] never reset"):
+        BatchedSB3VecEnv(env).step(np.zeros((2, 12)))
+    assert env.elapsed_steps.tolist() == [0, 0]  # nothing moved
+    env.reset(seed=[4], env_ids=[0])
+    with pytest.raises(ResetNeeded, match=r"step: env\(s\) \[1\] never reset: call reset\(env_ids=\[1\]\)"):
+        env.step(np.zeros((2, 12)))
+    with pytest.raises(ResetNeeded, match=r"advance_stage: env\(s\) \[1\] never reset"):
+        env.advance_stage()
+    with pytest.raises(ValueError, match="already in the last stage"):  # env 0 has its episode (one stage)
+        env.advance_stage(env_ids=[0])
+    env.reset(seed=[5], env_ids=[1])
+    _, _, _, _, info = env.step(np.zeros((2, 12)))
+    assert info["elapsed_steps"].tolist() == [1, 1]
 
 
 def test_sb3_vec_env_resets_finished_envs_and_trains():

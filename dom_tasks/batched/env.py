@@ -22,7 +22,9 @@ Per env, as in the ManiSkill env: ``terminated`` = success or a failed FEM solve
 gymnasium adapters reset finished envs). A failed solve (after the solver's retries, within
 ``fem_max_substeps`` and the time budget) refuses that env's step: its joints go back to where they were,
 its sponge stays as it was, ``info["fail"]`` is True and ``info["fem_message"]`` holds the solver's message;
-a further ``step`` raises RuntimeError naming the envs until they are reset.
+a further ``step`` raises RuntimeError naming the envs until they are reset. An env that was never reset has
+no episode: ``step`` and ``advance_stage`` raise ``gymnasium.error.ResetNeeded`` naming it (as gymnasium's order
+enforcing refuses the ManiSkill env's step before its reset).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from typing import Any, NamedTuple
 import gymnasium as gym
 import numpy as np
 import torch
+from gymnasium.error import ResetNeeded
 from mani_skill.utils.registration import REGISTERED_ENVS
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks, whose classes hold their definitions)
@@ -201,8 +204,10 @@ class BatchedSpongeEnv:
     def step(self, action) -> tuple[Any, torch.Tensor, torch.Tensor, torch.Tensor, dict]:
         """One control step of every env: ``action`` (E, 12) rad/s (or (12,) for all, or the dict
         ``{"ur3-0": ..., "ur3-1": ...}``); refused before anything moves if it is not (TypeError, ValueError:
-        :meth:`KinematicArms.check <dom_tasks.batched.arms.KinematicArms.check>`). Returns ``obs``,
-        ``reward`` (E,) float32, ``terminated``, ``truncated`` (E,) bool and ``info`` (E, ...) tensors."""
+        :meth:`KinematicArms.check <dom_tasks.batched.arms.KinematicArms.check>`), if an env was never reset
+        (``ResetNeeded``) or ended on a failed solve (RuntimeError). Returns ``obs``, ``reward`` (E,) float32,
+        ``terminated``, ``truncated`` (E,) bool and ``info`` (E, ...) tensors."""
+        self._require_episodes("step", torch.arange(self.num_envs))
         failed_before = torch.nonzero(self.fem_failed_at >= 0)[:, 0]
         if len(failed_before):
             first = int(failed_before[0])
@@ -249,8 +254,10 @@ class BatchedSpongeEnv:
 
     def advance_stage(self, env_ids=None) -> None:
         """Move envs ``env_ids`` (default all) to their next stage now (what ``stage_switch="perceived"`` leaves
-        to the caller); ValueError, nothing changed, if one of them is in its last stage."""
+        to the caller); nothing changed and ValueError if one of them is in its last stage, ``ResetNeeded`` if one
+        was never reset."""
         envs = self._env_ids(env_ids)
+        self._require_episodes("advance_stage", envs)
         last = self.stage[envs] + 1 >= len(self.task_spec.stages)
         if last.any():
             raise ValueError(f"advance_stage: env(s) {envs[last].tolist()} already in the last stage "
@@ -314,6 +321,13 @@ class BatchedSpongeEnv:
         if ids.dtype.is_floating_point or ids.ndim > 1 or ((ids < 0) | (ids >= self.num_envs)).any():
             raise ValueError(f"env_ids must be indices in [0, {self.num_envs}) or a bool mask, got {env_ids!r}")
         return torch.unique(ids.reshape(-1).long())
+
+    def _require_episodes(self, call: str, envs: torch.Tensor) -> None:
+        """``ResetNeeded`` naming ``call`` and the envs of ``envs`` (int64 indices) that were never reset."""
+        never = [env for env in envs.tolist() if self.targets[env] is None]
+        if never:
+            what = "reset()" if len(never) == self.num_envs else f"reset(env_ids={never})"
+            raise ResetNeeded(f"{call}: env(s) {never} never reset: call {what} first")
 
     def _seeds(self, seed, count: int) -> list[int]:
         if seed is None:
