@@ -14,7 +14,7 @@ import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the sponge tasks)
 from control_plugins.common.bounded_command import box_damped_least_squares
 from control_plugins.gdoom import GDOOMController
-from control_plugins.gdoom.dynamics import KeypointGraphDynamics
+from control_plugins.gdoom.dynamics import GraphDynamicsConfig, KeypointGraphDynamics
 from control_plugins.gdoom.motion_data import MotionSequences, plant_motion_sequences
 from control_plugins.gdoom.planner import MPPIPlanner
 from control_plugins.gdoom.training import TrainingConfig, one_step_errors, train_graph_dynamics
@@ -87,6 +87,33 @@ def test_gdoom_builds_without_a_checkpoint_but_refuses_to_act(tmp_path):
     controller = control_plugins.make({"name": "gdoom", "checkpoint": str(tmp_path / "absent.pt")})
     with pytest.raises(FileNotFoundError, match=r"absent\.pt.*tools/train_gdoom\.py .*--out .*absent\.pt"):
         controller.reset({"stage": 0})
+
+
+def test_prepare_loads_the_model_at_the_door_and_names_a_bad_file(tmp_path):
+    """``prepare()`` (called once before any trial) loads the model, so that a bad file stops the experiment
+    there, named, instead of crashing each trial at its first reset."""
+    good = tmp_path / "good.pt"
+    KeypointGraphDynamics(GraphDynamicsConfig(num_keypoints=6, dt=DT, hidden=8, layers=1)).save(good)
+    controller = control_plugins.make({"name": "gdoom", "checkpoint": str(good)})
+    assert controller.model is None, "building reads nothing"
+    controller.prepare()
+    loaded = controller.model
+    assert loaded is not None and loaded.config.num_keypoints == 6
+    controller.prepare()
+    controller.reset({"stage": 0})
+    assert controller.model is loaded, "loaded once"
+
+    (tmp_path / "garbage.pt").write_bytes(b"\x00not a torch file\xff" * 8)
+    (tmp_path / "empty.pt").write_bytes(b"")
+    torch.save({"format": "dom.learned_extractor.v1", "state_dict": {}}, tmp_path / "other_kind.pt")
+    torch.save([torch.zeros(3)], tmp_path / "a_list.pt")
+    data = good.read_bytes()
+    (tmp_path / "truncated.pt").write_bytes(data[: len(data) // 2])
+    for name, found in [("garbage.pt", "cannot read"), ("empty.pt", "empty file"), ("other_kind.pt", "format"),
+                        ("a_list.pt", "a list"), ("truncated.pt", "cannot read")]:
+        controller = control_plugins.make({"name": "gdoom", "checkpoint": str(tmp_path / name)})
+        with pytest.raises(ValueError, match=rf"{name} is not a dom\.graph_dynamics\.v1 checkpoint: .*{found}"):
+            controller.prepare()
 
 
 @pytest.mark.parametrize("task", group_options("task"))

@@ -5,15 +5,16 @@ import json
 
 import numpy as np
 import pytest
+import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
-from stable_baselines3 import PPO
+from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.env_checker import check_env
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 import control_plugins
 from control_plugins import ControlObservation
-from control_plugins.rl.checkpoint import PolicyMetadata, load_checkpoint, save_checkpoint
+from control_plugins.rl.checkpoint import PolicyMetadata, load_checkpoint, restore_training, save_checkpoint
 from dom_experiments.config import CONFIG_DIR, register_resolvers
 from dom_experiments.rl_training.batched_env import make_batched_policy_env
 from dom_experiments.rl_training.curves import read_curves
@@ -145,6 +146,18 @@ def test_checkpoint_round_trip_gives_the_same_actions(env, tmp_path):
     np.testing.assert_allclose(np.stack([loaded.action(o) for o in observations]), expected, atol=1e-6)
     with pytest.raises(ValueError, match=r"shape \(50,\)"):
         loaded.action(observations[0, :10])
+    assert sorted(p.name for p in (tmp_path / "ckpt").iterdir()) == ["normalization.npz", "policy.json", "policy.pt"]
+
+    other_venv = VecNormalize(DummyVecEnv([lambda: env]))
+    resumed = PPO("MlpPolicy", other_venv, seed=1, device="cpu", n_steps=64)
+    record = restore_training(tmp_path / "ckpt", resumed, other_venv)
+    assert record.metadata == metadata and resumed.num_timesteps == 0
+    for name, state in model.get_parameters().items():
+        got = resumed.get_parameters()[name]
+        for key, value in (state.items() if name == "policy" else ()):
+            torch.testing.assert_close(got[key], value)
+    np.testing.assert_array_equal(other_venv.obs_rms.var, venv.obs_rms.var)
+    np.testing.assert_allclose(other_venv.normalize_obs(observations), venv.normalize_obs(observations))
 
 
 def test_ppo_smoke_run_trains_checkpoints_and_resumes(ppo_run):
@@ -154,7 +167,7 @@ def test_ppo_smoke_run_trains_checkpoints_and_resumes(ppo_run):
     steps = sorted(p.name for p in (run_dir / "checkpoints").iterdir())
     assert steps == ["step_000000032", "step_000000064"]
     assert [p.name for p in sorted((run_dir / "sessions").iterdir())] == ["000_from_000000000", "001_from_000000032"]
-    assert (run_dir / "best" / "model.zip").exists() and (run_dir / "learning_curve.png").stat().st_size > 0
+    assert (run_dir / "best" / "policy.pt").exists() and (run_dir / "learning_curve.png").stat().st_size > 0
     assert list((run_dir / "tensorboard").rglob("events.out.tfevents.*"))
     curves = read_curves(run_dir)
     assert len(first.train_steps) == 2 and first.train_steps[-1] == 32, "2 episodes of 16 steps"
@@ -169,14 +182,25 @@ def test_resuming_with_other_settings_is_refused(ppo_run):
         train_policy(train_config(["algo=ppo", "total_timesteps=256"]), run_dir)
 
 
-def test_sac_smoke_run_keeps_its_replay_buffer(tmp_path):
+def test_sac_smoke_run_keeps_its_replay_buffer(env, tmp_path):
     cfg = train_config(["env=maniskill", "algo=sac", "total_timesteps=16", "sac.learning_starts=8", "sac.batch_size=8",
                         "sac.buffer_size=1000", "checkpoint_every=16", "eval.every=16"])
     final = train_policy(cfg, tmp_path)
     assert json.loads((final / "policy.json").read_text())["algo"] == "sac"
-    assert (tmp_path / "checkpoints" / "step_000000016" / "replay_buffer.pkl").exists()
+    step = tmp_path / "checkpoints" / "step_000000016"
+    assert (step / "replay_buffer.npz").exists() and not (final / "replay_buffer.npz").exists()
     action = load_checkpoint(final).action(np.zeros(50, dtype=np.float32))
     assert action.shape == (12,) and np.abs(action).max() <= 1
+
+    venv = VecNormalize(DummyVecEnv([lambda: env]))
+    sac_kwargs = {k: cfg["sac"][k] for k in ("buffer_size", "learning_starts", "batch_size", "policy_kwargs")}
+    resumed = SAC("MlpPolicy", venv, device="cpu", **sac_kwargs)
+    restore_training(step, resumed, venv)
+    buffer = resumed.replay_buffer
+    assert resumed.num_timesteps == 16 and buffer.pos == 16 and not buffer.full
+    assert np.abs(buffer.observations[:16]).sum() > 0 and not buffer.observations[16:].any()
+    assert resumed.log_ent_coef.requires_grad and resumed.ent_coef_optimizer.param_groups[0]["params"][0] is \
+        resumed.log_ent_coef, "the entropy coefficient stays the optimizer's parameter"
 
 
 def test_rl_controller_acts_within_the_speed_limit(ppo_run):
@@ -194,5 +218,10 @@ def test_rl_controller_without_checkpoint_builds_but_refuses_to_act():
     obs = ControlObservation(t=0.0, dt=0.1, q=np.zeros(12), p=np.zeros(18), p_star=np.zeros(18))
     with pytest.raises(ValueError, match=r"controller\.checkpoint="):
         controller.act(obs)
+    with pytest.raises(ValueError, match=r"controller\.checkpoint="):
+        controller.prepare()
+    missing = control_plugins.make({"name": "rl", "checkpoint": "/nonexistent"})  # read by prepare(), not here
+    with pytest.raises(FileNotFoundError, match="/nonexistent is not an RL checkpoint"):
+        missing.prepare()
     with pytest.raises(FileNotFoundError, match="not an RL checkpoint"):
-        control_plugins.make({"name": "rl", "checkpoint": "/nonexistent"})
+        missing.act(obs)

@@ -84,6 +84,15 @@ class Controller(abc.ABC):
 
     needs_calibration: bool = False
 
+    def prepare(self) -> None:  # noqa: B027  (optional hook, no-op by default)
+        """Load and check everything the controller reads from disk (a trained model, a checkpoint).
+
+        Called once before any trial runs, so that a missing or unreadable file stops the experiment at the door
+        rather than failing every trial; raises ``FileNotFoundError`` / ``ValueError`` naming the file and what
+        is wrong with it. Calling it again does nothing. A controller that reads nothing keeps this no-op; one
+        that does still loads lazily (at its first :meth:`reset` or :meth:`act`) if ``prepare`` was not called.
+        """
+
     def calibrate(self, data: CalibrationData) -> None:  # noqa: B027  (optional hook, no-op by default)
         """Learn from calibration motions near the start; controllers without ``needs_calibration`` ignore it."""
 

@@ -25,6 +25,7 @@ import torch
 from torch import nn
 
 from control_plugins.common.controller import NUM_JOINTS
+from control_plugins.common.torch_files import load_tensors
 
 CHECKPOINT_FORMAT = "dom.graph_dynamics.v1"
 
@@ -115,13 +116,24 @@ class KeypointGraphDynamics(nn.Module):
 
     @classmethod
     def load(cls, path: str | Path) -> KeypointGraphDynamics:
-        """Read a file written by :meth:`save`; a missing file or another format raises with the path in the message."""
+        """Read a file written by :meth:`save` (``weights_only=True``: tensors and plain containers only); a missing
+        file raises ``FileNotFoundError``, an empty, truncated or foreign file or one whose weights do not fit its
+        config ``ValueError``, each with the path in the message."""
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"no graph-dynamics checkpoint at {path} (train one with tools/train_gdoom.py)")
-        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
+
+        def refuse(found: str) -> ValueError:
+            return ValueError(f"{path} is not a {CHECKPOINT_FORMAT} checkpoint: {found} (expected a file written by "
+                              "KeypointGraphDynamics.save, e.g. by tools/train_gdoom.py)")
+
+        checkpoint = load_tensors(path, refuse)
         if not isinstance(checkpoint, dict) or checkpoint.get("format") != CHECKPOINT_FORMAT:
-            raise ValueError(f"{path} is not a {CHECKPOINT_FORMAT} checkpoint")
-        model = cls(GraphDynamicsConfig(**checkpoint["config"]))
-        model.load_state_dict(checkpoint["state_dict"])
+            raise refuse(f"format {checkpoint.get('format')!r}" if isinstance(checkpoint, dict) else
+                         f"a {type(checkpoint).__name__}")
+        try:
+            model = cls(GraphDynamicsConfig(**checkpoint["config"]))
+            model.load_state_dict(checkpoint["state_dict"])
+        except (KeyError, TypeError, ValueError, RuntimeError) as err:
+            raise refuse(f"its config or weights do not build the model ({type(err).__name__}: {err})") from None
         return model.eval()

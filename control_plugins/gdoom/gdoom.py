@@ -6,10 +6,11 @@ batch of joint-velocity sequences; :class:`control_plugins.gdoom.planner.MPPIPla
 
 The trained model comes from ``checkpoint``: ``configs/controller/gdoom.yaml`` defaults it to the task's
 ``models/gdoom/<task>.pt`` (relative paths are taken from the working directory, the repository root for
-``tools/run.py``); ``controller.checkpoint=PATH`` picks another. It is read at the first
-:meth:`GDOOMController.reset`, not when the controller is built, so that configs compose and build without
-one; no checkpoint (``ValueError``) or a missing file (``FileNotFoundError``) raises with the command that
-trains one.
+``tools/run.py``); ``controller.checkpoint=PATH`` picks another. It is read by
+:meth:`GDOOMController.prepare` (which the runner calls before any trial), or at the first
+:meth:`GDOOMController.reset` if that was not called, not when the controller is built, so that configs compose
+and build without one; no checkpoint (``ValueError``) or a missing file (``FileNotFoundError``) raises with the
+command that trains one, a file that is not a graph-dynamics checkpoint (``ValueError``) names it.
 """
 
 from __future__ import annotations
@@ -48,16 +49,22 @@ class GDOOMController(Controller):
         self.last_info: dict[str, Any] = {}
         self._previous_p: np.ndarray | None = None
 
+    def prepare(self) -> None:
+        """Load and check the model (once); errors as the module says, naming the file."""
+        if self.model is not None:
+            return
+        if self.checkpoint is None:
+            raise ValueError(f"gdoom needs a trained model: set controller.checkpoint=PATH; {TRAIN_COMMAND}")
+        if not self.checkpoint.is_file():
+            raise FileNotFoundError(f"no gdoom model at {self.checkpoint.resolve()} (a relative path starts at the "
+                                    f"working directory: run from the repository root); "
+                                    f"{TRAIN_COMMAND.replace('PATH', str(self.checkpoint))}")
+        self.model = KeypointGraphDynamics.load(self.checkpoint)
+
     def reset(self, info: Mapping[str, Any]) -> None:
-        """Load the model (first call), clear the plan; stage 0 also forgets the last keypoint motion."""
-        if self.model is None:
-            if self.checkpoint is None:
-                raise ValueError(f"gdoom needs a trained model: set controller.checkpoint=PATH; {TRAIN_COMMAND}")
-            if not self.checkpoint.is_file():
-                raise FileNotFoundError(f"no gdoom model at {self.checkpoint.resolve()} (a relative path starts at the "
-                                        f"working directory: run from the repository root); "
-                                        f"{TRAIN_COMMAND.replace('PATH', str(self.checkpoint))}")
-            self.model = KeypointGraphDynamics.load(self.checkpoint)
+        """Load the model (if :meth:`prepare` has not), clear the plan; stage 0 also forgets the last keypoint
+        motion."""
+        self.prepare()
         if int(info.get("stage", 0)) == 0:
             self._previous_p = None
         self.planner.reset()

@@ -10,8 +10,11 @@ A run directory holds::
     tensorboard/                     SB3's TensorBoard logs
     learning_curve.png
 
-Launching :func:`train_policy` on a directory with checkpoints continues from the latest one (model,
-VecNormalize statistics, SAC's replay buffer) up to ``total_timesteps``. Environments (``env``): ``batched``
+Launching :func:`train_policy` on a directory with checkpoints continues from the latest one up to
+``total_timesteps``: the model is built from the config as for a new run, then the checkpoint's state dicts
+(policy, optimizers), torch variables, step count, VecNormalize statistics and SAC's replay buffer are put into it
+(:func:`control_plugins.rl.checkpoint.restore_training`; nothing is unpickled). A latest checkpoint in the old,
+pickled format is refused with the command that converts it. Environments (``env``): ``batched``
 (the default): all ``n_envs`` in one :class:`~dom_tasks.batched.env.BatchedSpongeEnv` in this process
 (:mod:`dom_experiments.rl_training.batched_env`; the oracle's features, kinematic arms), the evaluation env a
 second one of one env; ``maniskill``: one ManiSkill CPU env per process (``SubprocVecEnv``; ``DummyVecEnv`` for one
@@ -30,7 +33,8 @@ from stable_baselines3.common.callbacks import EvalCallback, EveryNTimesteps
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor, VecNormalize
 
-from control_plugins.rl.checkpoint import ALGORITHMS, MODEL, NORMALIZATION, REPLAY_BUFFER, PolicyMetadata
+from control_plugins.rl import checkpoint as rl_checkpoint
+from control_plugins.rl.checkpoint import ALGORITHMS, PolicyMetadata
 from dom_experiments.rl_training.batched_env import make_batched_policy_env
 from dom_experiments.rl_training.callbacks import SaveCheckpointCallback, save_model_checkpoint
 from dom_experiments.rl_training.curves import best_eval_return, learning_curve_figure, session_dirs
@@ -73,8 +77,7 @@ def train_policy(cfg: Mapping[str, Any], run_dir: str | Path) -> Path:
     start = 0 if resume is None else int(STEP_DIR.match(resume.name).group(1))
     session = run_dir / "sessions" / f"{len(session_dirs(run_dir)):03d}_from_{start:09d}"
     envs = _vec_env(cfg, cfg["n_envs"], cfg["seed"], session / "monitor")
-    train_env = VecNormalize.load(str(resume / NORMALIZATION), envs) if resume else \
-        VecNormalize(envs, gamma=cfg[algo].get("gamma", 0.99), **cfg["normalize"])
+    train_env = VecNormalize(envs, gamma=cfg[algo].get("gamma", 0.99), **cfg["normalize"])
     eval_env = VecNormalize(_vec_env(cfg, 1, cfg["seed"] + EVAL_SEED_OFFSET, session / "eval"),
                             training=False, norm_reward=False, clip_obs=cfg["normalize"]["clip_obs"])
     try:
@@ -99,10 +102,17 @@ def train_policy(cfg: Mapping[str, Any], run_dir: str | Path) -> Path:
 
 
 def latest_checkpoint(run_dir: str | Path) -> Path | None:
-    """The checkpoint directory with the most steps under ``run_dir/checkpoints``, or None."""
+    """The checkpoint directory with the most steps under ``run_dir/checkpoints``, or None (one a save was
+    interrupted in, without ``policy.json``, is passed over); ``ValueError`` with the command that converts it if
+    that one is in the old, pickled format."""
+    def saved(p: Path) -> bool:
+        return all((p / name).exists() for name in rl_checkpoint.FILES) or (p / rl_checkpoint.OLD_FILES[0]).exists()
+
     found = [(int(m.group(1)), p) for p in Path(run_dir, "checkpoints").glob("step_*") if (m := STEP_DIR.match(p.name))
-             and (p / MODEL).exists() and (p / NORMALIZATION).exists()]
-    return max(found)[1] if found else None
+             and saved(p)]
+    if not found:
+        return None
+    return rl_checkpoint.check_directory(max(found)[1])
 
 
 def _vec_env(cfg: Mapping[str, Any], n_envs: int, seed: int, monitor_dir: Path) -> VecEnv:
@@ -124,9 +134,9 @@ def _new(cfg: Mapping[str, Any], env: VecNormalize, tensorboard: str):
 
 
 def _load(cfg: Mapping[str, Any], checkpoint: Path, env: VecNormalize, tensorboard: str):
-    model = ALGORITHMS[cfg["algo"]].load(checkpoint / MODEL, env=env, device=cfg["device"], tensorboard_log=tensorboard)
-    if (checkpoint / REPLAY_BUFFER).exists():
-        model.load_replay_buffer(checkpoint / REPLAY_BUFFER)
+    """A model built as :func:`_new`, then the checkpoint put into it and ``env`` (its normalisation)."""
+    model = _new(cfg, env, tensorboard)
+    rl_checkpoint.restore_training(checkpoint, model, env)
     print(f"resuming from {checkpoint} at {model.num_timesteps} steps")
     return model
 
