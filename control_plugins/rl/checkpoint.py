@@ -435,8 +435,9 @@ def _read_npz(path: Path, required: tuple[str, ...], what: str) -> dict[str, np.
         with np.load(path, allow_pickle=False) as archive:
             arrays = {name: archive[name] for name in archive.files}
     except Exception as err:  # zipfile.BadZipFile, EOFError, ValueError (pickled objects), OSError, zlib.error, ...
-        raise ValueError(f"{path}: does not load as an .npz archive of plain arrays ({type(err).__name__}: {err}); "
-                         f"expected {what} written by control_plugins.rl.checkpoint.save_checkpoint") from None
+        found = "pickled objects, which dom never loads" if "pickle" in str(err) else f"{type(err).__name__}: {err}"
+        raise ValueError(f"{path}: does not load as an .npz archive of plain arrays ({found}); expected {what} "
+                         "written by control_plugins.rl.checkpoint.save_checkpoint") from None
     missing = [name for name in required if name not in arrays]
     if missing:
         raise ValueError(f"{path}: lacks {', '.join(missing)} (has {sorted(arrays)}); expected {what} written by "
