@@ -129,7 +129,7 @@ def collect(runs: Path, out: Path) -> None:
         for job in jobs:
             path = runs / job["name"] / "extractor.pt"
             if job["perception"]["name"] == family and path.exists():
-                checkpoint = torch.load(path, map_location="cpu", weights_only=False)
+                checkpoint = _load_weights(path, str(path))
                 checkpoint["state_dict"] = {k: _half(v) for k, v in checkpoint["state_dict"].items()}
                 halved[job["name"]] = checkpoint
         buffer = io.BytesIO()
@@ -138,6 +138,20 @@ def collect(runs: Path, out: Path) -> None:
         for k in range(0, len(data), PART_BYTES):
             (out / f"{family}.pt.{k // PART_BYTES}").write_bytes(data[k:k + PART_BYTES])
         print(family, len(halved), "extractors,", len(data), "bytes")
+
+
+def _load_weights(source, label: str):
+    """``torch.load(source, weights_only=True)`` (tensors and plain containers: nothing in the file runs);
+    ``SystemExit`` naming ``label`` if it does not load so."""
+    import torch
+
+    try:
+        return torch.load(source, map_location="cpu", weights_only=True)
+    except Exception as err:  # UnpicklingError (objects, garbage), RuntimeError / EOFError (truncated), ...
+        found = "it holds other objects, which would run code" if "Unsupported global" in str(err) else \
+            f"torch.load cannot read it: {type(err).__name__}"
+        raise SystemExit(f"{label}: not a checkpoint of tensors and plain containers ({found}); nothing of it was "
+                         "loaded") from None
 
 
 def _half(tensor):
@@ -165,7 +179,8 @@ def receive(folders: list[Path]) -> None:
             continue
         if [int(p.suffix[1:]) for p in parts] != list(range(len(parts))):
             raise SystemExit(f"{family}: parts {[p.name for p in parts]} are not all there")
-        halved = torch.load(io.BytesIO(b"".join(p.read_bytes() for p in parts)), weights_only=False)
+        halved = _load_weights(io.BytesIO(b"".join(p.read_bytes() for p in parts)),
+                               f"{family}: parts {', '.join(str(p) for p in parts)}")
         for name, checkpoint in halved.items():
             checkpoint["state_dict"] = {k: v.float() if v.is_floating_point() else v
                                         for k, v in checkpoint["state_dict"].items()}
