@@ -2,7 +2,9 @@
 
 A motion is a callable ``motion(step, q) -> q_dot``: ``step`` counts control periods from the episode start,
 ``q (12,)`` is the measured joint position (rad) and ``q_dot (12,)`` the command (rad/s). Every command stays
-within ``speed`` rad/s per joint. :func:`make_motion` builds one from a config dict ``{"kind": ..., **options}``.
+within ``speed`` rad/s per joint. :func:`make_motion` builds one from a config dict ``{"kind": ..., **options}``;
+:func:`check_motion` checks such a config without an env (every invalid kind, option name or value raises a
+ValueError naming it, its value and what is allowed).
 
 * :class:`RandomWaypoints` (training data): a new random waypoint in the box ``q0 +- reach`` every 2 to
   ``max_hold`` steps, approached with a saturated proportional law. The waypoints pull the arms back toward
@@ -16,10 +18,14 @@ within ``speed`` rad/s per joint. :func:`make_motion` builds one from a config d
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import inspect
+import math
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
+
+from dom_experiments.collection.checks import is_integer, is_positive, is_real, require
 
 Motion = Callable[[int, np.ndarray], np.ndarray]
 
@@ -40,9 +46,10 @@ class RandomWaypoints:
 
     def __init__(self, rng: np.random.Generator, q0: np.ndarray, dt: float, speed: float, reach: float = 0.15,
                  max_hold: int = 20, time_constant: float = 1.0):
-        if not (reach > 0 and max_hold >= 2 and time_constant > 0 and speed > 0):
-            raise ValueError(f"need reach, speed, time_constant > 0 and max_hold >= 2; got {reach}, {speed}, "
-                             f"{time_constant}, {max_hold}")
+        require("reach", reach, is_positive(reach), "a positive finite number (rad)")
+        require("max_hold", max_hold, is_integer(max_hold) and max_hold >= 2, "an integer >= 2")
+        require("time_constant", time_constant, is_positive(time_constant), "a positive finite number (s)")
+        require("speed", speed, is_positive(speed), "a positive finite number (rad/s)")
         self.rng, self.q0, self.speed, self.reach = rng, np.asarray(q0, dtype=np.float64), speed, reach
         self.max_hold, self.time_constant = max_hold, time_constant
         self.waypoint, self.hold = self.q0, 0
@@ -70,9 +77,12 @@ class SmoothSinusoids:
 
     def __init__(self, rng: np.random.Generator, q0: np.ndarray, dt: float, speed: float, components: int = 2,
                  min_hz: float = 0.03, max_hz: float = 0.15):
-        if not (components >= 1 and 0 < min_hz <= max_hz and speed > 0 and dt > 0):
-            raise ValueError(f"need components >= 1, 0 < min_hz <= max_hz, speed, dt > 0; got {components}, "
-                             f"{min_hz}, {max_hz}, {speed}, {dt}")
+        require("components", components, is_integer(components) and components >= 1, "a positive integer")
+        require("min_hz", min_hz, is_positive(min_hz), "a positive finite number (Hz)")
+        require("max_hz", max_hz, is_real(max_hz) and math.isfinite(max_hz) and max_hz >= min_hz,
+                 f"a finite number >= min_hz ({min_hz} Hz)")
+        require("speed", speed, is_positive(speed), "a positive finite number (rad/s)")
+        require("dt", dt, is_positive(dt), "a positive finite number (s)")
         shape = (len(q0), components)
         weights = rng.uniform(0.0, 1.0, shape)
         self.amplitude = speed * weights / weights.sum(axis=1, keepdims=True)
@@ -85,12 +95,34 @@ class SmoothSinusoids:
 
 
 MOTIONS = {"waypoints": RandomWaypoints, "smooth": SmoothSinusoids}
+ENV_ARGUMENTS = ("rng", "q0", "dt", "speed")
+"""The arguments of every motion that come from the episode and the env, not from its config."""
 
 
-def make_motion(config: dict[str, Any], rng: np.random.Generator, q0: np.ndarray, dt: float, speed: float) -> Motion:
-    """The motion ``config["kind"]`` (a key of :data:`MOTIONS`) with the config's other entries as options."""
+def make_motion(config: Mapping[str, Any], rng: np.random.Generator, q0: np.ndarray, dt: float,
+                speed: float) -> Motion:
+    """The motion ``config["kind"]`` (a key of :data:`MOTIONS`) with the config's other entries as options;
+    ValueError naming the kind, option or value that is not allowed."""
+    motion, options = _motion_class(config)
+    return motion(rng, q0, dt, speed, **options)
+
+
+def check_motion(config: Mapping[str, Any]) -> None:
+    """ValueError, as :func:`make_motion` raises it, if ``config`` is not a valid motion config (checked by
+    building the motion for a 12-joint arm at 10 Hz and 1 rad/s, values every option check allows)."""
+    make_motion(config, np.random.default_rng(0), np.zeros(12), dt=0.1, speed=1.0)
+
+
+def _motion_class(config: Mapping[str, Any]) -> tuple[type, dict[str, Any]]:
+    """The class of ``config["kind"]`` and the config's other entries, checked to be options of that class."""
+    if not isinstance(config, Mapping):
+        raise ValueError(f"a motion must be a mapping {{kind: ..., **options}}, got {config!r}")
     options = dict(config)
     kind = options.pop("kind", None)
     if kind not in MOTIONS:
-        raise ValueError(f"unknown motion kind {kind!r}; choose one of {sorted(MOTIONS)}")
-    return MOTIONS[kind](rng, q0, dt, speed, **options)
+        raise ValueError(f"kind must be one of {sorted(MOTIONS)}, got {kind!r}")
+    allowed = [name for name in inspect.signature(MOTIONS[kind]).parameters if name not in ENV_ARGUMENTS]
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise ValueError(f"unknown option(s) {unknown} of kind {kind!r}; its options: {sorted(allowed)}")
+    return MOTIONS[kind], options
