@@ -1,6 +1,7 @@
 """Data collection (dom_tasks/collection): a tiny Task A collection, checked against the env and the FEM mesh."""
 
 import json
+import re
 
 import gymnasium as gym
 import numpy as np
@@ -15,6 +16,7 @@ from dom_experiments.collection import (
     SetSpec,
     SmoothSinusoids,
     collect,
+    datasets,
     prepare_cloud,
 )
 from dom_experiments.collection.clouds import (
@@ -26,6 +28,7 @@ from dom_experiments.collection.clouds import (
     voxel_thin,
 )
 from dom_experiments.collection.episodes import record_episode
+from dom_tasks.common.plain import plain
 from perception.common.dataset import CloudDataset, file_hash
 
 TASK = "DOM-SlitOpen-v1"
@@ -133,13 +136,30 @@ def test_motion_data_loads_and_stays_within_the_speed_limit_near_the_start(colle
     assert meta["fem_restarts"] == 0 and meta["generating_config"]["set"]["name"] == "train"
 
 
-def test_an_interrupted_collection_resumes_to_the_same_files(collected, tmp_path):
+def test_an_interrupted_collection_resumes_to_the_same_files_and_removes_only_its_own(collected, tmp_path):
+    """Resumed after one episode, the collection gives the uninterrupted one's files. On the way: ``eval.partial``
+    holds no episode but the config of a run that failed before its first (``num_points=0`` once got that far):
+    it does not block, its config is rewritten; ``train.partial`` holds a file of the user's: after the merge it
+    stays, and the folder with it, and the report says so; dom's own files there are gone."""
+    failed = {**plain(TINY.generating_config(TINY.sets[1])), "num_points": 0}
+    (tmp_path / "eval.partial").mkdir()
+    (tmp_path / "eval.partial" / "config.json").write_text(json.dumps(failed))
+    (tmp_path / "train.partial").mkdir()
+    (tmp_path / "train.partial" / "notes.txt").write_text("mine")
     first = collect(TINY, tmp_path, episode_budget=1, progress=False)
     assert first["train"]["status"] == "partial" and first["train"]["episodes_done"] == 1
     assert first["eval"]["status"] == "partial" and first["eval"]["episodes_done"] == 0
+    assert first["eval"]["notes"] == [f"{tmp_path / 'eval.partial'} held no episode, of another config "
+                                      "(num_points: 0 there, 256 here): its config.json was rewritten"]
+    assert json.loads((tmp_path / "eval.partial" / "config.json").read_text())["num_points"] == 256
     assert not (tmp_path / "train.npz").exists() and len(list((tmp_path / "train.partial").glob("episode_*"))) == 1
     second = collect(TINY, tmp_path, progress=False)
     assert second["train"]["new_episodes"] == 1 and second["eval"]["new_episodes"] == 1
+    assert not (tmp_path / "eval.partial").exists() and second["eval"]["notes"] == []
+    assert sorted(path.name for path in (tmp_path / "train.partial").iterdir()) == ["notes.txt"]
+    assert (tmp_path / "train.partial" / "notes.txt").read_text() == "mine"
+    assert second["train"]["notes"] == [f"{tmp_path / 'train.partial'} kept: it holds ['notes.txt'], not dom's "
+                                        "(dom's config.json and episodes there were removed)"]
     for name in ("train.npz", "eval.npz", "train_motions.npz", "eval_motions.npz"):
         with np.load(collected / name) as expected, np.load(tmp_path / name) as resumed:
             assert sorted(expected.files) == sorted(resumed.files)
@@ -154,6 +174,86 @@ def test_a_finished_dataset_is_skipped_and_never_overwritten(collected):
     with pytest.raises(FileExistsError, match="never overwritten"):
         collect(other, collected, progress=False)
     assert file_hash(collected / "train.npz") == before
+
+
+@pytest.fixture
+def no_env(monkeypatch):
+    """``gym.make`` in the collection raises: what a test does must not build an env."""
+    def make(*args, **kwargs):
+        raise AssertionError("an env was built")
+    monkeypatch.setattr(datasets.gym, "make", make)
+
+
+def test_a_partial_set_of_another_config_is_refused_before_the_env_is_built(tmp_path, no_env):
+    other = {**plain(TINY.generating_config(TINY.sets[0])), "num_points": 512}
+    partial = tmp_path / "train.partial"
+    partial.mkdir()
+    (partial / "config.json").write_text(json.dumps(other))
+    (partial / "episode_00000.npz").write_bytes(b"an episode")
+    refused = re.escape(str(partial)) + (r" holds 1 episode\(s\) of another config \(num_points: 512 there, 256 "
+                                         r"here\): rerun with that config to finish it, or collect into another "
+                                         r"directory")
+    with pytest.raises(ValueError, match=refused):
+        collect(TINY, tmp_path, progress=False)
+    assert sorted(path.name for path in tmp_path.rglob("*")) == ["config.json", "episode_00000.npz", "train.partial"]
+    assert json.loads((partial / "config.json").read_text()) == other
+
+
+GOOD_SET = dict(name="train", episodes=1, steps=1, motion={"kind": "smooth"})
+
+
+@pytest.mark.parametrize("changes, match", [
+    (dict(num_points=0), r"num_points must be a positive integer, got 0"),
+    (dict(num_points=2.5), r"num_points must be a positive integer, got 2.5"),
+    (dict(voxel=0.0), r"voxel must be a positive finite number \(m\), got 0.0"),
+    (dict(voxel=float("nan")), r"voxel must be a positive finite number \(m\), got nan"),
+    (dict(radius=-0.005), r"radius must be a positive finite number \(m\), got -0.005"),
+    (dict(min_neighbours=0), r"min_neighbours must be a positive integer, got 0"),
+    (dict(subsets=-1), r"subsets must be an integer >= 0, got -1"),
+    (dict(sampling="voxels"), r"sampling must be one of \('farthest_point', 'fixed_pixels'\), got 'voxels'"),
+    (dict(max_restarts=-1), r"max_restarts must be an integer >= 0, got -1"),
+    (dict(seed=-1), r"seed must be an integer >= 0, got -1"),
+    (dict(seed=True), r"seed must be an integer >= 0, got True"),
+    (dict(env_id="DOM-Nothing-v1"), r"env_id must be one of \[.*'DOM-SlitOpen-v1'.*\], got 'DOM-Nothing-v1'"),
+    (dict(env_kwargs={"joint_speed_clip": "fast"}), r"joint_speed_clip must be a finite number, got 'fast'"),
+    (dict(env_kwargs={"speed": 1.0}), r"env_kwargs: unknown option\(s\) \['speed'\]"),
+    (dict(sets=()), r"sets must be a non-empty tuple of SetSpec, got \(\)"),
+    (dict(sets=(SetSpec(**GOOD_SET), SetSpec(**GOOD_SET))), r"sets: the name 'train' is used twice"),
+    (dict(set={"episodes": 0}), r"set 'train': episodes must be a positive integer, got 0"),
+    (dict(set={"steps": 1.5}), r"set 'train': steps must be a positive integer, got 1.5"),
+    (dict(set={"sequences": "yes"}), r"set 'train': sequences must be true or false, got 'yes'"),
+    (dict(set={"name": "../train"}), r"set '../train': name must be a plain name .*, got '../train'"),
+    (dict(set={"motion": {"kind": "jerk"}}), r"set 'train': motion: kind must be one of \['smooth', 'waypoints'\], "
+                                             r"got 'jerk'"),
+    (dict(set={"motion": {"kind": "smooth", "hz": 1}}), r"set 'train': motion: unknown option\(s\) \['hz'\] of "
+                                                        r"kind 'smooth'; its options: \['components', 'max_hz', "
+                                                        r"'min_hz'\]"),
+    (dict(set={"motion": {"kind": "waypoints", "reach": -0.1}}), r"set 'train': motion: reach must be a positive "
+                                                                 r"finite number \(rad\), got -0.1"),
+    (dict(set={"motion": {"kind": "waypoints", "max_hold": 1}}), r"motion: max_hold must be an integer >= 2, got 1"),
+    (dict(set={"motion": {"kind": "waypoints", "time_constant": 0}}), r"motion: time_constant must be a positive "
+                                                                      r"finite number \(s\), got 0"),
+    (dict(set={"motion": {"kind": "smooth", "components": 0}}), r"motion: components must be a positive integer, "
+                                                                r"got 0"),
+    (dict(set={"motion": {"kind": "smooth", "min_hz": 0.2}}), r"motion: max_hz must be a finite number >= min_hz "
+                                                              r"\(0.2 Hz\), got 0.15"),
+    (dict(set={"motion": {"kind": "smooth", "min_hz": 0.0}}), r"motion: min_hz must be a positive finite number "
+                                                              r"\(Hz\), got 0.0"),
+    (dict(episode_budget=0), r"episode_budget must be a positive integer or None \(all\), got 0"),
+])
+def test_bad_collection_options_are_refused_before_an_env_is_built_or_a_file_written(tmp_path, no_env, changes,
+                                                                                      match):
+    """Each option of ``tools/collect.py``, refused naming its key, its value and what is allowed, before the env is
+    built and before anything is written (``num_points=0`` was refused by the first cloud, after both: its
+    ``train.partial/`` then blocked the corrected rerun)."""
+    changes = dict(changes)
+    budget = changes.pop("episode_budget", None)
+    spec = {**GOOD_SET, **changes.pop("set", {})}
+    out = tmp_path / "out"
+    with pytest.raises(ValueError, match=match):
+        config = CollectionConfig(**{**dict(env_id=TASK, env_kwargs=CAMERA, sets=(SetSpec(**spec),)), **changes})
+        collect(config, out, episode_budget=budget, progress=False)
+    assert not out.exists()
 
 
 class FailingFirstAttempt(gym.Wrapper):

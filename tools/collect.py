@@ -4,7 +4,9 @@ Configured by ``configs/collect.yaml`` (Hydra; ``task=slit_open|square_grab|lett
 ``sets.eval.*``, ``num_points``, ...). Writes ``train``/``eval`` datasets (``perception.common.dataset`` format) and
 their ``*_motions.npz`` (``MotionSequences``) into ``out_dir`` (default ``data/<task>/``); see
 :mod:`dom_experiments.collection.datasets`. Rerunning an interrupted collection resumes it. Prints, per set, the wall
-time per new frame (the collection's cost on this machine).
+time per new frame (the collection's cost on this machine). Every option is checked before the env is built or
+a file written (:class:`~dom_experiments.collection.CollectionConfig`): a bad one is refused naming it, its value
+and what is allowed.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from dom_experiments.collection import CollectionConfig, SetSpec, collect
+from dom_experiments.collection.checks import is_integer, require
 from dom_experiments.config import CONFIG_DIR, register_resolvers
 
 register_resolvers()
@@ -23,11 +26,12 @@ register_resolvers()
 
 @hydra.main(config_path=str(CONFIG_DIR), config_name="collect", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    torch.set_num_threads(cfg.threads)
     sets = tuple(SetSpec(name=name, **OmegaConf.to_container(spec)) for name, spec in cfg.sets.items())
     config = CollectionConfig(env_id=cfg.task.env_id, sets=sets, env_kwargs=OmegaConf.to_container(cfg.task.env_kwargs),
                               seed=cfg.seed, num_points=cfg.num_points, max_restarts=cfg.max_restarts,
                               subsets=cfg.subsets, sampling=cfg.sampling, **OmegaConf.to_container(cfg.cloud))
+    require("threads", cfg.threads, is_integer(cfg.threads) and cfg.threads >= 1, "a positive integer")
+    torch.set_num_threads(cfg.threads)
     report = collect(config, cfg.out_dir, episode_budget=cfg.episode_budget, progress=cfg.progress)
     print(f"{cfg.task.name} -> {cfg.out_dir}")
     print(json.dumps(report, indent=2))
