@@ -31,12 +31,16 @@ ROI keypoint (``target_mm``) — the loop's own target, read as the trial reads 
 
     recording = record_path(env, ScriptedPath(), seed=7)
     reports = {name: consistency(recording, reader, controller) for name, (reader, controller) in ...}
+
+A recording is kept on disk with :func:`save_recording` / :func:`load_recording`: an ``.npz`` of its arrays with
+the structure and an identity (JSON) inside (:mod:`dom_experiments.array_tree`; no pickle).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -44,6 +48,7 @@ from tqdm import tqdm
 
 from control_plugins.common.calibration import CalibrationData, collect_calibration
 from control_plugins.common.estimator_controller import EstimatorController
+from dom_experiments.array_tree import load_tree, save_tree
 from dom_experiments.failures import FemFailure, fem_failure
 from dom_experiments.features import FeatureReader
 from dom_tasks.agents import flat_qpos
@@ -91,6 +96,29 @@ class PathRecording:
     end: list[Frame]
     calibration: CalibrationData
     calibration_frames: list[Frame]
+
+
+@dataclass(frozen=True)
+class StoredRecording:
+    """A recording read back by :func:`load_recording` with the ``identity`` (plain JSON) it was saved with."""
+
+    identity: dict[str, Any]
+    recording: PathRecording
+
+
+def save_recording(path: str | Path, recording: PathRecording, identity: Mapping[str, Any]) -> None:
+    """Write ``recording`` and its ``identity`` (plain JSON: what it was recorded with) to ``path`` (``.npz``)."""
+    save_tree(path, {"identity": dict(identity), "recording": recording})
+
+
+def load_recording(path: str | Path) -> StoredRecording:
+    """The recording saved at ``path`` by :func:`save_recording`; ``FileNotFoundError`` / ``ValueError`` naming the
+    file if it is missing or not one (``allow_pickle=False``: nothing in it runs)."""
+    tree = load_tree(path, dataclasses=(PathRecording, Frame, Waypoint, CalibrationData))
+    if not (isinstance(tree, dict) and isinstance(tree.get("recording"), PathRecording)
+            and isinstance(tree.get("identity"), dict)):
+        raise ValueError(f"{path}: not a path recording (saved by dom_experiments.path_consistency.save_recording)")
+    return StoredRecording(tree["identity"], tree["recording"])
 
 
 class ScriptedPath:

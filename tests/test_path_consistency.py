@@ -20,7 +20,9 @@ from dom_experiments.path_consistency import (
     ScriptedPath,
     Waypoint,
     consistency,
+    load_recording,
     record_path,
+    save_recording,
 )
 from dom_tasks.agents import flat_qpos
 from dom_tasks.common.joints import NUM_JOINTS
@@ -96,6 +98,22 @@ def test_step_jitter_estimates_the_standard_deviation_of_iid_reading_noise():
     assert 0.7 < summary["vs_material"] / summary["noise"] < 1.4
 
 
+def test_a_saved_recording_reads_back_the_same_without_pickle(tmp_path):
+    recording = plant_recording(steps=20)
+    identity = {"task": "plant", "seed": 0, "log": None, "calibration": {"samples": 30, "hold_steps": 5}}
+    save_recording(tmp_path / "recording.npz", recording, identity)
+    stored = load_recording(tmp_path / "recording.npz")
+    assert stored.identity == identity
+    again = stored.recording
+    assert isinstance(again.reset_info["target_material_points"], torch.Tensor)
+    for a, b in [(again.start, recording.start), (again.path[7], recording.path[7]),
+                 (again.waypoints[1].plus[3], recording.waypoints[1].plus[3])]:
+        assert a.stage == b.stage and all(np.array_equal(getattr(a, k), getattr(b, k))
+                                          for k in ("q", "cloud", "pixels", "material_points", "roi", "nodes"))
+    np.testing.assert_array_equal(again.calibration.dq, recording.calibration.dq)
+    assert oracle_report(again).summary() == oracle_report(recording).summary()
+
+
 @pytest.fixture(scope="module")
 def env():
     env = gym.make("DOM-SlitOpen-v1", obs_mode="pointcloud", stage_switch="perceived", sim_backend="physx_cpu",
@@ -104,7 +122,7 @@ def env():
     env.close()
 
 
-def test_a_recorded_scripted_path_reaches_the_target_and_a_logged_path_replays(env):
+def test_a_recorded_scripted_path_reaches_the_target_and_a_logged_path_replays(env, tmp_path):
     recording = record_path(env, ScriptedPath(), seed=3, waypoints=2, probe_steps=1, end_readings=2,
                             calibration_samples=13, calibration_hold_steps=1, progress=False)
     task = env.unwrapped
@@ -120,6 +138,12 @@ def test_a_recorded_scripted_path_reaches_the_target_and_a_logged_path_replays(e
     summary = consistency(recording, reader, control_plugins.make({"name": "ppc", "bounds": "task_a"}),
                           progress=False).summary()
     assert summary["vs_material"] < 1e-9 and summary["slide_mm"] < 1e-3 and summary["target_mm"] < 1.0
+    save_recording(tmp_path / "recording.npz", recording, {"seed": 3})  # the env's reset info, target clouds too
+    stored = load_recording(tmp_path / "recording.npz").recording
+    clouds = [stored.reset_info["target_clouds"], recording.reset_info["target_clouds"]]
+    assert [len(c) for c in clouds[0]] == [len(c) for c in clouds[1]]
+    assert consistency(stored, reader, control_plugins.make({"name": "ppc", "bounds": "task_a"}),
+                       progress=False).summary() == summary
 
     steps = 10
     log = {"q": np.array([f.q for f in recording.path[:steps]]),

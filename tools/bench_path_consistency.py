@@ -3,7 +3,7 @@ material they stand for and against the controller's Jacobian estimate (:mod:`do
 
 ``python tools/bench_path_consistency.py [--task slit_open] [--perception oracle keygrid_fast
 pointnet2_fast=models/perception/pointnet2_fast_slit_open.pt ...] [--seed 7] [--log RUN_DIR/trial_000_seed7/log.npz]
-[--waypoints 5] [--probe-steps 3] [--probe-resamples 8] [--recording FILE.pkl] [EXPERIMENT OVERRIDES ...]``
+[--waypoints 5] [--probe-steps 3] [--probe-resamples 8] [--recording FILE.npz] [EXPERIMENT OVERRIDES ...]``
 (``NAME=WEIGHTS`` gives a configs/perception option other weights): records the path once — the scripted joint
 path to the target, or with ``--log`` a trial's own commands replayed — into ``--recording`` when given (a rerun
 with the same arguments reads it back); the experiment overrides, e.g. ``calibration.hold_steps=5``, choose the
@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import pickle
 from dataclasses import asdict
 from pathlib import Path
 
@@ -28,8 +27,15 @@ import torch
 import control_plugins
 from dom_experiments.config import compose_experiment
 from dom_experiments.features import FeatureReader
-from dom_experiments.files import write_bytes
-from dom_experiments.path_consistency import LoggedPath, PathRecording, ScriptedPath, consistency, record_path
+from dom_experiments.path_consistency import (
+    LoggedPath,
+    PathRecording,
+    ScriptedPath,
+    consistency,
+    load_recording,
+    record_path,
+    save_recording,
+)
 from dom_experiments.runner import make_env, make_extractor
 
 COLUMNS = ("vs_material", "noise", "rows_material", "vs_controller", "rows_controller", "gain", "explained",
@@ -47,7 +53,7 @@ def main() -> None:
     parser.add_argument("--probe-steps", type=int, default=3, help="control periods each probe moves a joint")
     parser.add_argument("--probe-resamples", type=int, default=8, help="farthest-point subsets per probe reading")
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--recording", help="keep the recorded path here (pickle) and reuse it when it exists")
+    parser.add_argument("--recording", help="keep the recorded path here (.npz, no pickle) and reuse it when it exists")
     parser.add_argument("--json", help="write the results here")
     parser.add_argument("overrides", nargs="*", help="experiment config overrides (tools/run.py's)")
     args = parser.parse_args()
@@ -90,20 +96,19 @@ def main() -> None:
 def _recording(env, args, cfg, identity: dict) -> PathRecording:
     """The path recorded now, or read from ``args.recording`` (which must hold the same ``identity``)."""
     cache = Path(args.recording) if args.recording else None
+    identity = json.loads(json.dumps(identity))  # as it reads back
     if cache is not None and cache.exists():
-        with cache.open("rb") as f:
-            stored = pickle.load(f)
-        if stored["identity"] != identity:
-            raise SystemExit(f"{cache} holds another recording: {stored['identity']} != {identity}")
-        return stored["recording"]
+        stored = load_recording(cache)
+        if stored.identity != identity:
+            raise SystemExit(f"{cache} holds another recording: {stored.identity} != {identity}")
+        return stored.recording
     path = ScriptedPath() if args.log is None else LoggedPath(dict(np.load(args.log)))
     recording = record_path(env, path, args.seed, waypoints=args.waypoints, probe_steps=args.probe_steps,
                             calibration_samples=cfg["calibration"]["samples"],
                             calibration_hold_steps=cfg["calibration"]["hold_steps"])
     if cache is not None:
-        write_bytes(cache, pickle.dumps({"identity": identity, "recording": recording}))
+        save_recording(cache, recording, identity)
     return recording
-
 
 if __name__ == "__main__":
     main()
