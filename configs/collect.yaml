@@ -33,6 +33,12 @@ sets:
     motion: {kind: smooth, components: 2, min_hz: 0.03, max_hz: 0.15}
 
 hydra:
+  callbacks:  # checks and locks the output directory before anything is written (dom_experiments.run_directory)
+    output_directory:
+      _target_: dom_experiments.run_directory.OutputDirectoryGuard
+      tool: tools/collect.py
+      markers: ['*.partial/config.json', '*_motions.json']
+      resume_key: null  # it continues in its own directory when pointed at it again
   run:
     dir: ${out_dir}
   sweep:

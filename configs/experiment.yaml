@@ -24,6 +24,11 @@ resume: null            # a run directory to resume: finished trials are kept, t
 threads: 1  # torch CPU threads of tools/run.py: with more, any other job on the machine stalls the loop (bench_loop.py)
 
 hydra:
+  callbacks:  # checks and locks the output directory before anything is written (dom_experiments.run_directory)
+    output_directory:
+      _target_: dom_experiments.run_directory.OutputDirectoryGuard
+      tool: tools/run.py
+      markers: [experiment.yaml]
   run:
     # A new directory per run (date, time, and a token unique to the process): nothing is overwritten.
     dir: ${dom_run_dir:${resume},runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${task.name}_${perception.name}_${controller.name}_${dom_run_token:}}

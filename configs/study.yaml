@@ -10,9 +10,15 @@ study:
   workers: null            # trials at once; null: every CPU Ray has / threads_per_worker
   threads_per_worker: 1    # torch / OpenMP / BLAS threads per worker: N workers on N cores, not oversubscribed
   ray_address: null        # null: a local Ray on this machine; auto (or host:port): join a `ray start` cluster
+  worker_start_timeout_s: 180  # s: workers not up by then stop the study, before anything is written
 resume: null               # a study directory to resume: finished trials are kept, the others run
 
 hydra:
+  callbacks:  # checks and locks the output directory before anything is written (dom_experiments.run_directory)
+    output_directory:
+      _target_: dom_experiments.run_directory.OutputDirectoryGuard
+      tool: tools/study.py
+      markers: [study.yaml]
   run:
     dir: ${dom_run_dir:${resume},runs/studies/${now:%Y-%m-%d}/${now:%H-%M-%S}_${study.name}_${dom_run_token:}}
   output_subdir: ${dom_launch_subdir:${resume},${now:%Y-%m-%d_%H-%M-%S}}

@@ -59,6 +59,11 @@ sac:                    # stable_baselines3.SAC keyword arguments
     net_arch: [256, 256]
 
 hydra:
+  callbacks:  # checks and locks the output directory before anything is written (dom_experiments.run_directory)
+    output_directory:
+      _target_: dom_experiments.run_directory.OutputDirectoryGuard
+      tool: tools/train_rl.py
+      markers: [train_rl.yaml]
   run:
     # A new directory per run (date, time, and a token unique to the process): nothing is overwritten.
     dir: ${dom_run_dir:${resume},runs/train_rl/${now:%Y-%m-%d}/${now:%H-%M-%S}_${task.name}_${perception.name}_${algo}_${dom_run_token:}}

@@ -1,12 +1,20 @@
-"""Writing result files so that nothing is half-written: each write goes to a temporary file beside the
-target, then is renamed over it (atomic on POSIX), so a killed run leaves the old file or the new one."""
+"""Writing result files so that nothing is half-written, and reading them so that a bad one is named.
+
+Each write goes to a temporary file of its own (a unique name beside the target, so concurrent writers never
+share one), is flushed to disk (``fsync``) and is then renamed over the target with ``os.replace`` (atomic on
+POSIX): a killed run, or a reader at any moment, sees the old file or the new one, never part of one. The
+directory is synced too, so the rename survives a crash of the machine. Readers raise ``ValueError`` naming the
+file and what is wrong with it.
+"""
 
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+import os
+import tempfile
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -18,9 +26,7 @@ def write_text(path: Path, text: str) -> None:
 
 def write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically."""
-    temporary = path.with_name(f".{path.name}.tmp")
-    temporary.write_bytes(data)
-    temporary.replace(path)
+    _write_atomically(Path(path), lambda file: file.write(data))
 
 
 def write_json(path: Path, value: Any) -> None:
@@ -28,17 +34,79 @@ def write_json(path: Path, value: Any) -> None:
     write_text(path, json.dumps(value, indent=2))
 
 
-def read_json(path: Path) -> Any:
-    """Read a JSON file; a file that does not parse raises ``ValueError`` naming it."""
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{path} is not valid JSON ({err}): it was not written by dom (dom writes atomically); "
-                         "move it away to recompute it") from None
-
-
 def write_npz(path: Path, arrays: Mapping[str, np.ndarray]) -> None:
     """Write ``arrays`` compressed to ``path`` (``.npz``) atomically."""
-    temporary = path.with_name(f".{path.stem}.tmp.npz")
-    np.savez_compressed(temporary, **arrays)
-    temporary.replace(path)
+    _write_atomically(Path(path), lambda file: np.savez_compressed(file, **arrays))
+
+
+def read_json(path: Path, required: tuple[str, ...] = ()) -> Any:
+    """Read a JSON file; ``ValueError`` naming it if it does not parse, or if ``required`` keys are asked for and
+    it is not an object holding all of them."""
+    try:
+        value = json.loads(Path(path).read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"{path} is not valid JSON ({err}): it was not written by dom (dom writes atomically); "
+                         "move it away to recompute it") from None
+    require_keys(path, value, required)
+    return value
+
+
+def require_keys(path: Path, value: Any, required: tuple[str, ...]) -> None:
+    """``ValueError`` naming ``path`` unless ``value`` (read from it) is a JSON object holding every key of
+    ``required``."""
+    missing = [key for key in required if not isinstance(value, dict) or key not in value]
+    if missing:
+        raise ValueError(f"{path} lacks {', '.join(missing)} (it holds {_describe(value)}): it was not written "
+                         "by dom; move it away to recompute it")
+
+
+def read_npz(path: Path, required: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
+    """Every array of an ``.npz`` file, loaded (no pickled objects: ``allow_pickle=False``); ``ValueError`` naming the
+    file if it does not load (truncated, not an archive, holding objects) or lacks a ``required`` array."""
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            arrays = {name: archive[name] for name in archive.files}
+    except FileNotFoundError:
+        raise
+    except Exception as err:  # zipfile.BadZipFile, EOFError, ValueError (objects), OSError, zlib.error, ...
+        raise ValueError(f"{path} does not load as an .npz archive of arrays ({type(err).__name__}: {err}); move it "
+                         "away to recompute it") from None
+    missing = [name for name in required if name not in arrays]
+    if missing:
+        raise ValueError(f"{path} lacks the array(s) {', '.join(missing)}; move it away to recompute it")
+    return arrays
+
+
+def _describe(value: Any) -> str:
+    if isinstance(value, dict):
+        return f"the keys {sorted(value)}" if value else "an empty object"
+    return f"a JSON {type(value).__name__}"
+
+
+def _write_atomically(path: Path, write: Callable[[IO[bytes]], Any]) -> None:
+    """Write through ``write(file)`` into a unique temporary file beside ``path``, fsync it, rename it over
+    ``path``, fsync the directory; the temporary file is removed if anything fails."""
+    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(descriptor, "wb") as file:
+            write(file)
+            file.flush()
+            os.fsync(file.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    _sync_directory(path.parent)
+
+
+def _sync_directory(directory: Path) -> None:
+    try:
+        descriptor = os.open(directory, os.O_RDONLY)
+    except OSError:  # a platform without directory descriptors: the rename is still atomic
+        return
+    try:
+        os.fsync(descriptor)
+    except OSError:
+        pass
+    finally:
+        os.close(descriptor)

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+
+from dom_experiments.files import read_json, require_keys
 
 STEADY_WINDOW_S = 2.0
 """s: the steady-state error is the mean error norm over the last this-many seconds of a trial."""
@@ -62,6 +66,24 @@ def failed_metrics(message: str) -> dict[str, float | bool | int | str]:
     """The metrics of a trial whose FEM failed before its closed loop began (no log)."""
     return {"outcome": "failed", "fem_failures": 1, "failure": message, "success": False,
             "perceived_success": False}
+
+
+LOG_COLUMNS = ("t", "error_norm", "true_error_norm", "stage", "success", "violations")
+"""The trial-log columns :func:`trial_metrics` reads (beside ``perceived_success``, which older logs lack)."""
+RECORDED_KEYS = ("seed", "outcome", "fem_failures", "success", "perceived_success")
+"""Keys of every trial's ``metrics.json`` (:func:`trial_metrics` or :func:`failed_metrics`, plus the seed)."""
+LOOP_KEYS = ("steps", "steady_state_error_cm", "true_steady_state_error_cm", "convergence_time_s", "bound_violations")
+"""Keys, beside :data:`RECORDED_KEYS`, of a trial that ran its closed loop (not one that failed before it)."""
+
+
+def read_metrics(path: Path) -> dict:
+    """A trial's ``metrics.json``; ``ValueError`` naming the file if it does not parse or lacks a key that
+    :func:`summarize` and the tables read (:data:`RECORDED_KEYS`, and :data:`LOOP_KEYS` unless the trial failed
+    before its loop)."""
+    metrics = read_json(path, required=("outcome",))
+    ran_loop = metrics["outcome"] != "failed" or "steps" in metrics
+    require_keys(path, metrics, RECORDED_KEYS + (LOOP_KEYS if ran_loop else ()))
+    return metrics
 
 
 def summarize(metrics: list[dict]) -> dict[str, dict[str, float]]:

@@ -10,13 +10,16 @@ Layout of a run directory (new per run; an existing one is only ever resumed, ne
 
 from __future__ import annotations
 
+import itertools
+import logging
+import time
 import traceback
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
 import yaml
 from mani_skill.utils.registration import REGISTERED_ENVS
 from tqdm import tqdm
@@ -27,13 +30,47 @@ import perception
 from dom_experiments.failures import FemFailure
 from dom_experiments.features import FeatureReader
 from dom_experiments.figures import trial_figures
-from dom_experiments.files import read_json, write_json, write_npz, write_text
-from dom_experiments.metrics import STEADY_WINDOW_S, failed_metrics, summarize, trial_metrics
+from dom_experiments.files import read_npz, write_json, write_npz, write_text
+from dom_experiments.metrics import (
+    LOG_COLUMNS,
+    STEADY_WINDOW_S,
+    failed_metrics,
+    read_metrics,
+    summarize,
+    trial_metrics,
+)
 from dom_experiments.trial import TrialConfig, run_trial
 from dom_tasks.common.plain import plain
 
 EXPERIMENT_FILE = "experiment.yaml"
 """The resolved config of a run, in its directory: what a resume is checked against."""
+
+
+MAX_TRIALS = 100_000
+"""The most trials one run may ask for: a count beyond it is a typo, refused at the door."""
+TRIAL_FILES = ("log.npz", "metrics.json", "error.txt", "error_norm.png", "trajectories.png", "axis_errors.png")
+"""What a trial writes into its directory: what a re-run sets aside (:func:`finished_trial`)."""
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class OpenedRun:
+    """A run checked at the door and recorded in its directory (:func:`open_run`).
+
+    Attributes:
+        cfg: the resolved experiment config; ``run_dir``: its directory; ``trials``: how many trials it has;
+        extractor: its keypoint extractor, checked to be trained (for the task).
+    """
+
+    cfg: Mapping[str, Any]
+    run_dir: Path
+    trials: int
+    extractor: perception.KeypointExtractor
+
+    def trial(self, index: int) -> TrialConfig:
+        """The :class:`TrialConfig` of trial ``index`` (built when asked: a run holds no list of them)."""
+        return trial_config(self.cfg, index)
 
 
 def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True) -> dict:
@@ -43,50 +80,75 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
     ``trials``, ``duration_s``, ``hold_s``, ``calibration`` with ``samples`` and ``hold_steps``,
     ``cloud_sampling``, ``cloud_resamples``, ``target_resamples``, ``stage_switch``, ``force_task_mismatch``: run an
     extractor trained on another task's data; ``filter``: the feature filter group, absent meaning none). Finished
-    trials found in ``run_dir`` (their ``metrics.json``) are kept and skipped; a trial that raises is recorded in
-    ``error.txt`` and the others go on.
-    Every trial's :class:`TrialConfig` is built (and so validated) before anything is made or written.
+    trials found in ``run_dir`` (their ``metrics.json``, and ``log.npz``, load) are kept and skipped; a trial that
+    raises is recorded in ``error.txt`` and the others go on.
+    Everything is checked (:func:`check_experiment`) before anything is made or written.
     The steps (:func:`open_run`, :func:`make_env`, :func:`run_one_trial`, :func:`finish_run`) are what a study
     (:mod:`dom_experiments.study`) runs too, one trial at a time on its workers.
     """
-    configs, extractor = open_run(cfg, run_dir)
+    run = open_run(cfg, run_dir)
     env = make_env(cfg)
     try:
-        results = [run_one_trial(cfg, run_dir, index, config, env, extractor, progress)
-                   for index, config in enumerate(tqdm(configs, desc="trials", disable=not progress))]
+        results = [run_one_trial(cfg, run_dir, index, run.trial(index), env, run.extractor, progress)
+                   for index in tqdm(range(run.trials), desc="trials", disable=not progress)]
     finally:
         env.close()
     return finish_run(cfg, run_dir, results)
 
 
-def trial_configs(cfg: Mapping[str, Any]) -> list[TrialConfig]:
-    """The :class:`TrialConfig` of each of the ``cfg["trials"]`` trials, validated (ValueError naming a bad key)."""
+def trial_count(cfg: Mapping[str, Any]) -> int:
+    """``cfg["trials"]``, checked: an integer in ``[1, MAX_TRIALS]`` (ValueError naming it otherwise)."""
     trials = cfg["trials"]
-    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
-        raise ValueError(f"trials must be an integer >= 1, got {trials!r}")
-    return [TrialConfig.from_experiment(cfg, index) for index in range(trials)]
+    if isinstance(trials, bool) or not isinstance(trials, int) or not 1 <= trials <= MAX_TRIALS:
+        raise ValueError(f"trials must be an integer from 1 to {MAX_TRIALS:,}, got {trials!r}")
+    return trials
 
 
-def open_run(cfg: Mapping[str, Any], run_dir: Path) -> tuple[list[TrialConfig], perception.KeypointExtractor]:
-    """Validate ``cfg``, make its extractor and check it is trained (for this task), then record the experiment
-    in ``run_dir`` (made if new) or check that the directory holds the same one; returns the trials' configs and
-    the extractor. Nothing is written before every check has passed."""
-    configs = trial_configs(cfg)
-    extractor = make_extractor(cfg)
+def trial_config(cfg: Mapping[str, Any], index: int) -> TrialConfig:
+    """The :class:`TrialConfig` of trial ``index`` of ``cfg`` (validated: ValueError naming a bad key)."""
+    return TrialConfig.from_experiment(cfg, index)
+
+
+def check_experiment(cfg: Mapping[str, Any]) -> perception.KeypointExtractor:
+    """Check everything of ``cfg`` that can be checked without an env, writing nothing (:func:`check_settings`, then
+    the extractor: :func:`make_extractor`); returns the extractor."""
+    check_settings(cfg)
+    return make_extractor(cfg)
+
+
+def check_settings(cfg: Mapping[str, Any]) -> None:
+    """Check the trial count, the trial settings (trials differ only by their seed, so the first one's), the task's
+    options and the controller (its arguments, and any checkpoint it reads:
+    :meth:`~control_plugins.common.controller.Controller.prepare`); raises naming the bad value and what is
+    allowed. Builds no env and writes nothing."""
+    trial_count(cfg)
+    trial_config(cfg, 0)
+    task = cfg["task"]
+    if task["env_id"] not in REGISTERED_ENVS:
+        raise ValueError(f"task.env_id={task['env_id']!r} is not a registered env; dom's tasks: "
+                         f"{sorted(e for e in REGISTERED_ENVS if e.startswith('DOM-'))}")
+    REGISTERED_ENVS[task["env_id"]].cls.task_options_of({**task["env_kwargs"], "stage_switch": cfg["stage_switch"]})
+    control_plugins.make(cfg["controller"]).prepare()
+
+
+def open_run(cfg: Mapping[str, Any], run_dir: Path) -> OpenedRun:
+    """Check ``cfg`` (:func:`check_experiment`), then record the experiment in ``run_dir`` (made if new) or check that
+    the directory holds the same one. Nothing is written before every check has passed."""
+    extractor = check_experiment(cfg)
     run_dir.mkdir(parents=True, exist_ok=True)
     _check_same_experiment(cfg, run_dir)
-    return configs, extractor
+    return OpenedRun(cfg=cfg, run_dir=run_dir, trials=trial_count(cfg), extractor=extractor)
 
 
 def make_extractor(cfg: Mapping[str, Any]) -> perception.KeypointExtractor:
     """The experiment's keypoint extractor, refused if it has no trained weights or (unless
-    ``force_task_mismatch``) was trained on another task; prints what it was checked against."""
+    ``force_task_mismatch``) was trained on another task; logs what it was checked against."""
     extractor = perception.make(cfg["perception"])
     if extractor.untrained:
         raise ValueError(f"perception={cfg['perception']['name']} has no trained weights: pass "
                          "perception.weights=<extractor.pt> (models/perception/ holds the committed ones; "
                          "tools/train_perception.py makes more)")
-    print(extractor.check_trained_for(cfg["task"]["name"], force=cfg["force_task_mismatch"]))
+    log.info(extractor.check_trained_for(cfg["task"]["name"], force=cfg["force_task_mismatch"]))
     return extractor
 
 
@@ -106,39 +168,79 @@ def crashed_result(seed: int) -> dict:
     return {"seed": seed, "outcome": "crashed", "crashed": True, "success": False}
 
 
+def finished_trial(trial: Path) -> dict | None:
+    """The metrics of the finished trial in directory ``trial``, or None when it has to run (again).
+
+    A trial is finished when its ``metrics.json`` loads with every key the tables read and, if it ran its closed
+    loop, its ``log.npz`` loads. A trial whose files do not load (truncated, foreign), or that crashed, is to run
+    again: its files are first moved into ``trial/set_aside_<time>/`` (nothing is lost), with a warning naming
+    the file and what is wrong with it."""
+    done = trial / "metrics.json"
+    if done.exists():
+        try:
+            metrics = read_metrics(done)
+            if "steps" in metrics:
+                read_npz(trial / "log.npz", required=LOG_COLUMNS)
+            return metrics
+        except (ValueError, FileNotFoundError) as err:
+            log.warning(f"{trial.name} runs again, its files set aside: {err}")
+            _set_aside(trial)
+    elif (trial / "error.txt").exists():
+        _set_aside(trial)  # a crashed trial runs again: its record is kept
+    return None
+
+
+def _set_aside(trial: Path) -> Path:
+    """Move the files a trial writes (:data:`TRIAL_FILES`) into a new ``trial/set_aside_<time>_<n>/``."""
+    stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
+    aside = next(trial / f"set_aside_{stamp}_{n}" for n in itertools.count() if not (trial / f"set_aside_{stamp}_{n}")
+                 .exists())
+    aside.mkdir()
+    for name in TRIAL_FILES:
+        if (trial / name).exists():
+            (trial / name).rename(aside / name)
+    return aside
+
+
 def run_one_trial(cfg: Mapping[str, Any], run_dir: Path, index: int, config: TrialConfig, env: gym.Env,
                   extractor: perception.KeypointExtractor, progress: bool = True) -> dict:
     """Run trial ``index`` of an opened run (:func:`open_run`) on ``env`` (:func:`make_env` of ``cfg``) into its
-    :func:`trial_dir`; returns its metrics. A finished trial (``metrics.json``) is read, not rerun; a trial that
-    raises is recorded in ``error.txt`` (:func:`crashed_result`); a failed FEM solve is a failed trial."""
+    :func:`trial_dir`; returns its metrics. A finished trial is read, not rerun (:func:`finished_trial`); a trial
+    that raises is recorded in ``error.txt`` (:func:`crashed_result`); a failed FEM solve is a failed trial."""
     seed = config.seed
     trial = trial_dir(run_dir, index, seed)
-    done = trial / "metrics.json"
-    if done.exists():
-        return read_json(done)
+    finished = finished_trial(trial)
+    if finished is not None:
+        return finished
     trial.mkdir(exist_ok=True)
-    (trial / "error.txt").unlink(missing_ok=True)
+    log.info(f"trial {index} (seed {seed}): started")
+    start = time.perf_counter()
     failure = None
     try:
         reader = FeatureReader.from_config(extractor, env, cfg, seed)
-        log = run_trial(env, reader, control_plugins.make(cfg["controller"]), config, progress)
+        trial_log = run_trial(env, reader, control_plugins.make(cfg["controller"]), config, progress)
     except FemFailure as err:  # the physics gave out: a failed trial, recorded as such
-        log, failure = err.log, err.message
+        trial_log, failure = err.log, err.message
     except Exception:  # a crash in one trial is recorded; the rest go on
         write_text(trial / "error.txt", traceback.format_exc())
+        log.error(f"trial {index} (seed {seed}): crashed after {time.perf_counter() - start:.1f} s; "
+                  f"traceback in {trial / 'error.txt'}")
         return crashed_result(seed)
-    if log is None:
+    if trial_log is None:
         metrics = {"seed": seed, **failed_metrics(failure)}
     else:
-        write_npz(trial / "log.npz", log)
-        metrics = {"seed": seed, **trial_metrics(log, env.unwrapped.task_spec.success_threshold)}
+        write_npz(trial / "log.npz", trial_log)
+        metrics = {"seed": seed, **trial_metrics(trial_log, env.unwrapped.task_spec.success_threshold)}
         if failure is not None:
             metrics["failure"] = failure
         title = f"{_setup(cfg)}, seed {seed}"
-        metrics["figures"] = [str(p) for p in trial_figures(log, trial, title)]
+        metrics["figures"] = [str(p) for p in trial_figures(trial_log, trial, title)]
     if failure is not None:
         tqdm.write(f"seed {seed}: {failure}")
-    write_json(done, metrics)
+    write_json(trial / "metrics.json", metrics)
+    log.info(f"trial {index} (seed {seed}): {metrics['outcome']} in {time.perf_counter() - start:.1f} s"
+             + (f", true error {metrics['true_steady_state_error_cm']:.2f} cm" if "steps" in metrics else "")
+             + (f" ({failure})" if failure else ""))
     return metrics
 
 
@@ -165,15 +267,15 @@ def rescore(run_dir: Path) -> tuple[dict, str]:
     results = []
     for trial_dir in sorted(run_dir.glob("trial_*_seed*")):
         log_path, metrics_path = trial_dir / "log.npz", trial_dir / "metrics.json"
-        recorded = read_json(metrics_path) if metrics_path.exists() else {}
+        recorded = read_metrics(metrics_path) if metrics_path.exists() else {}
         if not log_path.exists():
             if recorded.get("outcome") == "failed":
                 results.append(recorded)
             continue
-        log = dict(np.load(log_path))
-        if "perceived_success" not in log:
+        trial_log = read_npz(log_path, required=LOG_COLUMNS)
+        if "perceived_success" not in trial_log:
             raise ValueError(f"{log_path} predates the paper-protocol success (no perceived_success column)")
-        metrics = {"seed": int(trial_dir.name.rpartition("_seed")[2]), **trial_metrics(log, threshold)}
+        metrics = {"seed": int(trial_dir.name.rpartition("_seed")[2]), **trial_metrics(trial_log, threshold)}
         if "failure" in recorded:
             metrics["failure"] = recorded["failure"]
         results.append(metrics)

@@ -13,7 +13,7 @@ from omegaconf import OmegaConf
 import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
-from dom_experiments import FeatureReader, run_experiment
+from dom_experiments import FeatureReader, run_experiment, runner
 from dom_experiments.config import CONFIG_DIR, EXPERIMENT, group_config, register_resolvers
 from dom_experiments.features import sampling_spread
 from dom_experiments.metrics import summarize, trial_metrics
@@ -98,11 +98,30 @@ def test_a_learned_extractor_without_weights_is_refused_before_anything_runs(tmp
     assert not (tmp_path / "run").exists()
 
 
-def test_a_crashing_trial_is_recorded_and_the_others_run(tmp_path):
-    summary = run_experiment(experiment({"name": "hold", "no_such_option": 1}), tmp_path, progress=False)
-    assert summary["crashed"] == 2
-    assert "no_such_option" in (tmp_path / "trial_001_seed1" / "error.txt").read_text()
-    assert json.loads((tmp_path / "summary.json").read_text())["crashed"] == 2
+def test_a_crashing_trial_is_recorded_and_the_others_run(tmp_path, monkeypatch):
+    def crash_on_seed_0(env, reader, controller, config, progress):
+        if config.seed == 0:
+            raise RuntimeError("a plugin's bug")
+        return real_run_trial(env, reader, controller, config, progress)
+
+    real_run_trial = runner.run_trial
+    monkeypatch.setattr(runner, "run_trial", crash_on_seed_0)
+    cfg = {**experiment({"name": "hold"}), "duration_s": 0.3}
+    summary = run_experiment(cfg, tmp_path, progress=False)
+    assert summary["crashed"] == 1 and summary["trials"][1]["outcome"] != "crashed"
+    assert "a plugin's bug" in (tmp_path / "trial_000_seed0" / "error.txt").read_text()
+    assert json.loads((tmp_path / "summary.json").read_text())["crashed"] == 1
+    monkeypatch.setattr(runner, "run_trial", real_run_trial)  # a resume runs the crashed trial again, its record kept
+    resumed = run_experiment(cfg, tmp_path, progress=False)
+    assert resumed["crashed"] == 0 and not (tmp_path / "trial_000_seed0" / "error.txt").exists()
+    aside, = (tmp_path / "trial_000_seed0").glob("set_aside_*")
+    assert "a plugin's bug" in (aside / "error.txt").read_text()
+
+
+def test_a_controller_option_it_does_not_take_is_refused_before_anything_runs(tmp_path):
+    with pytest.raises(TypeError, match="no_such_option"):
+        run_experiment(experiment({"name": "hold", "no_such_option": 1}), tmp_path / "run", progress=False)
+    assert not (tmp_path / "run").exists()
 
 
 class OffsetReader(FeatureReader):
@@ -238,8 +257,8 @@ def test_a_trial_config_refuses_bad_values_naming_them(field, value, message):
         TrialConfig(**{**good, field: value})
 
 
-@pytest.mark.parametrize("override, message", [("trials=0", "trials must be an integer >= 1"),
-                                               ("trials=-1", "trials must be an integer >= 1"),
+@pytest.mark.parametrize("override, message", [("trials=0", "trials must be an integer from 1 to 100,000"),
+                                               ("trials=-1", "trials must be an integer from 1 to 100,000"),
                                                ("duration_s=0", "duration_s must be > 0"),
                                                ("seed=abc", "seed must be an integer")])
 def test_a_bad_experiment_fails_before_anything_is_built_or_written(tmp_path, override, message):
@@ -252,7 +271,7 @@ def test_a_bad_experiment_fails_before_anything_is_built_or_written(tmp_path, ov
     assert not (tmp_path / "run").exists()
 
 
-def test_a_checkpoint_trained_on_another_task_is_refused_unless_forced(tmp_path, capsys):
+def test_a_checkpoint_trained_on_another_task_is_refused_unless_forced(tmp_path):
     letter_model = group_config("perception", "keygrid_fast", ["task=letter_shape"])
     cfg = {**experiment({"name": "hold"}), "perception": letter_model}
     with pytest.raises(ValueError, match="letter_shape"):

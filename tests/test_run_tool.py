@@ -65,7 +65,7 @@ def test_a_resume_of_a_missing_or_foreign_directory_is_an_error_naming_it(tmp_pa
 def test_a_launch_refused_at_the_door_leaves_no_run_directory(tmp_path):
     new = tmp_path / "new_run"
     done = run_tool("trials=0", f"hydra.run.dir={new}")
-    assert done.returncode != 0 and "trials must be an integer >= 1, got 0" in done.stderr
+    assert done.returncode != 0 and "trials must be an integer from 1 to 100,000, got 0" in done.stderr
     assert not new.exists()
 
 

@@ -15,17 +15,26 @@ import json
 
 import hydra
 import torch
+from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from dom_experiments.collection import CollectionConfig, SetSpec, collect
 from dom_experiments.collection.checks import is_integer, require
 from dom_experiments.config import CONFIG_DIR, register_resolvers
+from dom_experiments.run_directory import launch
 
 register_resolvers()
 
 
 @hydra.main(config_path=str(CONFIG_DIR), config_name="collect", version_base="1.3")
 def main(cfg: DictConfig) -> None:
+    """Collect into the output directory (claimed and locked by dom's guard: configs/collect.yaml)."""
+    with launch(HydraConfig.get().runtime.output_dir):
+        collect_sets(cfg)
+
+
+def collect_sets(cfg: DictConfig) -> None:
+    """Check every option, then collect ``cfg``'s sets into ``cfg.out_dir`` (resuming what is there)."""
     sets = tuple(SetSpec(name=name, **OmegaConf.to_container(spec)) for name, spec in cfg.sets.items())
     config = CollectionConfig(env_id=cfg.task.env_id, sets=sets, env_kwargs=OmegaConf.to_container(cfg.task.env_kwargs),
                               seed=cfg.seed, num_points=cfg.num_points, max_restarts=cfg.max_restarts,

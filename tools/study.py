@@ -7,13 +7,17 @@ directory per cell, as ``tools/run.py`` writes them, then ``table.md``, ``table.
 ``table.png`` (the paper's Table III beside). ``resume=<study dir>`` keeps every finished trial and runs the rest;
 a resume with another grid is refused naming the keys, before anything is written.
 
+``hydra.run.dir`` may name a new or empty directory only (or a study's, with ``resume=``); a study refused at the
+door, or by Ray (its workers not starting within ``study.worker_start_timeout_s``), leaves no directory. Everything
+said goes to the console and the study's ``study.log``.
+
 ``python tools/study.py aggregate=<study dir> [aggregate=<study dir> ...]`` runs nothing: it rewrites the table
 and figure of finished (or partly finished) studies from their cells' files and prints the tables.
 """
 
 from __future__ import annotations
 
-import shutil
+import logging
 import sys
 from pathlib import Path
 
@@ -23,32 +27,30 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from dom_experiments.config import CONFIG_DIR, register_resolvers
+from dom_experiments.run_directory import launch
 from dom_experiments.study import ExecutionOptions, StudySpec, check_same_study, run_study, write_tables
-from dom_experiments.study.grid import STUDY_FILE
 
 STUDY = "study"
 register_resolvers()
+log = logging.getLogger("tools.study")
 
 
 @hydra.main(config_path=str(CONFIG_DIR), config_name=STUDY, version_base="1.3")
 def main(cfg: DictConfig) -> None:
+    """Run the composed study into its directory; everything said goes to the console and ``study.log``."""
     study_dir = Path(HydraConfig.get().runtime.output_dir)
-    config = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
-    resume = config.pop("resume")
-    print(OmegaConf.to_yaml(cfg.study, resolve=True))
-    try:
+    with launch(study_dir):
+        config = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
+        config.pop("resume")
+        log.info("study:\n" + OmegaConf.to_yaml(cfg.study, resolve=True))
         spec, options = StudySpec.from_mapping(config["study"]), ExecutionOptions.from_mapping(config["study"])
         run = run_study(spec, study_dir, options)
-    except BaseException:
-        if not resume and not (study_dir / STUDY_FILE).exists():
-            shutil.rmtree(study_dir, ignore_errors=True)  # nothing of the study was written: leave no directory
-        raise
     _, paths = write_tables(study_dir)
-    print(paths[0].read_text())
-    print(f"{run.trials} trials: {run.already_done} kept, {run.ran} run now ({run.crashed} crashed) on "
-          f"{run.workers} workers in {run.wall_s:.1f} s; the trials took {sum(run.trial_wall_s):.1f} s in all")
-    print("tables and figure: " + ", ".join(str(p) for p in paths))
-    print(f"study directory: {study_dir}")
+    log.info("table:\n" + paths[0].read_text())
+    log.info(f"{run.trials} trials: {run.already_done} kept, {run.ran} run now ({run.crashed} crashed) on "
+             f"{run.workers} workers in {run.wall_s:.1f} s; the trials took {sum(run.trial_wall_s):.1f} s in all")
+    log.info("tables and figure: " + ", ".join(str(p) for p in paths))
+    log.info(f"study directory: {study_dir}")
 
 
 def refuse_bad_resume(overrides: list[str]) -> None:
@@ -68,7 +70,7 @@ def aggregate(study_dirs: list[Path]) -> None:
     for study_dir in study_dirs:
         try:
             _, paths = write_tables(study_dir)
-        except FileNotFoundError as err:
+        except (FileNotFoundError, ValueError) as err:
             sys.exit(f"tools/study.py: {err}")
         print(f"{study_dir}\n{paths[0].read_text()}")
 

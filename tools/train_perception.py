@@ -7,6 +7,7 @@ Configured by ``configs/train_perception.yaml`` (Hydra; ``perception=keygrid|poi
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import hydra
@@ -16,16 +17,24 @@ from omegaconf import DictConfig, OmegaConf
 
 import perception
 from dom_experiments.config import CONFIG_DIR, register_resolvers, task_name
+from dom_experiments.run_directory import launch
 from perception.common.dataset import CloudDataset, file_hash
 from perception.common.learned import LearnedExtractor
 from perception.common.training import TrainConfig, train
 
 register_resolvers()
+log = logging.getLogger("tools.train_perception")
 
 
 @hydra.main(config_path=str(CONFIG_DIR), config_name="train_perception", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
+    with launch(run_dir):
+        train_extractor(cfg, run_dir)
+
+
+def train_extractor(cfg: DictConfig, run_dir: Path) -> None:
+    """Train ``cfg.perception`` on ``cfg.dataset`` into ``run_dir`` (continuing its ``checkpoint.pt``)."""
     dataset = CloudDataset.load(cfg.dataset)
     torch.manual_seed(cfg.seed)
     extractor = perception.make(OmegaConf.to_container(cfg.perception, throw_on_missing=True))
@@ -34,15 +43,15 @@ def main(cfg: DictConfig) -> None:
     env_id = dataset.config.get("generating_config", {}).get("env_id")  # tools/collect.py records it
     trained_on = task_name(env_id) if env_id else None  # recorded in the checkpoint; None: unknown
     config = TrainConfig(seed=cfg.seed, **OmegaConf.to_container(cfg.train))
-    print(f"training {cfg.perception.name} on {cfg.dataset}: {dataset.clouds.shape[0]} clouds of "
-          f"{dataset.clouds.shape[1]} points of task {trained_on or '(unknown)'}; run directory {run_dir}")
+    log.info(f"training {cfg.perception.name} on {cfg.dataset}: {dataset.clouds.shape[0]} clouds of "
+             f"{dataset.clouds.shape[1]} points of task {trained_on or '(unknown)'}; run directory {run_dir}")
     history = train(extractor, dataset.clouds, config, run_dir, dataset_hash=file_hash(cfg.dataset),
                     trained_on=trained_on, subsets=dataset.subsets,
                     sequence=dataset.episodes() if config.smoothness_weight > 0 else None)
     last = history[-1]
     stopped = "" if last["step"] == config.steps else f" (time limit; rerun with hydra.run.dir={run_dir} to go on)"
-    print(f"final loss {last['loss']:.4f} at step {last['step']} of {config.steps}{stopped} after "
-          f"{last['elapsed_s'] / 60:.1f} min of training; extractor saved to {run_dir / 'extractor.pt'}")
+    log.info(f"final loss {last['loss']:.4f} at step {last['step']} of {config.steps}{stopped} after "
+             f"{last['elapsed_s'] / 60:.1f} min of training; extractor saved to {run_dir / 'extractor.pt'}")
 
 
 if __name__ == "__main__":

@@ -14,8 +14,8 @@ import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from dom_experiments.files import read_json, write_json, write_text
-from dom_experiments.metrics import summarize
+from dom_experiments.files import write_json, write_text
+from dom_experiments.metrics import read_metrics, summarize
 from dom_experiments.runner import crashed_result, trial_dir
 from dom_experiments.study.grid import Cell, StudySpec, read_study
 from dom_experiments.study.paper import METHOD_NAMES, PAPER_TRIALS, PaperResult, paper_result
@@ -69,12 +69,13 @@ class TableRow:
 
 def cell_results(spec: StudySpec, study_dir: Path, cell: Cell) -> tuple[list[dict], int]:
     """A cell's trial results in seed order (metrics.json, or :func:`crashed_result` for an error.txt alone)
-    and how many of its trials have neither (pending)."""
+    and how many of its trials have neither (pending). A metrics.json that does not load raises ``ValueError``
+    naming it (a resume of the study sets it aside and runs the trial again)."""
     results, pending = [], 0
     for index in range(spec.seeds):
         trial = trial_dir(study_dir / cell.name, index, spec.seed + index)
         if (trial / "metrics.json").exists():
-            results.append(read_json(trial / "metrics.json"))
+            results.append(read_metrics(trial / "metrics.json"))
         elif (trial / "error.txt").exists():
             results.append(crashed_result(spec.seed + index))
         else:

@@ -15,6 +15,7 @@ a long-lived env per worker, a resume that keeps finished trials and a crash rec
 from __future__ import annotations
 
 import json
+import logging
 import os
 import time
 from collections import deque
@@ -24,8 +25,19 @@ from pathlib import Path
 from typing import Any, Literal
 
 from dom_experiments.files import write_text
-from dom_experiments.runner import crashed_result, finish_run, make_extractor, open_run, trial_configs, trial_dir
+from dom_experiments.runner import (
+    check_settings,
+    crashed_result,
+    finish_run,
+    finished_trial,
+    make_extractor,
+    open_run,
+    trial_config,
+    trial_dir,
+)
 from dom_experiments.study.grid import Cell, StudySpec, record_study
+
+log = logging.getLogger(__name__)
 
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 """Environment variables that cap a worker's BLAS/OpenMP threads (set to ``threads_per_worker``)."""
@@ -41,13 +53,17 @@ class ExecutionOptions:
         threads_per_worker: CPU threads of each worker (torch, OpenMP, BLAS; >= 1): with the default 1, N workers
             keep N cores busy without oversubscribing them.
         ray_address: None: start a local Ray on this machine (``ray.init()``); ``"auto"`` or ``"host:port"``: join a
-            cluster started with ``ray start --head`` / ``ray start --address=...``. Every node needs this checkout
-            and its venv at the same path (the workers import dom and read models/ relative to it).
+            cluster started with ``ray start --head`` / ``ray start --address=...`` (its address and nodes are
+            logged before any worker starts). Every node needs this checkout and its venv at the same path (the
+            workers import dom and read models/ relative to it).
+        worker_start_timeout_s: s, how long the workers may take to start (> 0): past it the study stops with an
+            error saying where they were to start, before anything of the study is written.
     """
 
     workers: int | None = None
     threads_per_worker: int = 1
     ray_address: str | None = None
+    worker_start_timeout_s: float = 180.0
 
     def __post_init__(self):
         for name in ("workers", "threads_per_worker"):
@@ -57,12 +73,16 @@ class ExecutionOptions:
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"study.{name} must be an integer >= 1{' or null' if name == 'workers' else ''}, "
                                  f"got {value!r}")
+        timeout = self.worker_start_timeout_s
+        if isinstance(timeout, bool) or not isinstance(timeout, int | float) or not 0 < timeout < float("inf"):
+            raise ValueError(f"study.worker_start_timeout_s must be a positive number of seconds, got {timeout!r}")
 
     @classmethod
     def from_mapping(cls, cfg: Mapping[str, Any]) -> ExecutionOptions:
         """From the resolved ``study`` config node (its ``workers``, ``threads_per_worker``, ``ray_address``)."""
         return cls(workers=cfg.get("workers"), threads_per_worker=cfg.get("threads_per_worker", 1),
-                   ray_address=cfg.get("ray_address"))
+                   ray_address=cfg.get("ray_address"),
+                   worker_start_timeout_s=cfg.get("worker_start_timeout_s", cls.worker_start_timeout_s))
 
 
 @dataclass(frozen=True)
@@ -142,7 +162,7 @@ class TrialWorker:
     def run(self, job: TrialJob) -> dict:
         """Run one trial (:func:`~dom_experiments.runner.run_one_trial`, progress off); returns its metrics."""
         import perception
-        from dom_experiments.runner import make_env, run_one_trial, trial_configs
+        from dom_experiments.runner import make_env, run_one_trial
 
         if self.env_key != job.env_key:
             if self.env is not None:
@@ -152,41 +172,53 @@ class TrialWorker:
         key = json.dumps(job.cfg["perception"], sort_keys=True)
         if key not in self.extractors:  # the driver's open_run checked it is trained, for this task
             self.extractors[key] = perception.make(job.cfg["perception"])
-        config = trial_configs(job.cfg)[job.index]
+        config = trial_config(job.cfg, job.index)
         return run_one_trial(job.cfg, job.run_dir, job.index, config, self.env, self.extractors[key],
                              progress=False)
 
 
-def open_study(spec: StudySpec, study_dir: Path
-               ) -> tuple[list[TrialJob], dict[str, list[dict | None]], dict[str, dict]]:
-    """Compose every cell's experiment (failing before anything is written on a bad option), record the grid in
-    ``study_dir`` (or check a resumed one holds the same) and open each cell's run directory
-    (:func:`~dom_experiments.runner.open_run`: a cell holding another experiment is refused naming the keys).
-    Returns the trials left to run, cell by cell, per cell the results found (None where a trial is left), and
-    each cell's experiment config (by cell name)."""
-    cells = spec.cells()
-    experiments = [spec.experiment(cell) for cell in cells]
-    checked = set()  # every cell's trials and extractor before anything is written (open_run checks one cell)
+def check_study(spec: StudySpec) -> list[dict]:
+    """Compose and check every cell's experiment (:func:`~dom_experiments.runner.check_settings`, each extractor
+    once), writing nothing; returns the experiments in the grid's order. Fails naming a bad option or value."""
+    experiments = [spec.experiment(cell) for cell in spec.cells()]
+    checked = set()
     for cfg in experiments:
-        trial_configs(cfg)
+        check_settings(cfg)
         key = json.dumps([cfg["perception"], cfg["task"]["name"], cfg["force_task_mismatch"]], sort_keys=True)
         if key not in checked:
             make_extractor(cfg)
             checked.add(key)
+    return experiments
+
+
+def open_study(spec: StudySpec, study_dir: Path, experiments: list[dict] | None = None
+               ) -> tuple[list[TrialJob], dict[str, list[dict | None]], dict[str, dict]]:
+    """Check the grid (``experiments``: :func:`check_study`'s, made here when None), record it in ``study_dir`` (or
+    check a resumed one holds the same) and open each cell's run directory (:func:`~dom_experiments.runner.open_run`:
+    a cell holding another experiment is refused naming the keys). Returns the trials left to run, cell by cell
+    (a trial whose files do not load is set aside and left: :func:`~dom_experiments.runner.finished_trial`), per
+    cell the results found (None where a trial is left), and each cell's experiment config (by cell name)."""
+    cells = spec.cells()
+    experiments = check_study(spec) if experiments is None else experiments
     record_study(spec, study_dir)
     jobs, found = [], {}
     for cell, cfg in zip(cells, experiments, strict=True):
         run_dir = study_dir / cell.name
-        configs, _ = open_run(cfg, run_dir)
+        run = open_run(cfg, run_dir)
         found[cell.name] = []
-        for index, config in enumerate(configs):
-            done = trial_dir(run_dir, index, config.seed) / "metrics.json"
-            if done.exists():
-                found[cell.name].append(json.loads(done.read_text()))
-            else:
-                found[cell.name].append(None)
-                jobs.append(TrialJob(cell=cell, cfg=cfg, run_dir=run_dir, index=index, seed=config.seed))
+        for index in range(run.trials):
+            seed = run.trial(index).seed
+            found[cell.name].append(finished_trial(trial_dir(run_dir, index, seed)))
+            if found[cell.name][-1] is None:
+                jobs.append(TrialJob(cell=cell, cfg=cfg, run_dir=run_dir, index=index, seed=seed))
     return jobs, found, {cell.name: cfg for cell, cfg in zip(cells, experiments, strict=True)}
+
+
+def trials_left(spec: StudySpec, study_dir: Path) -> int:
+    """How many trials of the grid have no ``metrics.json`` in ``study_dir`` yet (reads only: what sizes the worker
+    pool before anything is written)."""
+    return sum(not (trial_dir(study_dir / cell.name, index, spec.seed + index) / "metrics.json").exists()
+               for cell in spec.cells() for index in range(spec.seeds))
 
 
 def run_study(spec: StudySpec, study_dir: Path, options: ExecutionOptions = ExecutionOptions(),
@@ -195,30 +227,49 @@ def run_study(spec: StudySpec, study_dir: Path, options: ExecutionOptions = Exec
     (``summary.json``, ``summary.md``, as ``tools/run.py`` does) once its trials are in.
 
     ``progress``: the bar over all trials and a line per finished cell (:class:`StudyProgress`); ``on_event`` hears
-    of every trial started, finished or crashed (:class:`StudyEvent`). Uses the running Ray if there is one (then
-    leaves it running), else starts one (``options.ray_address``) and shuts it down at the end.
+    of every trial started, finished or crashed (:class:`StudyEvent`), and the log (``study.log``) records each.
+    Uses the running Ray if there is one (then leaves it running), else starts one (``options.ray_address``) and
+    shuts it down at the end. The grid is checked, and Ray and its workers are up, before anything is written: a
+    study refused by either leaves no directory.
     """
     import ray
 
+    start = time.perf_counter()
+    experiments = check_study(spec)
+    started_ray = False
+    pool = None
+    try:
+        left = trials_left(spec, study_dir)
+        if left:  # Ray and its workers up before anything is written: a study they refuse leaves nothing
+            started_ray = _start_ray(options)
+            pool = _WorkerPool(options, _worker_count(options, left))
+        jobs, found, cfgs = open_study(spec, study_dir, experiments)
+        run = StudyRun(study_dir=study_dir, trials=sum(len(r) for r in found.values()),
+                       already_done=sum(r is not None for results in found.values() for r in results))
+        for name, results in found.items():  # finished before its summary was written (the driver stopped there)
+            if all(r is not None for r in results) and not (study_dir / name / "summary.json").exists():
+                run.summaries[name] = finish_run(cfgs[name], study_dir / name, results)
+        if jobs and pool is None:  # trials whose files did not load, set aside to run again
+            started_ray = _start_ray(options)
+            pool = _WorkerPool(options, _worker_count(options, len(jobs)))
+        if jobs:
+            run.workers = pool.size
+            _run_jobs(ray, jobs, found, cfgs, pool, run, progress, on_event)
+    finally:
+        if started_ray:
+            ray.shutdown()
+    run.wall_s = time.perf_counter() - start
+    return run
+
+
+def _run_jobs(ray, jobs: list[TrialJob], found: dict[str, list[dict | None]], cfgs: dict[str, dict],
+              pool: _WorkerPool, run: StudyRun, progress: bool, on_event: Callable[[StudyEvent], None] | None) -> None:
+    """Hand ``jobs`` to ``pool``'s workers as they come free, recording each result in ``found`` and ``run`` and
+    each cell's summary once its trials are in."""
     from dom_experiments.study.progress import StudyProgress
 
-    start = time.perf_counter()
-    jobs, found, cfgs = open_study(spec, study_dir)
-    run = StudyRun(study_dir=study_dir, trials=sum(len(r) for r in found.values()),
-                   already_done=sum(r is not None for results in found.values() for r in results))
-    for name, results in found.items():  # finished before its summary was written (the driver stopped there)
-        if all(r is not None for r in results) and not (study_dir / name / "summary.json").exists():
-            run.summaries[name] = finish_run(cfgs[name], study_dir / name, results)
-    if not jobs:
-        run.wall_s = time.perf_counter() - start
-        return run
-    started_ray = not ray.is_initialized()
-    if started_ray:
-        _init_ray(options)
     bar = StudyProgress(run.trials, run.already_done, disable=not progress)
     try:
-        run.workers = _worker_count(options, len(jobs))
-        pool = _WorkerPool(options, run.workers)
         queue = deque(jobs)
         in_flight: dict[Any, tuple[Any, TrialJob, float]] = {}
         while queue or in_flight:
@@ -243,21 +294,47 @@ def run_study(spec: StudySpec, study_dir: Path, options: ExecutionOptions = Exec
                 bar.cell(job.cell.name, summary)
     finally:
         bar.close()
-        if started_ray:
-            ray.shutdown()
-    run.wall_s = time.perf_counter() - start
-    return run
+
+
+def _start_ray(options: ExecutionOptions) -> bool:
+    """Start or join Ray unless this process already runs one; returns whether it did (then it shuts it down)."""
+    import ray
+
+    if ray.is_initialized():
+        return False
+    _init_ray(options)
+    return True
 
 
 def _init_ray(options: ExecutionOptions) -> None:
+    """A local Ray sized for the workers, or the cluster at ``options.ray_address``: its address is logged before
+    joining and its nodes right after, before any worker starts."""
     import ray
 
     if options.ray_address is None:
         cpus = (options.workers or max(1, (os.cpu_count() or 1) // options.threads_per_worker)) \
             * options.threads_per_worker
         ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=True)
-    else:
-        ray.init(address=options.ray_address, log_to_driver=True)
+        return
+    log.warning(f"study.ray_address={options.ray_address}: joining the Ray cluster at "
+                f"{_cluster_address(options.ray_address)}; the study's workers will run on its nodes")
+    ray.init(address=options.ray_address, log_to_driver=True)
+    nodes = [node for node in ray.nodes() if node.get("Alive")]
+    log.warning(f"joined: {len(nodes)} node(s): " + ", ".join(
+        f"{node.get('NodeManagerAddress')} ({node.get('Resources', {}).get('CPU', 0):g} CPU)" for node in nodes))
+
+
+def _cluster_address(address: str) -> str:
+    """What ``ray.init(address=...)`` will join: ``auto`` is looked up as Ray does (``RAY_ADDRESS``, then the
+    cluster ``ray start`` last left on this machine)."""
+    if address != "auto":
+        return address
+    try:
+        from ray._private.services import canonicalize_bootstrap_address
+
+        return str(canonicalize_bootstrap_address(address)) + " (auto)"
+    except Exception:  # a Ray without the lookup: ray.init says it itself
+        return "auto (RAY_ADDRESS, or the cluster `ray start` left on this machine)"
 
 
 def _worker_count(options: ExecutionOptions, jobs: int) -> int:
@@ -306,6 +383,15 @@ def _crash(job: TrialJob, pid: int, error: str) -> StudyEvent:
 
 
 def _report(bar, on_event: Callable[[StudyEvent], None] | None, event: StudyEvent) -> None:
+    job = event.job
+    what = f"{job.cell.name} trial {job.index} (seed {job.seed}) on worker {event.worker_pid}: {event.kind}"
+    if event.kind == "finished":
+        log.info(f"{what}, {event.result.get('outcome')}")
+    elif event.kind == "crashed":
+        lines = (event.error or "").strip().splitlines()
+        log.error(f"{what}: {lines[-1] if lines else 'no error recorded'}")
+    else:
+        log.info(what)
     bar.event(event)
     if on_event is not None:
         on_event(event)
@@ -322,15 +408,32 @@ class _WorkerPool:
             num_cpus=options.threads_per_worker, max_restarts=0,
             runtime_env={"env_vars": {name: threads for name in THREAD_VARIABLES}})
         self._args = (options.threads_per_worker, os.getcwd())
+        self._timeout_s = options.worker_start_timeout_s
+        self._where = options.ray_address or "this machine's Ray"
         self._workers: dict[Any, dict] = {}
         self._start(size)
 
+    @property
+    def size(self) -> int:
+        return len(self._workers)
+
     def _start(self, count: int) -> None:
-        """Start ``count`` workers at once (their imports overlap) and wait until each is up."""
+        """Start ``count`` workers at once (their imports overlap) and wait until each is up (``RuntimeError``
+        after ``worker_start_timeout_s``, the workers killed)."""
         import ray
 
         actors = [self._actor.remote(*self._args) for _ in range(count)]
-        for actor, pid in zip(actors, ray.get([actor.pid.remote() for actor in actors]), strict=True):
+        try:
+            pids = ray.get([actor.pid.remote() for actor in actors], timeout=self._timeout_s)
+        except ray.exceptions.GetTimeoutError:
+            for actor in actors:
+                ray.kill(actor)
+            raise RuntimeError(
+                f"{count} study worker(s) did not start within study.worker_start_timeout_s={self._timeout_s:g} s on "
+                f"{self._where} (cluster resources: {ray.cluster_resources()}): every node needs free CPUs "
+                f"(study.threads_per_worker each) and this checkout with its venv at {os.getcwd()}; `ray status` "
+                "shows the cluster") from None
+        for actor, pid in zip(actors, pids, strict=True):
             self._workers[actor] = {"pid": pid, "env_key": None, "busy": False}
 
     def idle(self) -> list:

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import inspect
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import replace
 from typing import Any, ClassVar
@@ -159,21 +159,29 @@ class SpongeTaskEnv(BaseEnv):
                 "(physx_cpu), so num_envs must be 1; for N sponges in one process use the batched env "
                 "(dom_tasks.batched.BatchedSpongeEnv, kinematic arms), or run N processes (AsyncVectorEnv)"
             )
-        base_options = set(inspect.signature(BaseEnv.__init__).parameters) - {"self", "args", "kwargs"}
-        task_option_names = SpongeTaskOptions.names()
-        unknown = set(kwargs) - set(task_option_names) - base_options
-        if unknown:
-            raise TypeError(
-                f"{type(self).__name__}: unknown option(s) {sorted(unknown)}; task options: "
-                f"{sorted(task_option_names)}; ManiSkill options: {sorted(base_options)}"
-            )
-        self.task_options = SpongeTaskOptions(**{name: kwargs.pop(name) for name in task_option_names
-                                                 if name in kwargs})
+        self.task_options = self.task_options_of(kwargs)
+        for name in SpongeTaskOptions.names():
+            kwargs.pop(name, None)
         if isinstance(robot_uids, str) or tuple(robot_uids) not in self.SUPPORTED_ROBOTS:
             raise ValueError(f"sponge tasks use two UR3s, robot_uids=('ur3', 'ur3'); got {robot_uids}")
         self.sponge_sim: SoftBodySim | None = None
         self._start_positions: np.ndarray | None = None
         super().__init__(num_envs=num_envs, robot_uids=tuple(robot_uids), **kwargs)
+
+    @classmethod
+    def task_options_of(cls, kwargs: Mapping[str, Any]) -> SpongeTaskOptions:
+        """The task options among ``gym.make`` keywords ``kwargs``, validated without building anything (what the
+        experiment tools check at the door): ``TypeError`` naming keywords that are neither task nor ManiSkill
+        options, ``ValueError`` naming a bad value (:class:`SpongeTaskOptions`)."""
+        base_options = set(inspect.signature(BaseEnv.__init__).parameters) - {"self", "args", "kwargs"}
+        task_option_names = SpongeTaskOptions.names()
+        unknown = set(kwargs) - set(task_option_names) - base_options - {"num_envs", "robot_uids"}
+        if unknown:
+            raise TypeError(
+                f"{cls.__name__}: unknown option(s) {sorted(unknown)}; task options: "
+                f"{sorted(task_option_names)}; ManiSkill options: {sorted(base_options)}"
+            )
+        return SpongeTaskOptions(**{name: kwargs[name] for name in task_option_names if name in kwargs})
 
     # ------------------------------------------------------------------ ManiSkill configuration
     @property
