@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from dom_experiments.files import write_npz
+from dom_tasks.common.npz import read_arrays
 
 STRUCTURE = "__structure__.json"
 """The archive member holding the tree's structure (a 0-d unicode array of JSON)."""
@@ -41,15 +42,7 @@ def load_tree(path: str | Path, dataclasses: Iterable[type] = ()) -> Any:
     ``FileNotFoundError`` if there is none, ``ValueError`` naming the file if it is not one (not an archive of plain
     arrays, no structure, a dataclass not named, a missing array)."""
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no file at {path}")
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            arrays = {name: archive[name] for name in archive.files}
-    except Exception as err:  # zipfile.BadZipFile, EOFError, ValueError (pickled objects), OSError, zlib.error, ...
-        found = "pickled objects, which dom never loads" if "pickle" in str(err) else f"{type(err).__name__}: {err}"
-        raise ValueError(f"{path}: does not load as an .npz archive of plain arrays ({found}); expected a "
-                         f"{FORMAT} file written by dom_experiments.array_tree.save_tree") from None
+    arrays = read_arrays(path, (STRUCTURE,), f"a {FORMAT} file written by dom_experiments.array_tree.save_tree")
     try:
         structure = json.loads(str(arrays.pop(STRUCTURE)))
         if structure.get("format") != FORMAT:

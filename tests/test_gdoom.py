@@ -56,7 +56,7 @@ def test_motion_data_round_trips_and_rejects_foreign_files(plant, tmp_path):
     np.testing.assert_array_equal(loaded.p, data.p)
     assert loaded.dt == DT
     np.savez(tmp_path / "other.npz", q=data.q)
-    with pytest.raises(ValueError, match="missing"):
+    with pytest.raises(ValueError, match=r"other\.npz lacks q_dot, p, dt .*expected a motion-sequence file"):
         MotionSequences.load(tmp_path / "other.npz")
 
 

@@ -95,7 +95,7 @@ def test_a_bad_file_in_a_checkpoint_is_named_at_prepare(ppo_dir, tmp_path, name,
         data = bad_files(directory)[kind] if kind != "truncated" else source[: len(source) // 2]
         (directory / name).write_bytes(data)
     controller = control_plugins.make({"name": "rl", "checkpoint": str(directory)})
-    with pytest.raises(ValueError, match=rf"{directory / name}: .*expected"):
+    with pytest.raises(ValueError, match=rf"{directory / name}\b.*expected"):
         controller.prepare()
 
 
@@ -122,10 +122,10 @@ def test_a_bad_replay_buffer_is_named_when_resuming(tmp_path):
     directory = tiny_checkpoint(tmp_path / "ckpt", "sac", replay_buffer=True)
     (directory / REPLAY_BUFFER).write_bytes(b"PK\x03\x04 truncated")
     model, venv = tiny_model("sac")
-    with pytest.raises(ValueError, match=rf"{directory / REPLAY_BUFFER}: does not load"):
+    with pytest.raises(ValueError, match=rf"{directory / REPLAY_BUFFER} does not load"):
         restore_training(directory, model, venv)
     np.savez(directory / REPLAY_BUFFER, observations=np.zeros((3, 1, OBSERVATIONS), np.float32))
-    with pytest.raises(ValueError, match=rf"{directory / REPLAY_BUFFER}: lacks next_observations|lacks actions"):
+    with pytest.raises(ValueError, match=rf"{directory / REPLAY_BUFFER} lacks actions"):
         restore_training(directory, model, venv)
 
 

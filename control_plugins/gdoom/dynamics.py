@@ -25,7 +25,7 @@ import torch
 from torch import nn
 
 from control_plugins.common.controller import NUM_JOINTS
-from control_plugins.common.torch_files import load_tensors
+from dom_tasks.common.torch_files import load_tensors
 
 CHECKPOINT_FORMAT = "dom.graph_dynamics.v1"
 

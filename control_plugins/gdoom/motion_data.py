@@ -24,6 +24,7 @@ import numpy as np
 
 from control_plugins.common.calibration import StepFn
 from control_plugins.common.controller import NUM_JOINTS
+from dom_tasks.common.npz import read_arrays
 
 ResetFn = Callable[[], tuple[np.ndarray, np.ndarray]]
 KEYS = ("q", "q_dot", "p")
@@ -76,12 +77,10 @@ class MotionSequences:
 
     @classmethod
     def load(cls, path: str | Path) -> MotionSequences:
-        """Read a file written by :meth:`save`; a missing key raises ``ValueError`` naming it."""
-        with np.load(path) as archive:
-            missing = [key for key in (*KEYS, "dt") if key not in archive]
-            if missing:
-                raise ValueError(f"{path} is not a motion-sequence file: missing {missing} (has {sorted(archive)})")
-            return cls(q=archive["q"], q_dot=archive["q_dot"], p=archive["p"], dt=float(archive["dt"]))
+        """Read a file written by :meth:`save`; ``ValueError`` naming it if it does not load as plain arrays
+        (``allow_pickle=False``) or lacks a key."""
+        archive = read_arrays(path, (*KEYS, "dt"), "a motion-sequence file written by MotionSequences.save")
+        return cls(q=archive["q"], q_dot=archive["q_dot"], p=archive["p"], dt=float(archive["dt"]))
 
 
 def collect_motion_sequences(

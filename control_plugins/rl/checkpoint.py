@@ -43,8 +43,9 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.utils import get_device
 from stable_baselines3.common.vec_env import VecNormalize
 
-from control_plugins.common.torch_files import load_tensors
 from dom_tasks.common.joints import NUM_JOINTS
+from dom_tasks.common.npz import read_arrays
+from dom_tasks.common.torch_files import load_tensors
 
 ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
 FORMAT, VERSION = "dom-rl-checkpoint", 1
@@ -408,20 +409,20 @@ def load_normalization(directory: str | Path, settings: NormalizationSettings,
     wrong = [f"{k} {arrays[k].dtype}{arrays[k].shape}" for k in NORMALIZATION_KEYS
              if arrays[k].shape != shapes[k] or arrays[k].dtype.kind != "f"]
     if wrong:
-        raise ValueError(f"{path}: {', '.join(wrong)}; expected float arrays obs_mean, obs_var "
+        raise ValueError(f"{path} holds {', '.join(wrong)}; expected float arrays obs_mean, obs_var "
                          f"({observation_size},) and scalars obs_count, ret_mean, ret_var, ret_count")
     return Normalization(settings, arrays["obs_mean"].astype(np.float64), arrays["obs_var"].astype(np.float64),
                          float(arrays["obs_count"]), float(arrays["ret_mean"]), float(arrays["ret_var"]),
                          float(arrays["ret_count"]))
 
 
-def load_replay_buffer(directory: str | Path) -> ReplayArrays:
+def read_replay_buffer(directory: str | Path) -> ReplayArrays:
     """``replay_buffer.npz`` of ``directory``; ``ValueError`` naming the file as :func:`load_normalization`."""
     path = Path(directory) / REPLAY_BUFFER
     required = tuple(k for k in REPLAY_KEYS if k != "next_observations")
     arrays = _read_npz(path, required, "a replay buffer")
     if arrays["pos"].shape != () or arrays["full"].shape != () or arrays["pos"].dtype.kind not in "iu":
-        raise ValueError(f"{path}: pos {arrays['pos'].dtype}{arrays['pos'].shape} and full "
+        raise ValueError(f"{path} holds pos {arrays['pos'].dtype}{arrays['pos'].shape} and full "
                          f"{arrays['full'].shape}; expected an integer and a bool scalar")
     return ReplayArrays(arrays["observations"], arrays.get("next_observations"), arrays["actions"], arrays["rewards"],
                         arrays["dones"], arrays["timeouts"], int(arrays["pos"]), bool(arrays["full"]))
@@ -429,20 +430,7 @@ def load_replay_buffer(directory: str | Path) -> ReplayArrays:
 
 def _read_npz(path: Path, required: tuple[str, ...], what: str) -> dict[str, np.ndarray]:
     """Every array of the ``.npz`` at ``path`` (``allow_pickle=False``); errors name the file and ``what``."""
-    if not path.is_file():
-        raise FileNotFoundError(f"no {what} at {path}")
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            arrays = {name: archive[name] for name in archive.files}
-    except Exception as err:  # zipfile.BadZipFile, EOFError, ValueError (pickled objects), OSError, zlib.error, ...
-        found = "pickled objects, which dom never loads" if "pickle" in str(err) else f"{type(err).__name__}: {err}"
-        raise ValueError(f"{path}: does not load as an .npz archive of plain arrays ({found}); expected {what} "
-                         "written by control_plugins.rl.checkpoint.save_checkpoint") from None
-    missing = [name for name in required if name not in arrays]
-    if missing:
-        raise ValueError(f"{path}: lacks {', '.join(missing)} (has {sorted(arrays)}); expected {what} written by "
-                         "control_plugins.rl.checkpoint.save_checkpoint")
-    return arrays
+    return read_arrays(path, required, f"{what} written by control_plugins.rl.checkpoint.save_checkpoint")
 
 
 # --- rebuilding ---------------------------------------------------------------------------------------------------
@@ -511,7 +499,7 @@ def restore_training(directory: str | Path, model: BaseAlgorithm, normalization:
     if record.replay_buffer:
         if getattr(model, "replay_buffer", None) is None:
             raise ValueError(f"{directory / METADATA}: the checkpoint has a replay buffer, the model none")
-        load_replay_buffer(directory).apply_to(model.replay_buffer, directory / REPLAY_BUFFER)
+        read_replay_buffer(directory).apply_to(model.replay_buffer, directory / REPLAY_BUFFER)
     return record
 
 

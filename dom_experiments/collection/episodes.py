@@ -20,6 +20,7 @@ from dom_experiments.collection.clouds import (
     resampled_clouds,
 )
 from dom_experiments.collection.motions import make_motion
+from dom_tasks.common.npz import read_arrays
 
 SUBSET_STREAM = 1  # appended to an attempt's seed for the random starts of its extra cloud subsets
 
@@ -57,9 +58,9 @@ class EpisodeRecord:
 
     @classmethod
     def load(cls, path: Path) -> EpisodeRecord:
-        """Read a file written by :meth:`save`."""
-        with np.load(path) as data:
-            arrays = {f.name: data[f.name] for f in fields(cls)}
+        """Read a file written by :meth:`save`; ``ValueError`` naming it if it does not load as plain arrays
+        (``allow_pickle=False``) or lacks one of the fields."""
+        arrays = read_arrays(path, tuple(f.name for f in fields(cls)), "an episode written by EpisodeRecord.save")
         return cls(**{**arrays, "restarts": int(arrays["restarts"])})
 
 

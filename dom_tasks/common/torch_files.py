@@ -15,7 +15,7 @@ from typing import Any
 import torch
 
 
-def load_tensors(path: Path, refuse: Callable[[str], Exception], map_location: str = "cpu") -> Any:
+def load_tensors(path: Path, refuse: Callable[[str], Exception], map_location: str | torch.device = "cpu") -> Any:
     """``torch.load(path, weights_only=True)``; ``FileNotFoundError`` if ``path`` is not a file, else
     ``refuse(found)`` raised for an empty file, one holding other objects (a class or function to rebuild: e.g. a
     pickled model) or bytes that torch cannot read (garbage, truncated), ``found`` saying which."""

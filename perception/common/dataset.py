@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from dom_tasks.common.npz import read_arrays
+
 
 @dataclass
 class CloudDataset:
@@ -82,13 +84,10 @@ class CloudDataset:
 
     @classmethod
     def load(cls, path: str | Path) -> CloudDataset:
-        """Read a dataset written by :meth:`save` (the ``.json`` may be missing: empty config)."""
+        """Read a dataset written by :meth:`save` (the ``.json`` may be missing: empty config); ``ValueError`` naming
+        the file if it does not load as plain arrays (``allow_pickle=False``) or lacks clouds or material_points."""
         path = Path(path).with_suffix(".npz")
-        with np.load(path) as data:
-            missing = {"clouds", "material_points"} - set(data.files)
-            if missing:
-                raise ValueError(f"{path} lacks {sorted(missing)}")
-            arrays = {k: data[k] for k in data.files}
+        arrays = read_arrays(path, ("clouds", "material_points"), "a dataset written by CloudDataset.save")
         meta = path.with_suffix(".json")
         config = json.loads(meta.read_text()) if meta.exists() else {}
         return cls(config=config, **arrays)

@@ -40,6 +40,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from dom_tasks.common.torch_files import load_tensors
 from perception.common.learned import LearnedExtractor
 
 OPTIMISERS = {"adam": torch.optim.Adam, "adadelta": torch.optim.Adadelta}
@@ -136,7 +137,7 @@ def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config
     optimiser = OPTIMISERS[config.optimiser](extractor.net.parameters(), lr=config.lr)
     step, history, elapsed = 0, [], 0.0
     if checkpoint_path.exists():
-        state = torch.load(checkpoint_path, map_location=device, weights_only=True)
+        state = _read_training_checkpoint(checkpoint_path, device)
         if state["identity"] != identity:
             raise ValueError(f"{checkpoint_path} belongs to a different run: {state['identity']} != {identity}")
         extractor.net.load_state_dict(state["net"])
@@ -238,3 +239,24 @@ def _write_checkpoint(path: Path, identity: dict, extractor: LearnedExtractor, o
             writer = csv.DictWriter(f, fieldnames=list(history[0]))
             writer.writeheader()
             writer.writerows(history)
+
+
+CHECKPOINT_KEYS = ("identity", "net", "optimiser", "step", "history", "elapsed_s")
+"""What :func:`_write_checkpoint` saves in a run's ``checkpoint.pt``."""
+
+
+def _read_training_checkpoint(path: Path, device: torch.device) -> dict:
+    """A run's ``checkpoint.pt`` (``weights_only=True``: nothing in it runs); ``ValueError`` naming it if it is empty,
+    unreadable, holds objects or lacks a key (move it away to train from the start)."""
+
+    def refuse(found: str) -> ValueError:
+        return ValueError(f"{path} is not a training checkpoint: {found} (expected the {', '.join(CHECKPOINT_KEYS)} "
+                          "that perception.common.training.train writes; move it away to train from the start)")
+
+    state = load_tensors(path, refuse, map_location=device)
+    if not isinstance(state, dict):
+        raise refuse(f"a {type(state).__name__}")
+    missing = [key for key in CHECKPOINT_KEYS if key not in state]
+    if missing:
+        raise refuse(f"a dict without {', '.join(missing)}")
+    return state
