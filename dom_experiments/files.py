@@ -18,6 +18,11 @@ from typing import IO, Any
 
 import numpy as np
 
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)  # read once, at import: the mode a plain open() would give (mkstemp's own is 0600)
+FILE_MODE = 0o666 & ~_UMASK
+"""The permissions of a written file: what ``open()`` would give under this process's umask."""
+
 
 def write_text(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` atomically."""
@@ -88,6 +93,7 @@ def _write_atomically(path: Path, write: Callable[[IO[bytes]], Any]) -> None:
     ``path``, fsync the directory; the temporary file is removed if anything fails."""
     descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(descriptor, FILE_MODE)
         with os.fdopen(descriptor, "wb") as file:
             write(file)
             file.flush()

@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import subprocess
 import sys
 import threading
@@ -21,12 +22,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
 from dom_experiments.config import CONFIG_DIR, register_resolvers
-from dom_experiments.files import read_json, write_json, write_npz
+from dom_experiments.files import FILE_MODE, read_json, write_json, write_npz
 from dom_experiments.metrics import LOG_COLUMNS
 from dom_experiments.run_directory import HOLDER, LOCK, LaunchRefused, OutputDirectoryGuard, launch
-from dom_experiments.runner import MAX_TRIALS, finished_trial, open_run, rescore, trial_count
+from dom_experiments.runner import MAX_TRIALS, finished_trial, open_run, rescore, run_experiment, trial_count
 from dom_experiments.study import StudySpec, write_tables
 from dom_experiments.study.grid import record_study
 
@@ -208,6 +210,7 @@ def test_concurrent_writers_never_collide_and_a_reader_never_sees_half_a_file(tm
     watcher.join()
     assert not errors and len(seen) > 0
     assert read_json(path)["writer"] in range(4) and [p.name for p in tmp_path.iterdir()] == ["result.json"]
+    assert path.stat().st_mode & 0o777 == FILE_MODE, "the mode open() would give, not the temporary file's 0600"
 
 
 def test_a_trial_count_far_beyond_reason_is_refused_at_once_and_nothing_is_built_per_trial():
@@ -283,3 +286,19 @@ def test_readers_name_the_file_that_does_not_load(tmp_path):
     metrics.write_text("{}")
     with pytest.raises(ValueError, match=f"{metrics} lacks outcome"):
         write_tables(study_dir)
+
+
+def test_a_run_logs_each_trial_and_every_tool_writes_a_log_file(tmp_path, caplog):
+    cfg = experiment_config(tmp_path, trials=2, duration_s=0.3, controller={"name": "hold"})
+    cfg["task"]["env_kwargs"].update(obs_mode="state", render_backend="none")
+    with caplog.at_level("INFO", logger="dom_experiments.runner"):
+        run_experiment(cfg, tmp_path / "run", progress=False)
+    for seed in (0, 1):
+        assert f"trial {seed} (seed {seed}): started" in caplog.text
+        assert re.search(rf"trial {seed} \(seed {seed}\): no_success in [0-9.]+ s, true error [0-9.]+ cm",
+                         caplog.text)
+    for tool, overrides in (("experiment", ()), ("study", ("study=tiny",)), ("train_rl", ()),
+                            ("train_perception", ())):  # Hydra's file handler: <run dir>/<tool>.log
+        handler = OmegaConf.to_container(hydra_config(tool, *overrides).hydra.job_logging.handlers.file)
+        assert handler["class"] == "logging.FileHandler"
+        assert handler["filename"] == "${hydra.runtime.output_dir}/${hydra.job.name}.log"

@@ -93,6 +93,18 @@ def local_ray():
     ray.shutdown()
 
 
+def test_workers_that_cannot_start_stop_the_study_in_time_before_it_writes_anything(local_ray, tmp_path, caplog):
+    """Workers asking for more CPUs than the cluster has never start (as on a cluster lacking this checkout):
+    the study stops after study.worker_start_timeout_s with an error saying where, and leaves no directory."""
+    options = ExecutionOptions(workers=1, threads_per_worker=3, worker_start_timeout_s=2)
+    with pytest.raises(RuntimeError, match=r"1 study worker\(s\) did not start within "
+                                           r"study.worker_start_timeout_s=2 s on this machine's Ray"):
+        run_study(study_spec("study=tiny"), tmp_path / "study", options, progress=False)
+    assert not (tmp_path / "study").exists()
+    with pytest.raises(ValueError, match="worker_start_timeout_s must be a positive number"):
+        ExecutionOptions(worker_start_timeout_s=0)
+
+
 @pytest.fixture(scope="module")
 def killed_and_resumed(local_ray, tmp_path_factory):
     """The tiny study (2 cells x 2 seeds) on 2 workers, the worker of its last trial killed as it starts; then
