@@ -7,12 +7,12 @@ from __future__ import annotations
 
 import ast
 import base64
+import importlib.util
 import io
 import json
 import pathlib
 import pickle
 import shutil
-import sys
 import zipfile
 from pathlib import Path
 
@@ -207,11 +207,9 @@ def test_a_path_consistency_recording(tmp_path, sentinel, planting):
 
 
 def test_device_results_received_from_the_cuda_machine(tmp_path, sentinel, monkeypatch):
-    sys.path.insert(0, str(ROOT / "tools" / "device"))
-    try:
-        import jobs
-    finally:
-        sys.path.remove(str(ROOT / "tools" / "device"))
+    spec = importlib.util.spec_from_file_location("device_jobs", ROOT / "tools" / "device" / "jobs.py")
+    jobs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(jobs)
     monkeypatch.setattr(jobs, "OUT", tmp_path / "device")
     buffer = io.BytesIO()
     torch.save({"job": {"state_dict": Planted(sentinel)}}, buffer)

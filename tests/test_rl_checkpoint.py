@@ -1,9 +1,11 @@
 """The RL checkpoint format without a simulator: SAC's round trip, a bad file in a checkpoint directory named at the
 ``rl`` controller's ``prepare()``, old pickled checkpoints refused, and their one-time converter."""
 
+import importlib.util
 import json
 import shutil
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,8 +23,10 @@ from control_plugins.rl.checkpoint import (
     save_checkpoint,
 )
 
-sys.path.insert(0, "tools")
-import convert_rl_checkpoint  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
+TOOL = importlib.util.spec_from_file_location("convert_rl_checkpoint", ROOT / "tools" / "convert_rl_checkpoint.py")
+convert_rl_checkpoint = sys.modules.setdefault(TOOL.name, importlib.util.module_from_spec(TOOL))
+TOOL.loader.exec_module(convert_rl_checkpoint)  # registered first: its dataclass looks its module up
 
 OBS = np.random.default_rng(5).normal(scale=2.0, size=(10, OBSERVATIONS)).astype(np.float32)
 
