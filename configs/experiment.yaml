@@ -5,6 +5,7 @@ defaults:
   - perception: oracle
   - controller: ppc
   - filter: none  # feature filter between perception and controller: none | ema | kalman (configs/filter/)
+  - override hydra/job_logging: dom  # plain on the console, stamped in <run dir>/<tool>.log
   - _self_
 
 seed: 0                 # trial i uses seed + i

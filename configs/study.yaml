@@ -5,6 +5,7 @@
 defaults:
   - _self_
   - study: ???  # configs/study/: table3_oracle, table3_keygrid, table3_keygrid_fixed_pixels, tiny
+  - override hydra/job_logging: dom  # plain on the console, stamped in <run dir>/<tool>.log
 
 study:
   workers: null            # trials at once; null: every CPU Ray has / threads_per_worker

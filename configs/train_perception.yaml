@@ -3,6 +3,7 @@
 # Resume an interrupted run by pointing Hydra at its directory: hydra.run.dir=<that run directory>.
 defaults:
   - perception: keygrid
+  - override hydra/job_logging: dom  # plain on the console, stamped in <run dir>/<tool>.log
   - _self_
 
 perception:

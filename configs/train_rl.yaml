@@ -6,6 +6,7 @@ defaults:
   - task: slit_open
   - perception: oracle  # Key-Grid: env=maniskill perception=keygrid perception.weights=... env_kwargs.obs_mode=pointcloud
                         #   env_kwargs.render_backend=sapien_cpu (it reads the camera; much slower)
+  - override hydra/job_logging: dom  # plain on the console, stamped in <run dir>/<tool>.log
   - _self_
 
 env: batched            # batched: n_envs sponges in one process (oracle features, kinematic arms);

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from dom_experiments.files import write_json
 from dom_tasks.vulkan import configure_process
 
 
@@ -53,5 +53,5 @@ def step_with_camera(env_id: str, env_kwargs: Mapping[str, Any], steps: int, see
         "mean_step_ms": step_ms,
         "frames": paths,
     }
-    (out_dir / "camera_check.json").write_text(json.dumps(summary, indent=2))
+    write_json(out_dir / "camera_check.json", summary)
     return summary

@@ -299,6 +299,6 @@ def test_a_run_logs_each_trial_and_every_tool_writes_a_log_file(tmp_path, caplog
                          caplog.text)
     for tool, overrides in (("experiment", ()), ("study", ("study=tiny",)), ("train_rl", ()),
                             ("train_perception", ())):  # Hydra's file handler: <run dir>/<tool>.log
-        handler = OmegaConf.to_container(hydra_config(tool, *overrides).hydra.job_logging.handlers.file)
-        assert handler["class"] == "logging.FileHandler"
-        assert handler["filename"] == "${hydra.runtime.output_dir}/${hydra.job.name}.log"
+        logging = OmegaConf.to_container(hydra_config(tool, *overrides).hydra.job_logging)
+        assert logging["handlers"]["file"]["filename"] == "${hydra.runtime.output_dir}/${hydra.job.name}.log"
+        assert logging["root"]["handlers"] == ["console", "file"] and logging["root"]["level"] == "INFO"

@@ -342,7 +342,7 @@ def _merge(task, records: list[EpisodeRecord], spec: SetSpec, generating: dict[s
     motions = MotionSequences(q=np.stack([r.q for r in records]), q_dot=np.stack([r.q_dot for r in records]),
                               p=np.stack([r.p for r in records]), dt=task.control_timestep)
     motions.save(out_dir / f"{spec.name}_motions.npz")
-    (out_dir / f"{spec.name}_motions.json").write_text(json.dumps(meta, indent=2, sort_keys=True))
+    write_text(out_dir / f"{spec.name}_motions.json", json.dumps(meta, indent=2, sort_keys=True))
     sequence = np.repeat(np.arange(len(records)), spec.steps) if spec.sequences else None
     subsets = np.concatenate([r.subsets for r in records])
     dataset = CloudDataset(clouds=np.concatenate([r.clouds for r in records]),

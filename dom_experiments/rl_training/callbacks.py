@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -10,6 +11,8 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
 from control_plugins.rl.checkpoint import PolicyMetadata, save_checkpoint
+
+log = logging.getLogger(__name__)
 
 
 class SaveCheckpointCallback(BaseCallback):
@@ -37,6 +40,9 @@ class SaveCheckpointCallback(BaseCallback):
 
 def save_model_checkpoint(directory: Path, model: BaseAlgorithm, metadata: PolicyMetadata,
                           replay_buffer: bool = False) -> Path:
-    """Save ``model`` with its VecNormalize env and ``metadata`` at the model's step count into ``directory``."""
-    return save_checkpoint(directory, model, model.get_vec_normalize_env(),
-                           replace(metadata, num_timesteps=int(model.num_timesteps)), replay_buffer)
+    """Save ``model`` with its VecNormalize env and ``metadata`` at the model's step count into ``directory`` (logged:
+    ``train_rl.log``)."""
+    saved = save_checkpoint(directory, model, model.get_vec_normalize_env(),
+                            replace(metadata, num_timesteps=int(model.num_timesteps)), replay_buffer)
+    log.info(f"checkpoint at {int(model.num_timesteps)} steps: {saved}")
+    return saved

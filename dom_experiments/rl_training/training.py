@@ -23,6 +23,7 @@ env) with any perception plugin, the evaluation env in this process.
 
 from __future__ import annotations
 
+import logging
 import re
 from collections.abc import Mapping
 from pathlib import Path
@@ -35,10 +36,13 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 
 from control_plugins.rl import checkpoint as rl_checkpoint
 from control_plugins.rl.checkpoint import ALGORITHMS, PolicyMetadata
+from dom_experiments.files import write_text
 from dom_experiments.rl_training.batched_env import make_batched_policy_env
 from dom_experiments.rl_training.callbacks import SaveCheckpointCallback, save_model_checkpoint
 from dom_experiments.rl_training.curves import best_eval_return, learning_curve_figure, session_dirs
 from dom_experiments.rl_training.env import make_feature_env
+
+log = logging.getLogger(__name__)
 
 CONFIG = "train_rl.yaml"
 RESUMABLE_KEYS = ("total_timesteps", "progress")
@@ -137,7 +141,7 @@ def _load(cfg: Mapping[str, Any], checkpoint: Path, env: VecNormalize, tensorboa
     """A model built as :func:`_new`, then the checkpoint put into it and ``env`` (its normalisation)."""
     model = _new(cfg, env, tensorboard)
     rl_checkpoint.restore_training(checkpoint, model, env)
-    print(f"resuming from {checkpoint} at {model.num_timesteps} steps")
+    log.info(f"resuming from {checkpoint} at {model.num_timesteps} steps")
     return model
 
 
@@ -175,4 +179,4 @@ def _check_same_run(cfg: Mapping[str, Any], run_dir: Path) -> None:
             changed = sorted(k for k in set(before) | set(fixed) if before.get(k) != fixed.get(k))
             raise ValueError(f"{run_dir} was trained with another config (differs in {', '.join(changed)}); "
                              "resume with the same overrides, or start a new run directory")
-    path.write_text(yaml.safe_dump(dict(cfg), sort_keys=True))
+    write_text(path, yaml.safe_dump(dict(cfg), sort_keys=True))
