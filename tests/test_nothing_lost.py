@@ -302,3 +302,37 @@ def test_a_run_logs_each_trial_and_every_tool_writes_a_log_file(tmp_path, caplog
         logging = OmegaConf.to_container(hydra_config(tool, *overrides).hydra.job_logging)
         assert logging["handlers"]["file"]["filename"] == "${hydra.runtime.output_dir}/${hydra.job.name}.log"
         assert logging["root"]["handlers"] == ["console", "file"] and logging["root"]["level"] == "INFO"
+
+
+REMOVERS = {  # the only places of dom that delete or move anything, and what each touches
+    "dom_experiments/run_directory.py": "what the launch wrote (Hydra's record and log, the lock), dirs it made",
+    "dom_experiments/files.py": "its own temporary file, when a write fails",
+    "control_plugins/rl/checkpoint.py": "its own temporary file, when a write fails",
+    "dom_experiments/collection/datasets.py": "a set's .partial config and episodes, after merging them",
+    "dom_experiments/runner.py": "moves a broken or crashed trial's files into set_aside_<time>/",
+    "tools/convert_rl_checkpoint.py": "keeps the old policy.json as policy.v0.json; moves its new files in",
+}
+
+
+def test_only_the_listed_places_delete_or_move_files_and_nothing_removes_a_tree():
+    """Removal is an executable rule: a new call that deletes or moves files must be added here, with what it
+    touches; ``shutil.rmtree`` (which deleted a whole checkout) appears nowhere."""
+    calls = re.compile(r"rmtree|\.unlink\(|\.rmdir\(|os\.remove|os\.unlink|os\.replace|\.rename\(|shutil\.move|"
+                       r"removedirs")
+    found = {}
+    for package in ("dom_tasks", "perception", "control_plugins", "dom_experiments", "hydra_plugins", "tools"):
+        for path in sorted((ROOT / package).rglob("*.py")):
+            hits = [n for n, line in enumerate(path.read_text().splitlines(), 1)
+                    if calls.search(line.split("#")[0]) and not line.lstrip().startswith(('"', "'"))]
+            if hits:
+                found[str(path.relative_to(ROOT))] = hits
+    assert sorted(found) == sorted(REMOVERS), f"files that delete or move: {found}"
+    assert not any("rmtree" in (ROOT / name).read_text() for name in found)
+
+
+def test_a_garbage_controller_checkpoint_is_refused_before_the_run_directory_is_written(tmp_path):
+    (tmp_path / "model.pt").write_bytes(b"not a model")
+    cfg = experiment_config(tmp_path, controller={"name": "gdoom", "checkpoint": str(tmp_path / "model.pt")})
+    with pytest.raises(ValueError, match=f"{tmp_path / 'model.pt'}"):
+        open_run(cfg, tmp_path / "run")
+    assert not (tmp_path / "run").exists()
