@@ -5,9 +5,11 @@ defaults:
   - perception: oracle
   - controller: ppc
   - filter: none  # feature filter between perception and controller: none | ema | kalman (configs/filter/)
-  - override hydra/job_logging: dom  # plain on the console, stamped in <run dir>/<tool>.log
   - _self_
+  - experiment: null  # a preset of configs/experiment/ (after _self_: it sets the keys below too)
+  - override hydra/job_logging: dom  # plain on the console, stamped in <run dir>/<tool>.log
 
+preset: null  # the preset this experiment is (configs/experiment/<name>.yaml sets its name): its label
 seed: 0                 # trial i uses seed + i
 trials: 5
 duration_s: ${task.duration_s}  # longest trial, s
@@ -32,7 +34,8 @@ hydra:
       markers: [experiment.yaml]
   run:
     # A new directory per run (date, time, and a token unique to the process): nothing is overwritten.
-    dir: ${dom_run_dir:${resume},runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${task.name}_${perception.name}_${controller.name}_${dom_run_token:}}
+    # Labelled by what was chosen: the preset, else the perception and controller options (not the plugins' names).
+    dir: ${dom_run_dir:${resume},runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${task.name}_${dom_label:${preset},${hydra.runtime.choices.perception},${hydra.runtime.choices.controller}}_${dom_run_token:}}
   sweep:
     dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_multirun_${dom_run_token:}
     subdir: ${hydra.job.num}

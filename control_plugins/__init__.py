@@ -3,7 +3,7 @@
 =============  ========================================================  ===========================
 subpackage     method                                                    config (``controller=...``)
 =============  ========================================================  ===========================
-``ppc/``       the paper's prescribed-performance controller             ppc, ppc_composite
+``ppc/``       the paper's prescribed-performance controller             ppc
 ``gmlc/``      GMLC, global RBF model + constrained optimisation         gmlc
 ``gdoom/``     G-DOOM, keypoint graph dynamics + MPPI                    gdoom
 ``rl/``        an SB3 policy                                             rl

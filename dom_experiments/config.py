@@ -52,6 +52,12 @@ def run_dir(resume: str | None, new: str) -> str:
     return resume if resume else new
 
 
+def label(preset: str | None, *options: str) -> str:
+    """A run's label (in its directory's name): its ``preset`` when it has one, else its chosen ``options``
+    (perception, controller), ``_``-joined."""
+    return preset if preset else "_".join(options)
+
+
 def launch_subdir(resume: str | None, stamp: str) -> str:
     """Where Hydra records a launch (``hydra.output_subdir``): ``.hydra`` for a new run; for a resumed one a
     per-launch ``.hydra/resume_<stamp>_<token>``, so the record of how the run started is never rewritten."""
@@ -65,12 +71,25 @@ def _run_dir_resolver(resume: str | None, new: str, *, _root_: DictConfig) -> st
     return run_dir(resume, new)
 
 
+def model_weights(model: str | None, task: str, default: str | None) -> str | None:
+    """``${dom_model_weights:model,task,default}``, a learned perception config's ``weights``: its own ``default``
+    file where ``model`` is null, else the file of the model so named in ``models/perception/manifest.json`` for
+    ``task`` (:func:`perception.common.model_manifest.model_file`), relative to the checkout as the configs' own."""
+    if model is None:
+        return default
+    from perception.common.model_manifest import model_file  # here: importing perception loads torch
+
+    return str(model_file(model, task).relative_to(CONFIG_DIR.parent))
+
+
 def register_resolvers() -> None:
-    """Register ``${dom_run_token:}``, ``${dom_run_dir:resume,new}`` and ``${dom_launch_subdir:resume,stamp}``
-    with OmegaConf (idempotent). ``dom_run_dir`` also refuses a config with a mandatory value (``???``) left
-    out (:func:`refuse_missing_values`)."""
+    """Register ``${dom_run_token:}``, ``${dom_run_dir:resume,new}``, ``${dom_launch_subdir:resume,stamp}``,
+    ``${dom_label:preset,option,...}`` (:func:`label`) and ``${dom_model_weights:model,task,default}``
+    (:func:`model_weights`) with OmegaConf (idempotent). ``dom_run_dir`` also refuses a config with a mandatory
+    value (``???``) left out (:func:`refuse_missing_values`)."""
     for name, resolver in (("dom_run_token", run_token), ("dom_run_dir", _run_dir_resolver),
-                           ("dom_launch_subdir", launch_subdir)):
+                           ("dom_launch_subdir", launch_subdir), ("dom_label", label),
+                           ("dom_model_weights", model_weights)):
         if not OmegaConf.has_resolver(name):
             OmegaConf.register_new_resolver(name, resolver)
 
@@ -88,6 +107,7 @@ def _compose(overrides: Sequence[str]) -> DictConfig:
     """The experiment config for ``overrides``: through the running Hydra app's (its config path must be dom's
     ``configs/``: ``tools/study.py``, ``tools/train_perception.py``), which cannot be initialised twice, or a
     Hydra of its own."""
+    register_resolvers()
     if GlobalHydra.instance().is_initialized():
         return compose(EXPERIMENT, overrides=list(overrides))
     with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 import yaml
 from mani_skill.utils.registration import REGISTERED_ENVS
 from tqdm import tqdm
@@ -284,6 +285,28 @@ def rescore(run_dir: Path) -> tuple[dict, str]:
     return summary, summary_table(cfg, summary)
 
 
+def log_differences(run_a: Path, run_b: Path) -> list[str]:
+    """How two run directories' trial logs differ, bit for bit: one line per trial directory found in only one of
+    them, per trial whose ``log.npz`` columns differ in name, and per column that is not exactly equal (with the
+    largest difference of a numeric column); empty when every trial's log is identical. Reads only."""
+    names_a = {p.name for p in Path(run_a).glob("trial_*_seed*")}
+    names_b = {p.name for p in Path(run_b).glob("trial_*_seed*")}
+    found = [f"{name}: only in {run_a if name in names_a else run_b}" for name in sorted(names_a ^ names_b)]
+    for name in sorted(names_a & names_b):
+        a, b = (read_npz(Path(run) / name / "log.npz") for run in (run_a, run_b))
+        if sorted(a) != sorted(b):
+            found.append(f"{name}: columns {sorted(a)} != {sorted(b)}")
+            continue
+        for column in sorted(a):
+            if a[column].shape != b[column].shape:
+                found.append(f"{name}: {column} shape {a[column].shape} != {b[column].shape}")
+            elif not np.array_equal(a[column], b[column], equal_nan=a[column].dtype.kind == "f"):
+                gap = (f", max |difference| {np.abs(a[column] - b[column]).max():.3g}"
+                       if a[column].dtype.kind in "fiu" else "")
+                found.append(f"{name}: {column} differs{gap}")
+    return found
+
+
 def summary_table(cfg: Mapping[str, Any], summary: dict) -> str:
     """A Markdown table of the trials and their mean +- std."""
     rows = ["| seed | steady-state error (cm) | true error (cm) | convergence (s) | success | success, paper protocol "
@@ -324,7 +347,10 @@ def summary_table(cfg: Mapping[str, Any], summary: dict) -> str:
 
 
 def _setup(cfg: Mapping[str, Any]) -> str:
-    """``task / perception / controller``, plus ``/ filter <name>`` when a feature filter runs."""
+    """``task / preset``, or ``task / perception / controller`` (plugins) plus ``/ filter <name>`` when a feature
+    filter runs."""
+    if cfg.get("preset"):
+        return f"{cfg['task']['name']} / {cfg['preset']}"
     filtered = _filter_name(cfg)
     return (f"{cfg['task']['name']} / {cfg['perception']['name']} / {cfg['controller']['name']}"
             + (f" / filter {filtered}" if filtered != "none" else ""))
@@ -353,6 +379,7 @@ def check_resume(cfg: Mapping[str, Any], run_dir: Path) -> None:
     for config in (recorded, asked):  # a config from before the feature filter stage existed runs without one
         if isinstance(config, dict):
             config.setdefault("filter", {"name": "none"})
+            config.setdefault("preset", None)  # nor a preset, before presets existed
             config.pop("threads", None)  # how wide the process runs, not what it runs (results agree to round-off)
     differences = config_differences(recorded, asked)
     if differences:

@@ -23,6 +23,8 @@ from dom_experiments.config import (
     register_resolvers,
     task_name,
 )
+from dom_experiments.config import compose_experiment as resolved_experiment
+from dom_experiments.runner import config_differences
 
 register_resolvers()
 COMBINATIONS = list(itertools.product(*(group_options(g) for g in GROUPS)))
@@ -98,17 +100,34 @@ def test_a_task_name_is_found_from_its_env_id():
         task_name("DOM-Nope-v1")
 
 
-def test_ppc_variants_change_only_what_they_name_and_keep_the_tasks_bounds():
-    """ppc_composite, ppc_conditioned and ppc_composite_conditioned compose configs/controller/ppc.yaml: the task's
-    bounds column, the paper's constants, and only their own keys changed."""
-    for task, column in (("slit_open", "task_a"), ("square_grab", "task_b"), ("letter_shape", "task_c")):
-        paper = group_config("controller", "ppc", [f"task={task}"])
-        variants = {option: group_config("controller", option, [f"task={task}"])
-                    for option in ("ppc_composite", "ppc_conditioned", "ppc_composite_conditioned")}
-        changed = {option: {k for k in config if config[k] != paper[k]} for option, config in variants.items()}
-        assert paper["bounds"] == column and all(config["bounds"] == column for config in variants.values())
-        assert changed == {"ppc_composite": {"name", "prediction_step"}, "ppc_conditioned": {"damping", "kz"},
-                           "ppc_composite_conditioned": {"name", "prediction_step", "damping", "kz"}}
-    built = control_plugins.make(variants["ppc_composite_conditioned"])
-    assert type(built).__name__ == "CompositePPCController"
+PIPELINE = ["perception=keygrid_fast_fixed_pixels", "filter=kalman", "calibration.hold_steps=5",
+            "cloud_sampling=fixed_pixels", "cloud_resamples=1"]
+"""The overrides of the Key-Grid pipeline the keygrid presets name (the studies copied them before)."""
+PRESETS = {
+    "keygrid": PIPELINE + ["controller.damping=0.05", "controller.kz=1e-4", "controller.prediction_step=0.5"],
+    "keygrid_paper_ppc": PIPELINE,
+    "keygrid_gmlc": PIPELINE + ["controller=gmlc"],
+    "keygrid_gdoom": PIPELINE + ["controller=gdoom"],
+    "oracle": [],
+}
+
+
+@pytest.mark.parametrize("task", ["slit_open", "square_grab", "letter_shape"])
+@pytest.mark.parametrize("preset", sorted(PRESETS))
+def test_a_preset_is_the_experiment_of_its_overrides_and_names_itself(preset, task):
+    """Each preset of configs/experiment/ composes exactly as its override list on the default experiment (the
+    controller keeps the task's bounds column), and records its name (its label)."""
+    named = resolved_experiment([f"experiment={preset}", f"task={task}"])
+    spelled = resolved_experiment([*PRESETS[preset], f"task={task}"])
+    assert config_differences(named, spelled) == ["preset"] and named["preset"] == preset
+    assert sorted(p.stem for p in (CONFIG_DIR / "experiment").glob("*.yaml")) == sorted(PRESETS)
+
+
+def test_ppc_is_one_config_whose_variants_are_options():
+    """No controller config or plugin exists only to change a default: the composite step and the conditioning are
+    options of ``controller=ppc`` (built with them by the keygrid preset)."""
+    assert not list((CONFIG_DIR / "controller").glob("ppc_*.yaml"))
+    assert not [name for name in control_plugins.available() if name.startswith("ppc_")]
+    built = control_plugins.make(resolved_experiment(["experiment=keygrid"])["controller"])
+    assert type(built).__name__ == "PPCController"
     assert (built.damping, built.kz, built.prediction_step) == (0.05, 1e-4, 0.5)

@@ -14,9 +14,9 @@ from plants import rollout
 import control_plugins
 from control_plugins.common.rbf_jacobian import RBFJacobian
 from control_plugins.pinv_p import PseudoInversePController
-from control_plugins.ppc import CompositePPCController, PPCController
+from control_plugins.ppc import PPCController
 from control_plugins.ppc.performance import performance
-from dom_experiments.config import group_config
+from dom_experiments.config import compose_experiment, group_config
 
 DT = 0.1
 STEPS = 600  # 60 s
@@ -56,16 +56,16 @@ def thirty_percent_wrong(estimator, x0, seed):
     return wrong
 
 
-@pytest.mark.parametrize("variant", [PPCController, CompositePPCController])
+@pytest.mark.parametrize("prediction_step", [0.0, 0.5], ids=["paper", "composite"])
 @pytest.mark.parametrize("seed", [0, 1])
-def test_ppc_converges_from_a_jacobian_thirty_percent_wrong(plant, calibration, variant, seed):
+def test_ppc_converges_from_a_jacobian_thirty_percent_wrong(plant, calibration, prediction_step, seed):
     x0 = np.concatenate([plant.start, plant.features(plant.start)])
     good = RBFJacobian.fit(calibration, width=1.0)
     wrong = thirty_percent_wrong(good, x0, seed)
     true_jac = plant.jacobian(plant.start)
     wrong_jac = wrong.jacobian(wrong.features(x0))
     assert np.linalg.norm(wrong_jac - true_jac) / np.linalg.norm(true_jac) > 0.28
-    controller = variant()
+    controller = PPCController(prediction_step=prediction_step)
     controller.set_estimator(wrong)
     run = rollout(controller, plant, plant.start, target(plant, seed), STEPS, DT)
     assert bound_ratio(run).max() < 1.0
@@ -119,20 +119,21 @@ def test_weights_stay_below_the_sigma_modification_bound_over_a_long_run(plant, 
 
 
 def conditioned_and_paper_ppc(calibration):
-    """``controller=ppc`` and ``controller=ppc_conditioned`` as their configs compose (Task A's bounds)."""
-    made = []
-    for option in ("ppc", "ppc_conditioned"):
-        config = group_config("controller", option, ["task=slit_open"])
-        made.append(calibrated(control_plugins.make(config), calibration))
-    return made
+    """``controller=ppc`` as it composes (the paper's constants), and the ``keygrid`` preset's PPC without its
+    composite step (damping and Kz conditioned for learned features), both with Task A's bounds."""
+    paper = group_config("controller", "ppc", ["task=slit_open"])
+    conditioned = compose_experiment(["experiment=keygrid", "controller.prediction_step=0", "task=slit_open"])
+    assert {k for k in paper if paper[k] != conditioned["controller"][k]} == {"damping", "kz"}
+    return [calibrated(control_plugins.make(config), calibration) for config in (paper, conditioned["controller"])]
 
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_the_conditioned_ppc_settles_where_the_paper_gains_chatter_at_the_speed_limit(plant, calibration, seed):
     """With Kz = 1 m^2/s the barrier term is ~1e4 e inside a 1 cm bound, so the command sits at the 0.03 rad/s
-    limit even at the target: the arms chatter around it for ever and feature noise walks them away.
-    ``ppc_conditioned`` (Kz = 1e-4 m^2/s, damping 0.05 m/rad) keeps every error inside its bounds as well, comes
-    to rest at the target, and under 0.3 mm of feature noise travels and wanders less. Last 20 s of 60."""
+    limit even at the target: the arms chatter around it for ever and feature noise walks them away. The
+    conditioned PPC of the keygrid preset (Kz = 1e-4 m^2/s, damping 0.05 m/rad) keeps every error inside its bounds
+    as well, comes to rest at the target, and under 0.3 mm of feature noise travels and wanders less. Last 20 s of
+    60."""
     p_star = target(plant, seed)
     for noise in (0.0, 3e-4):
         readings = np.random.default_rng(seed).normal(0.0, noise, (STEPS, 18))  # m, per coordinate and step

@@ -17,6 +17,7 @@ from omegaconf import OmegaConf
 from dom_experiments import run_experiment
 from dom_experiments.config import CONFIG_DIR, compose_experiment, register_resolvers
 from dom_experiments.study import ExecutionOptions, StudySpec, check_same_study, run_study, table_rows, write_tables
+from dom_experiments.study.aggregate import method_label
 from dom_experiments.study.execution import THREAD_VARIABLES, open_study
 from dom_experiments.study.grid import record_study
 from dom_experiments.study.paper import METHOD_NAMES, TABLE3, paper_result
@@ -207,11 +208,16 @@ def test_tools_run_with_the_workers_threads_gives_the_study_logs_bit_for_bit(kil
     assert_same_logs(study_dir / cell.name, tmp_path, spec.seeds)
 
 
-def test_a_variant_of_the_papers_method_is_compared_with_the_papers_row():
-    """``ppc_conditioned`` is PPC with other constants: its rows carry the paper's PPC result; a controller the
+def test_a_preset_row_is_named_by_the_preset_and_compared_with_its_controllers_paper_row(tmp_path):
+    """A study over presets labels each row by the preset chosen, and matches the paper's row by the controller
+    plugin the cell runs (the keygrid preset is PPC with other constants: the paper's PPC row); a controller the
     paper does not have gets none."""
-    for task in ("slit_open", "square_grab", "letter_shape"):
-        for variant in ("ppc_conditioned", "ppc_composite", "ppc_composite_conditioned"):
-            assert paper_result(task, variant) == TABLE3[(task, "ppc")] == paper_result(task, "ppc")
-        assert paper_result(task, "rl") is None
-    assert METHOD_NAMES["ppc_conditioned"].startswith(METHOD_NAMES["ppc"])
+    spec = StudySpec(name="p", axes=(("experiment", ("keygrid", "keygrid_gmlc")), ("task", ("square_grab",))), seeds=1)
+    record_study(spec, tmp_path)
+    keygrid, gmlc = table_rows(spec, tmp_path)
+    assert (keygrid.method, keygrid.controller, keygrid.pending) == ("keygrid", "ppc", 1)
+    assert keygrid.paper == TABLE3[("square_grab", "ppc")] and gmlc.paper == TABLE3[("square_grab", "gmlc")]
+    assert method_label(keygrid) == "keygrid (PPC (ours))" and method_label(gmlc) == "keygrid_gmlc (GMLC)"
+    assert paper_result("slit_open", "rl") is None and METHOD_NAMES["ppc"] == "PPC (ours)"
+
+

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import yaml
 
 import control_plugins
 from control_plugins.common.calibration import collect_calibration
@@ -51,7 +52,10 @@ def time_act(spec, plant: DualArmStripPlant, data, p_star: np.ndarray, steps: in
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000, help="control steps timed per controller")
-    parser.add_argument("--controllers", nargs="+", default=["ppc", "ppc_composite", "pinv_p", "gmlc", "gdoom"])
+    parser.add_argument("--controllers", nargs="+",
+                        default=["ppc", "ppc:prediction_step=0.5", "pinv_p", "gmlc", "gdoom"],
+                        help="plugins, each NAME or NAME:KEY=VALUE,... (options as YAML values: "
+                             "ppc:prediction_step=0.5 is the keygrid preset's composite step)")
     parser.add_argument("--mpc-steps", type=int, default=200, help="control steps timed for gdoom")
     parser.add_argument("--gdoom-checkpoint", help="trained gdoom model (default: train one on the plant first)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
@@ -69,12 +73,21 @@ def main() -> None:
     print(f"{'controller':<16}{'median us':>12}{'p90 us':>10}   ({args.steps} steps, n = 6, 12 joints)")
     with tempfile.TemporaryDirectory() as scratch:
         for name in args.controllers:
-            spec, steps = name, args.steps
+            spec, steps = controller_spec(name), args.steps
             if name == "gdoom":
                 spec = {"name": "gdoom", "checkpoint": args.gdoom_checkpoint or plant_model(plant, Path(scratch))}
                 steps = args.mpc_steps
             times = time_act(spec, plant, data, p_star, steps)
             print(f"{name:<16}{np.median(times):>12.1f}{np.percentile(times, 90):>10.1f}   ({steps} steps)")
+
+
+def controller_spec(text: str) -> dict:
+    """``NAME`` or ``NAME:KEY=VALUE,...`` as a plugin spec (values read as YAML: numbers, booleans, lists)."""
+    name, _, options = text.partition(":")
+    pairs = [option.partition("=") for option in options.split(",") if option]
+    if any(not sep or not key for key, sep, _ in pairs):
+        raise SystemExit(f"--controllers {text!r}: write NAME or NAME:KEY=VALUE,...")
+    return {"name": name, **{key: yaml.safe_load(value) for key, _, value in pairs}}
 
 
 def plant_model(plant: DualArmStripPlant, directory: Path) -> str:

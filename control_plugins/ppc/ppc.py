@@ -7,8 +7,21 @@ Each step, with ``e = p - p*`` and the bounds of the current stage time ``t``:
     W    += dt (Gamma theta(x) z' q_dot^T - gamma W)     (eq. 21; z' = z until an error is clipped)
 
 ``J_hat^+`` is damped (singular ``J_hat`` stays finite) and ``sat`` scales ``q_dot`` so that no joint
-exceeds the speed limit. ``ppc_composite`` adds a prediction-error step on the weights (see
-:meth:`control_plugins.common.rbf_jacobian.RBFJacobian.prediction_update`).
+exceeds the speed limit. ``prediction_step > 0`` adds a composite prediction-error step on the weights (see
+:meth:`control_plugins.common.rbf_jacobian.RBFJacobian.prediction_update`; the paper has none: 0, the default).
+
+For learned features, two of the constants above are options worth changing (the presets
+``configs/experiment/keygrid*.yaml`` name the combination the best Key-Grid pipeline runs, README, Study):
+
+* ``damping`` 0.05 m/rad (default 0.001): the fixed-pixel Key-Grid features' Jacobian has singular values from
+  ~0.86 down to ~0.012 m/rad on Task A; a damping below the smallest lets the direction the features barely see
+  (where the ROI material slides along the surface unseen) dominate every command.
+* ``kz`` 1e-4 m^2/s (default 1, the paper's "Kz = I" read in metres): ``z = e / (phi^2 - e^2)`` is ~1e4 ``e``
+  inside a 1 cm bound, so with ``kz = 1`` the barrier term saturates the command at the joint speed limit for any
+  error (every step of every PPC trial measured); ``kz = mu_inf^2`` x 1/s (Task A's 1 cm bound) makes it comparable
+  with ``K1 e`` inside the bounds, and it still grows without limit toward them. On the analytic plant the paper's
+  constants chatter at the speed limit at the target for ever and feature noise walks them away; these settle
+  (``tests/test_ppc_plant.py``).
 
 Two choices the paper leaves open (its analysis assumes ``|e_i(0)| < mu_i0`` and never clips):
 
@@ -206,16 +219,3 @@ class PPCController(EstimatorController):
         }
         if notice is not None:
             self.last_info["notice"] = notice
-
-
-@register("ppc_composite")
-class CompositePPCController(PPCController):
-    """:class:`PPCController` with the prediction-error term on (``prediction_step`` default 0.5)."""
-
-    plugin_name = "ppc_composite"
-
-    def __init__(self, prediction_step: float = 0.5, **options):
-        if not prediction_step > 0:
-            raise ValueError(f"ppc_composite needs prediction_step > 0, got {prediction_step}")
-        super().__init__(prediction_step=prediction_step, **options)
-

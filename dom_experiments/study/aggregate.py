@@ -14,9 +14,11 @@ import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import yaml
+
 from dom_experiments.files import write_json, write_text
 from dom_experiments.metrics import read_metrics, summarize
-from dom_experiments.runner import crashed_result, trial_dir
+from dom_experiments.runner import EXPERIMENT_FILE, crashed_result, trial_dir
 from dom_experiments.study.grid import Cell, StudySpec, read_study
 from dom_experiments.study.paper import METHOD_NAMES, PAPER_TRIALS, PaperResult, paper_result
 
@@ -38,8 +40,10 @@ class TableRow:
     """One task and method of a study (one cell).
 
     Attributes:
-        cell: the cell's directory name; ``task``: its task config; ``method``: its controller, plus the values
-            of the study's other axes (perception, filter, ...) where the grid has more than one.
+        cell: the cell's directory name; ``task``: its task config; ``method``: what the study chose for it (its
+            experiment preset, else its controller option), plus the values of the study's other axes
+            (perception, filter, ...) where the grid has more than one; ``controller``: the controller plugin it
+            ran (``controller.name``), which the paper's row is matched by.
         trials: trials in the cell; ``ran``: of them, finished or failed (not crashed, not pending);
         pending: not run yet; ``crashed``: crashed (error.txt); ``fem_failed``: ended by a failed FEM solve.
         error_cm, true_error_cm: steady-state error of the perceived features and of the ground truth, cm.
@@ -53,6 +57,7 @@ class TableRow:
     cell: str
     task: str
     method: str
+    controller: str
     trials: int
     ran: int
     pending: int
@@ -85,18 +90,20 @@ def cell_results(spec: StudySpec, study_dir: Path, cell: Cell) -> tuple[list[dic
 
 def table_rows(spec: StudySpec, study_dir: Path) -> list[TableRow]:
     """One :class:`TableRow` per cell, in the grid's order."""
-    varied = [key for key, values in spec.axes if key not in ("task", "controller") and len(values) > 1]
+    varied = [key for key, values in spec.axes if key not in METHOD_KEYS and len(values) > 1]
     rows = []
     for cell in spec.cells():
         results, pending = cell_results(spec, study_dir, cell)
         ran = [r for r in results if not r.get("crashed")]
         summary = summarize(ran)
         task = cell.label("task") or _fixed(spec, "task")
-        controller = cell.label("controller") or _fixed(spec, "controller")
+        chosen = next(filter(None, (cell.label(key) or _fixed(spec, key) for key in METHOD_KEYS[1:])), None)
+        controller = _controller_plugin(spec, study_dir, cell)
         extra = ", ".join(f"{key}={cell.label(key)}" for key in varied)
-        method = f"{controller} ({extra})" if extra else str(controller)
+        method = str(chosen or controller) + (f" ({extra})" if extra else "")
         rows.append(TableRow(
-            cell=cell.name, task=str(task), method=method, trials=spec.seeds, ran=len(ran), pending=pending,
+            cell=cell.name, task=str(task), method=method, controller=controller, trials=spec.seeds, ran=len(ran),
+            pending=pending,
             crashed=len(results) - len(ran), fem_failed=sum(r.get("outcome") == "failed" for r in ran),
             error_cm=_stat(summary, "steady_state_error_cm"),
             true_error_cm=_stat(summary, "true_steady_state_error_cm"),
@@ -104,6 +111,17 @@ def table_rows(spec: StudySpec, study_dir: Path) -> list[TableRow]:
             perceived_successes=sum(bool(r.get("perceived_success")) for r in ran),
             violations=_stat(summary, "bound_violations"), paper=paper_result(task, controller)))
     return rows
+
+
+METHOD_KEYS = ("task", "experiment", "controller")
+"""The axes a row's method is named by, after its task: the preset chosen, else the controller option."""
+
+
+def _controller_plugin(spec: StudySpec, study_dir: Path, cell: Cell) -> str:
+    """The controller plugin a cell runs: from its recorded ``experiment.yaml``, else composed from the grid."""
+    recorded = study_dir / cell.name / EXPERIMENT_FILE
+    cfg = yaml.safe_load(recorded.read_text()) if recorded.is_file() else spec.experiment(cell)
+    return str(cfg["controller"]["name"])
 
 
 def _fixed(spec: StudySpec, key: str) -> str | None:
@@ -134,10 +152,13 @@ def task_label(task: str) -> str:
     return f"{TASK_LETTERS[task]} ({task})" if task in TASK_LETTERS else task
 
 
-def method_label(method: str) -> str:
-    """The paper's name of a row's controller (``"PPC (ours)"``), then its other axes."""
-    controller, _, rest = method.partition(" ")
-    return f"{METHOD_NAMES.get(controller, controller)} {rest}".strip()
+def method_label(row: TableRow) -> str:
+    """A row's method as the table shows it: the paper's name of its controller (``"PPC (ours)"``) when the study
+    chose the controller itself, else what it chose with the paper's name beside (``"keygrid (PPC (ours))"``);
+    then its other axes."""
+    chosen, _, rest = row.method.partition(" ")
+    paper = METHOD_NAMES.get(row.controller, row.controller)
+    return (paper if chosen == row.controller else f"{chosen} ({paper})") + (f" {rest}" if rest else "")
 
 
 def markdown_table(spec: StudySpec, rows: list[TableRow]) -> str:
@@ -146,7 +167,7 @@ def markdown_table(spec: StudySpec, rows: list[TableRow]) -> str:
             "success, paper protocol | violations / trial | FEM failed | crashed | pending "
             "| paper: error (cm) | paper: time (s) | paper: success |")
     same = "".join(f"; {key}={values[0]}" for key, values in spec.axes
-                   if len(values) == 1 and key not in ("task", "controller"))
+                   if len(values) == 1 and key not in METHOD_KEYS)
     lines = [f"Study {spec.name}: {len(rows)} cells x {spec.seeds} seeds (from {spec.seed}){same}; "
              f"overrides: {' '.join(spec.overrides) or 'none'}", "", head, "|" + " --- |" * 14]
     for r in rows:
@@ -155,7 +176,7 @@ def markdown_table(spec: StudySpec, rows: list[TableRow]) -> str:
                  f"| {p.error_cm:.1f} +- {p.error_std_cm:.1f} | {p.time_s:.0f} +- {p.time_std_s:.0f} | "
                  f"{100 * p.success_rate:.0f} % |")
         time = "-" if r.convergence_s.n == 0 else f"{_pm(r.convergence_s, 1)} (n={r.convergence_s.n})"
-        lines.append(f"| {task_label(r.task)} | {method_label(r.method)} | {_pm(r.error_cm, 2)} | "
+        lines.append(f"| {task_label(r.task)} | {method_label(r)} | {_pm(r.error_cm, 2)} | "
                      f"{_pm(r.true_error_cm, 2)} | {time} | {_rate(r.successes, r.ran)} | "
                      f"{_rate(r.perceived_successes, r.ran)} | "
                      f"{_pm(r.violations, 1)} | {r.fem_failed} | {r.crashed} | {r.pending} {paper}")
@@ -167,10 +188,10 @@ def markdown_table(spec: StudySpec, rows: list[TableRow]) -> str:
     return "\n".join(lines) + "\n"
 
 
-CSV_COLUMNS = ("cell", "task", "method", "trials", "ran", "pending", "crashed", "fem_failed", "error_cm_mean",
-               "error_cm_std", "true_error_cm_mean", "true_error_cm_std", "convergence_s_mean", "convergence_s_std",
-               "convergence_n", "success_rate", "perceived_success_rate", "violations_mean", "paper_error_cm",
-               "paper_error_std_cm", "paper_time_s", "paper_time_std_s", "paper_success_rate")
+CSV_COLUMNS = ("cell", "task", "method", "controller", "trials", "ran", "pending", "crashed", "fem_failed",
+               "error_cm_mean", "error_cm_std", "true_error_cm_mean", "true_error_cm_std", "convergence_s_mean",
+               "convergence_s_std", "convergence_n", "success_rate", "perceived_success_rate", "violations_mean",
+               "paper_error_cm", "paper_error_std_cm", "paper_time_s", "paper_time_std_s", "paper_success_rate")
 """Columns of ``table.csv`` (units in their names; rates are fractions of ``ran``)."""
 
 
@@ -181,7 +202,8 @@ def csv_table(rows: list[TableRow]) -> str:
     writer.writerow(CSV_COLUMNS)
     for r in rows:
         p = r.paper
-        writer.writerow([r.cell, r.task, r.method, r.trials, r.ran, r.pending, r.crashed, r.fem_failed,
+        writer.writerow([r.cell, r.task, r.method, r.controller, r.trials, r.ran, r.pending, r.crashed,
+                         r.fem_failed,
                          *_csv(r.error_cm), *_csv(r.true_error_cm), *_csv(r.convergence_s), r.convergence_s.n,
                          _fraction(r.successes, r.ran), _fraction(r.perceived_successes, r.ran),
                          _csv(r.violations)[0],

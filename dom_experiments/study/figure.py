@@ -44,7 +44,7 @@ def study_figure(spec: StudySpec, rows: list[TableRow], path: Path) -> Path:
         drawn = success_ax.bar(x + WIDTH, [np.nan if p is None else 100 * p.success_rate for p in paper], WIDTH,
                                color="white", edgecolor="grey", hatch="//", label="paper (real robot)")
         success_ax.bar_label(drawn, fmt="%.0f", fontsize=7)
-        names = [method_label(r.method) for r in task_rows]
+        names = [method_label(r) for r in task_rows]
         for ax in (error_ax, success_ax):
             ax.set_xticks(x, names, rotation=15 if max(map(len, names)) > 10 else 0, fontsize=8)
         counts = sorted({r.ran for r in task_rows})

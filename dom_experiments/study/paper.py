@@ -30,12 +30,8 @@ class PaperResult:
 
 PAPER_TRIALS = 20
 """Real-robot trials per task and method in Table III."""
-METHOD_NAMES = {"ppc": "PPC (ours)", "ppc_conditioned": "PPC (ours), conditioned",
-                "ppc_composite": "PPC (ours), composite",
-                "ppc_composite_conditioned": "PPC (ours), composite, conditioned", "gmlc": "GMLC", "gdoom": "G-DOOM"}
-"""dom's controller -> the paper's name for the method."""
-PAPER_METHOD = {"ppc_conditioned": "ppc", "ppc_composite": "ppc", "ppc_composite_conditioned": "ppc"}
-"""dom's controller configs that are the paper's method with other constants -> that method's config."""
+METHOD_NAMES = {"ppc": "PPC (ours)", "gmlc": "GMLC", "gdoom": "G-DOOM"}
+"""dom's controller plugin -> the paper's name for the method."""
 TABLE3: dict[tuple[str, str], PaperResult] = {
     ("slit_open", "ppc"): PaperResult(1.3, 0.4, 22, 4, 1.00),
     ("slit_open", "gmlc"): PaperResult(1.7, 0.3, 28, 6, 0.95),
@@ -47,10 +43,11 @@ TABLE3: dict[tuple[str, str], PaperResult] = {
     ("letter_shape", "gmlc"): PaperResult(2.1, 0.4, 75, 5, 0.70),
     ("letter_shape", "gdoom"): PaperResult(2.5, 0.4, 77, 6, 0.55),
 }
-"""(task config, controller config) -> the paper's real-robot result."""
+"""(task config, controller plugin) -> the paper's real-robot result."""
 
 
 def paper_result(task: str | None, controller: str | None) -> PaperResult | None:
-    """Table III's entry for a task and controller (config names; a variant of the paper's method, e.g.
-    ``ppc_conditioned``, gets the method's entry), None if the paper has none."""
-    return TABLE3.get((task, PAPER_METHOD.get(controller, controller)))
+    """Table III's entry for a task and the controller plugin a cell ran (its ``controller.name``: a preset or
+    other constants of the paper's method, e.g. ``experiment=keygrid``, get the method's entry), None if the paper
+    has none."""
+    return TABLE3.get((task, controller))

@@ -1,0 +1,13 @@
+# @package _global_
+# Key-Grid perception as the best pipeline reads it, with the paper's PPC constants (Table I, eq. 18 and 21; the
+# controller's defaults): keygrid_fast_fixed_pixels on fixed-pixel clouds (its training input), one network input
+# per camera cloud, the Kalman feature filter, and calibration motions held 5 control periods (above the keypoint
+# jitter). The other keygrid presets compose this one and change only the controller.
+defaults:
+  - override /perception: keygrid_fast_fixed_pixels
+  - override /filter: kalman
+preset: keygrid_paper_ppc
+calibration:
+  hold_steps: 5
+cloud_sampling: fixed_pixels
+cloud_resamples: 1
