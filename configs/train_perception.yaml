@@ -11,6 +11,8 @@ perception:
 
 dataset: ???  # path to <name>.npz (with <name>.json beside it)
 seed: 0  # seeds the initial weights and the batch order
+cloud_resamples: 1  # how the loop is to read the model (network inputs averaged per camera cloud): recorded in
+                    # extractor.pt's input contract, with the dataset's task, sampling and points per cloud
 train:  # perception.common.training.TrainConfig
   steps: 2000
   batch_size: 8

@@ -16,6 +16,7 @@ from dom_experiments.collection.clouds import (
     ranked_pixel_clouds,
     resampled_clouds,
 )
+from dom_experiments.input_contract import reading_of
 from perception import KeypointExtractor
 
 
@@ -67,9 +68,13 @@ class FeatureReader:
 
     @classmethod
     def from_config(cls, extractor: KeypointExtractor, env, cfg: Mapping[str, Any], seed: int) -> FeatureReader:
-        """The reader of an experiment config (``cloud_sampling``, ``cloud_resamples``, ``target_resamples``)."""
-        return cls(extractor, env, resamples=cfg["cloud_resamples"], target_resamples=cfg["target_resamples"],
-                   seed=seed, sampling=cfg["cloud_sampling"])
+        """The reader of an experiment config (``cloud_sampling``, ``cloud_resamples``: null for the checkpoint's;
+        ``target_resamples``), its inputs as ``extractor``'s checkpoint says they were made
+        (:func:`~dom_experiments.input_contract.reading_of`: a setting that contradicts it is refused unless
+        ``force_contract``)."""
+        reading = reading_of(cfg, extractor)
+        return cls(extractor, env, num_points=reading.points, resamples=reading.resamples,
+                   target_resamples=cfg["target_resamples"], seed=seed, sampling=reading.sampling)
 
     def keypoints(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
         """All keypoints ``(K, 3)`` m of the current observation."""

@@ -32,6 +32,7 @@ from dom_experiments.failures import FemFailure
 from dom_experiments.features import FeatureReader
 from dom_experiments.figures import trial_figures
 from dom_experiments.files import read_npz, write_json, write_npz, write_text
+from dom_experiments.input_contract import reading_of
 from dom_experiments.metrics import (
     LOG_COLUMNS,
     STEADY_WINDOW_S,
@@ -142,14 +143,16 @@ def open_run(cfg: Mapping[str, Any], run_dir: Path) -> OpenedRun:
 
 
 def make_extractor(cfg: Mapping[str, Any]) -> perception.KeypointExtractor:
-    """The experiment's keypoint extractor, refused if it has no trained weights or (unless
-    ``force_task_mismatch``) was trained on another task; logs what it was checked against."""
+    """The experiment's keypoint extractor, refused if it has no trained weights, (unless ``force_task_mismatch``)
+    was trained on another task or (unless ``force_contract``) the experiment's cloud settings contradict how its
+    inputs were made (:func:`~dom_experiments.input_contract.reading_of`); logs what it was checked against."""
     extractor = perception.make(cfg["perception"])
     if extractor.untrained:
         raise ValueError(f"perception={cfg['perception']['name']} has no trained weights: pass "
                          "perception.weights=<extractor.pt> (models/perception/ holds the committed ones; "
                          "tools/train_perception.py makes more)")
     log.info(extractor.check_trained_for(cfg["task"]["name"], force=cfg["force_task_mismatch"]))
+    log.info(reading_of(cfg, extractor).found)
     return extractor
 
 

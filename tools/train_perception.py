@@ -2,7 +2,9 @@
 
 Configured by ``configs/train_perception.yaml`` (Hydra; ``perception=keygrid|pointnet2|skeleton_merger``,
 ``train.*`` for :class:`perception.common.training.TrainConfig`). Writes ``checkpoint.pt``, ``log.csv`` and the trained
-``extractor.pt`` into the run directory; rerunning with ``hydra.run.dir=<run directory>`` resumes.
+``extractor.pt`` into the run directory; rerunning with ``hydra.run.dir=<run directory>`` resumes. ``extractor.pt``
+records its input contract (:func:`dom_experiments.input_contract.training_contract`): the dataset's task, sampling
+and points per cloud, ``cloud_resamples`` (how the loop is to read it), the family and the encoder's size.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 
 import perception
 from dom_experiments.config import CONFIG_DIR, register_resolvers, task_name
+from dom_experiments.input_contract import training_contract
 from dom_experiments.run_directory import launch
 from perception.common.dataset import CloudDataset, file_hash
 from perception.common.learned import LearnedExtractor
@@ -42,11 +45,13 @@ def train_extractor(cfg: DictConfig, run_dir: Path) -> None:
         raise ValueError(f"perception={cfg.perception.name} has nothing to train")
     env_id = dataset.config.get("generating_config", {}).get("env_id")  # tools/collect.py records it
     trained_on = task_name(env_id) if env_id else None  # recorded in the checkpoint; None: unknown
+    contract = training_contract(extractor, dataset, trained_on, cfg.cloud_resamples)
     config = TrainConfig(seed=cfg.seed, **OmegaConf.to_container(cfg.train))
     log.info(f"training {cfg.perception.name} on {cfg.dataset}: {dataset.clouds.shape[0]} clouds of "
-             f"{dataset.clouds.shape[1]} points of task {trained_on or '(unknown)'}; run directory {run_dir}")
+             f"{dataset.clouds.shape[1]} points of task {trained_on or '(unknown)'}; run directory {run_dir}; "
+             f"input contract {contract.as_dict()}")
     history = train(extractor, dataset.clouds, config, run_dir, dataset_hash=file_hash(cfg.dataset),
-                    trained_on=trained_on, subsets=dataset.subsets,
+                    contract=contract, subsets=dataset.subsets,
                     sequence=dataset.episodes() if config.smoothness_weight > 0 else None)
     last = history[-1]
     stopped = "" if last["step"] == config.steps else f" (time limit; rerun with hydra.run.dir={run_dir} to go on)"

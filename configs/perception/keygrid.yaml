@@ -4,5 +4,6 @@
 # reconstruction_mlp, grid_shape, nu, fps_ratio). Train with tools/train_perception.py.
 name: keygrid
 num_keypoints: 32
-weights: null  # a checkpoint from tools/train_perception.py (<run dir>/extractor.pt); null = untrained
+model: null  # a model named in models/perception/manifest.json: its file of the task; null = the weights below
+weights: ${dom_model_weights:${perception.model},${task.name},null}  # a checkpoint from tools/train_perception.py (<run dir>/extractor.pt); null = untrained
 device: cpu

@@ -6,7 +6,8 @@ defaults:
   - _self_
 name: keygrid
 num_keypoints: 32
-weights: null  # a checkpoint from tools/train_perception.py (<run dir>/extractor.pt); null = untrained
+model: null  # a model named in models/perception/manifest.json: its file of the task; null = the weights below
+weights: ${dom_model_weights:${perception.model},${task.name},null}  # a checkpoint from tools/train_perception.py (<run dir>/extractor.pt); null = untrained
 device: cpu
 edge_mlp: [256, 128]
 decoder: [[128, 128], [128, 128], [128, 64], [64, 64, 64]]

@@ -6,7 +6,8 @@ defaults:
   - _self_
 name: keygrid
 num_keypoints: 32
-weights: models/perception/keygrid_fast_${task.name}.pt  # the committed model of the task (README); null = untrained
+model: null  # a model named in models/perception/manifest.json: its file of the task; null = the weights below
+weights: ${dom_model_weights:${perception.model},${task.name},models/perception/keygrid_fast_${task.name}.pt}  # the committed model of the task (README); null = untrained
 device: cpu
 edge_mlp: [128, 128]
 decoder: [[64, 64], [64, 64], [64, 32, 32]]

@@ -5,4 +5,4 @@
 defaults:
   - keygrid_fast
   - _self_
-weights: models/perception/keygrid_fast_consistency_${task.name}.pt
+weights: ${dom_model_weights:${perception.model},${task.name},models/perception/keygrid_fast_consistency_${task.name}.pt}

@@ -4,7 +4,8 @@ defaults:
   - _self_
 name: pointnet2
 num_keypoints: 32
-weights: null  # a checkpoint from tools/train_perception.py; null = untrained
+model: null  # a model named in models/perception/manifest.json: its file of the task; null = the weights below
+weights: ${dom_model_weights:${perception.model},${task.name},null}  # a checkpoint from tools/train_perception.py; null = untrained
 device: cpu
 decoder: [[64, 64], [64, 64], [64, 32, 32]]
 reconstruction_mlp: [32, 32, 16]

@@ -4,8 +4,9 @@
 #   python tools/train_perception.py dataset=data/<task>_fixed_pixels/train.npz perception=pointnet2_fast
 #     perception.weights=models/perception/pointnet2_fast_<task>.pt train.steps=300
 #     train.consistency_weight=5 train.smoothness_weight=20
-# Read it as it was trained: cloud_sampling=fixed_pixels.
+# Its checkpoint records that it reads fixed-pixel clouds (its input contract): cloud_sampling=null reads them,
+# cloud_sampling=farthest_point is refused (force_contract=true runs it anyway).
 defaults:
   - pointnet2_fast
   - _self_
-weights: models/perception/pointnet2_fast_fixed_pixels_${task.name}.pt
+weights: ${dom_model_weights:${perception.model},${task.name},models/perception/pointnet2_fast_fixed_pixels_${task.name}.pt}

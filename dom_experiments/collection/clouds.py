@@ -29,10 +29,11 @@ import torch
 from scipy.spatial import cKDTree
 
 from dom_tasks.common.point_ops import farthest_point_sample
+from perception.common.input_contract import SAMPLINGS  # noqa: F401  (the samplings made here: re-exported)
 
-SAMPLINGS = ("farthest_point", "fixed_pixels")
-"""How network inputs are made of a camera cloud: :func:`prepare_cloud` / :func:`resampled_clouds`, or
-:func:`ranked_pixel_clouds` of fixed :func:`pixel_rankings` (the collection's and the loop's ``sampling``)."""
+# SAMPLINGS: how network inputs are made of a camera cloud: prepare_cloud / resampled_clouds ("farthest_point"),
+# or ranked_pixel_clouds of fixed pixel_rankings ("fixed_pixels"); the collection's and the loop's sampling, and
+# what a checkpoint's input contract records.
 
 
 def prepare_cloud(cloud: np.ndarray, num_points: int, voxel: float = 0.0015, radius: float = 0.005,

@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from perception.common.input_contract import InputContract
+
 Points = np.ndarray | torch.Tensor
 
 
@@ -33,6 +35,8 @@ class KeypointExtractor(abc.ABC):
     """True for a learned extractor still at its random initial weights (its keypoints mean nothing)."""
     min_points: int = 1
     """The fewest points per cloud the extractor can work with (a plugin with a larger need overrides it)."""
+    contract: InputContract | None = None
+    """What inputs its weights were trained to read (a learned extractor's checkpoint says); None: any."""
 
     def __call__(self, points: Points | list) -> Points:
         """Keypoints ``(K, 3)`` of a point set ``(N, 3)``, or ``(B, K, 3)`` of ``(B, N, 3)``; metres."""

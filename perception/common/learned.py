@@ -3,9 +3,11 @@
 * :class:`KeypointNet` — what a learned extractor's network provides: a :class:`KeypointEncoder` and its
   self-supervised training losses, both on normalised clouds;
 * :class:`LearnedExtractor` — normalises metres to ``[-1, 1]``, runs the network, returns metres; saves and
-  loads the network's weights together with its full constructor config, the training set's hash and the
-  task whose data it was trained on (:meth:`LearnedExtractor.check_trained_for` checks the last against the
-  task being run); a file that is not such a checkpoint is refused with its path and what it holds;
+  loads the network's weights together with its full constructor config, the training set's hash and its
+  :class:`~perception.common.input_contract.InputContract`: the task whose data it was trained on
+  (:meth:`LearnedExtractor.check_trained_for` checks it against the task being run) and how its inputs were made
+  (the experiment layer reads its clouds so); a file that is not such a checkpoint is refused with its path and
+  what it holds;
 * :func:`normalise` — the normalisation: centre of the bounding box to 0, largest half-extent to 1 (one scale
   for all axes, so shapes are not distorted).
 
@@ -25,11 +27,18 @@ from torch import nn
 
 from dom_tasks.common.plain import plain
 from perception.common.extractor import KeypointExtractor
+from perception.common.input_contract import InputContract
 from perception.common.keypoint_encoder import KeypointEncoder
+from perception.common.model_manifest import model_file
 from perception.registry import EXTRACTORS
 
-CHECKPOINT_FORMAT = "dom.learned_extractor.v1"
-REQUIRED_KEYS = ("plugin", "config", "state_dict")
+CHECKPOINT_FORMAT = "dom.learned_extractor.v2"
+"""What :meth:`LearnedExtractor.save` writes: v1's keys with ``contract`` (:meth:`InputContract.as_dict`) in place
+of v1's ``trained_on`` (the task)."""
+V1_FORMAT = "dom.learned_extractor.v1"
+"""Checkpoints written before the input contract: read, their ``trained_on`` (if any) the contract's only field."""
+REQUIRED_KEYS = {CHECKPOINT_FORMAT: ("plugin", "config", "state_dict", "contract"),
+                 V1_FORMAT: ("plugin", "config", "state_dict")}
 FORCE_HINT = "pass perception.force_task_mismatch=true to run anyway"
 
 
@@ -72,29 +81,34 @@ class _MetricKeypoints(NamedTuple):
 class LearnedExtractor(KeypointExtractor):
     """A :class:`KeypointNet` as an extractor of keypoints in metres.
 
-    Which task's data it was trained on: :attr:`trained_on`, the task name its checkpoint records (``None`` for
-    an untrained network, and for checkpoints written before the field existed, as every committed
-    ``models/perception/*.pt`` is); :meth:`check_trained_for` compares it with the task being run.
+    What its weights were trained to read: :attr:`contract`, the input contract its checkpoint records (None for
+    an untrained network; a checkpoint written before the contract existed gives one of its task alone, or of
+    nothing). Which task's data it was trained on: :attr:`trained_on`, the contract's task;
+    :meth:`check_trained_for` compares it with the task being run.
 
     Args:
         weights: a checkpoint written by :meth:`save` to start from (its config must match), or None for an
             untrained network.
         device: where the network runs (``"cpu"``, ``"cuda"``); inputs may live anywhere.
+        model: the name in ``models/perception/manifest.json`` of the model ``weights`` is a file of (the perception
+            configs set ``weights`` to its file of the task), or None (``weights`` named by path). Checked: a file
+            that is not the model's file of the task it records is refused.
         **config: the network's constructor arguments (``net_class``); missing ones take its defaults.
     """
 
     net_class: ClassVar[type[KeypointNet]]
     plugin_name: ClassVar[str]
 
-    def __init__(self, weights: str | Path | None = None, device: str = "cpu", **config: Any):
+    def __init__(self, weights: str | Path | None = None, device: str = "cpu", model: str | None = None,
+                 **config: Any):
         bound = inspect.signature(self.net_class).bind(**config)
         bound.apply_defaults()
         self.config = plain(dict(bound.arguments))
         self.net = self.net_class(**self.config).to(device)
         self.num_keypoints = self.net.num_keypoints
         self.dataset_hash: str | None = None
-        self.trained_on: str | None = None
-        """The task whose data the weights were trained on, as its checkpoint records it (None: not recorded)."""
+        self.contract: InputContract | None = None
+        """What the weights were trained to read, as their checkpoint records it (None: untrained)."""
         self.checkpoint_path: Path | None = None if weights is None else Path(weights)
         self.untrained = weights is None
         if weights is not None:
@@ -106,7 +120,28 @@ class LearnedExtractor(KeypointExtractor):
                 raise ValueError(f"{weights}: trained with config {checkpoint['config']}, asked for {self.config}")
             self.net.load_state_dict(checkpoint["state_dict"])
             self.dataset_hash = checkpoint.get("dataset_hash")
-            self.trained_on = checkpoint.get("trained_on")
+            self.contract = _contract(checkpoint, weights)
+        if model is not None:
+            self._check_model(model)
+
+    @property
+    def trained_on(self) -> str | None:
+        """The task whose data the weights were trained on, as their checkpoint records it (None: not recorded)."""
+        return None if self.contract is None else self.contract.task
+
+    def _check_model(self, model: str) -> None:
+        """Refuse weights that are not the file of manifest model ``model`` for the task they record."""
+        if self.checkpoint_path is None:
+            raise ValueError(f"{self.plugin_name}: perception.model={model} but weights is null: a perception config "
+                             "sets weights to the model's file of the task; where weights is set to null (training), "
+                             "pass perception.weights=<file> instead")
+        if self.trained_on is None:
+            raise ValueError(f"{self.checkpoint_path} records no task, so it cannot be checked against "
+                             f"perception.model={model}: leave perception.model out (null)")
+        expected = model_file(model, self.trained_on)
+        if expected.resolve() != self.checkpoint_path.resolve():
+            raise ValueError(f"perception.weights={self.checkpoint_path} is not perception.model={model}, whose "
+                             f"{self.trained_on} file is {expected}: give one of them, not both")
 
     def check_trained_for(self, task_name: str, force: bool = False) -> str:
         """Check that the weights were trained on ``task_name``'s data; returns what the check found (to log).
@@ -186,9 +221,14 @@ class LearnedExtractor(KeypointExtractor):
         return [_MetricKeypoints(k * scale + centre, scale) for k, (_, centre, scale) in zip(keypoints, normalised,
                                                                                           strict=True)]
 
-    def save(self, path: str | Path, dataset_hash: str | None = None, trained_on: str | None = None) -> None:
-        """Write weights, full config, plugin name, training-set hash and the task whose data it was trained on
-        (these two default to the ones loaded) to ``path``."""
+    def save(self, path: str | Path, dataset_hash: str | None = None, contract: InputContract | None = None) -> None:
+        """Write weights, full config, plugin name, training-set hash and input contract (these two default to the
+        ones loaded; no contract at all: one of the family alone) to ``path``. A contract of another family than
+        this plugin raises ``ValueError``."""
+        contract = contract or self.contract or InputContract(family=self.plugin_name)
+        if contract.family != self.plugin_name:
+            raise ValueError(f"{path}: a {self.plugin_name} network cannot record the input contract of a "
+                             f"{contract.family} one")
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         torch.save({
             "format": CHECKPOINT_FORMAT,
@@ -196,7 +236,7 @@ class LearnedExtractor(KeypointExtractor):
             "config": self.config,
             "state_dict": {k: v.detach().cpu() for k, v in self.net.state_dict().items()},
             "dataset_hash": dataset_hash if dataset_hash is not None else self.dataset_hash,
-            "trained_on": trained_on if trained_on is not None else self.trained_on,
+            "contract": contract.as_dict(),
         }, path)
 
     @classmethod
@@ -237,14 +277,26 @@ def _read_checkpoint(path: str | Path, plugin: str | None) -> dict:
             raise refuse(f"a training run's checkpoint.pt (keys {keys}); the trained extractor is the extractor.pt "
                          "beside it")
         raise refuse(f"a dict with keys {keys} and no format")
-    if checkpoint["format"] != CHECKPOINT_FORMAT:
+    if checkpoint["format"] not in REQUIRED_KEYS:
         raise refuse(f"format {checkpoint['format']!r}")
-    missing = [key for key in REQUIRED_KEYS if key not in checkpoint]
+    missing = [key for key in REQUIRED_KEYS[checkpoint["format"]] if key not in checkpoint]
     if missing:
-        raise refuse(f"a {CHECKPOINT_FORMAT} file that lacks {missing}")
+        raise refuse(f"a {checkpoint['format']} file that lacks {missing}")
     if plugin is not None and checkpoint["plugin"] != plugin:
         raise ValueError(f"{path} holds a {checkpoint['plugin']!r} extractor, not {plugin!r}")
     return checkpoint
+
+
+def _contract(checkpoint: dict, path: str | Path) -> InputContract:
+    """The input contract of a read checkpoint (:func:`_read_checkpoint`): its own, or a v1 file's task alone;
+    ``ValueError`` naming ``path`` for one that is malformed or of another family than the checkpoint's plugin."""
+    if checkpoint["format"] == V1_FORMAT:
+        return InputContract(family=checkpoint["plugin"], task=checkpoint.get("trained_on"))
+    contract = InputContract.from_dict(checkpoint["contract"], str(path))
+    if contract.family != checkpoint["plugin"]:
+        raise ValueError(f"{path}: holds a {checkpoint['plugin']!r} network whose input contract is of family "
+                         f"{contract.family!r}")
+    return contract
 
 
 def _head(path: Path, count: int = 16) -> str:

@@ -8,8 +8,8 @@ would). A run directory holds:
   steps and at the end; :func:`train` resumes from it when it exists;
 * ``log.csv`` — step, training seconds so far (summed over resumed sessions) and loss terms every
   ``log_every`` steps;
-* ``extractor.pt`` — the trained extractor (:meth:`LearnedExtractor.save`, with the dataset hash and the task the
-  data is of), at the end.
+* ``extractor.pt`` — the trained extractor (:meth:`LearnedExtractor.save`, with the dataset hash and the input
+  contract of the data: its task, how its clouds were made), at the end.
 
 With ``consistency_weight > 0`` and each frame given as several farthest-point samplings of its camera cloud
 (``clouds`` plus ``subsets``, :class:`perception.common.dataset.CloudDataset`), each step draws two different
@@ -41,6 +41,7 @@ import torch
 from tqdm import tqdm
 
 from dom_tasks.common.torch_files import load_tensors
+from perception.common.input_contract import InputContract
 from perception.common.learned import LearnedExtractor
 
 OPTIMISERS = {"adam": torch.optim.Adam, "adadelta": torch.optim.Adadelta}
@@ -79,7 +80,7 @@ class TrainConfig:
 
 
 def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config: TrainConfig, run_dir: str | Path,
-          dataset_hash: str | None = None, trained_on: str | None = None,
+          dataset_hash: str | None = None, contract: InputContract | None = None,
           subsets: np.ndarray | torch.Tensor | None = None,
           sequence: np.ndarray | None = None) -> list[dict[str, float]]:
     """Train ``extractor`` in place on ``clouds (S, N, 3)`` (metres); returns the logged history.
@@ -88,9 +89,10 @@ def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config
     ``sequence (S,)`` int: each frame's episode (an episode's frames consecutive, in time order), for
     ``config.smoothness_weight > 0``.
 
-    ``dataset_hash`` (:func:`perception.common.dataset.file_hash`) and ``trained_on`` (the name of the task the
-    clouds are of) go into ``extractor.pt`` and onto ``extractor`` (each, when given; else the extractor's own);
-    :meth:`LearnedExtractor.check_trained_for` compares ``trained_on`` with the task being run.
+    ``dataset_hash`` (:func:`perception.common.dataset.file_hash`) and ``contract`` (what the clouds are: their
+    task, sampling, points; :class:`~perception.common.input_contract.InputContract`) go into ``extractor.pt`` and
+    onto ``extractor`` (each, when given; else the extractor's own); :meth:`LearnedExtractor.check_trained_for`
+    compares the contract's task with the task being run.
 
     Resumes from ``run_dir/checkpoint.pt`` if present (its extractor config, dataset hash and training config
     other than ``steps``/``progress``/``device``/``time_limit_s`` must match; the weights in it replace
@@ -180,7 +182,7 @@ def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config
     extractor.net.eval()
     extractor.untrained = False
     extractor.dataset_hash = dataset_hash if dataset_hash is not None else extractor.dataset_hash
-    extractor.trained_on = trained_on if trained_on is not None else extractor.trained_on
+    extractor.contract = contract if contract is not None else extractor.contract
     extractor.save(run_dir / "extractor.pt")
     return history
 

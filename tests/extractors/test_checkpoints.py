@@ -1,5 +1,6 @@
 """Checkpoints that are not dom's are refused with their path and what was found; a checkpoint says which task's
-data it was trained on, and the caller can check that against the task it runs (issue 16, finding D)."""
+data it was trained on (its input contract's task), and the caller can check that against the task it runs (issue 16,
+finding D)."""
 
 from pathlib import Path
 
@@ -8,7 +9,8 @@ import pytest
 import torch
 
 import perception
-from perception.common.learned import CHECKPOINT_FORMAT, LearnedExtractor
+from perception.common.input_contract import InputContract
+from perception.common.learned import CHECKPOINT_FORMAT, V1_FORMAT, LearnedExtractor
 from perception.common.training import TrainConfig, train
 
 MODELS = Path(__file__).resolve().parents[2] / "models" / "perception"
@@ -48,7 +50,7 @@ def test_files_torch_cannot_read_are_refused_with_their_path(tmp_path, build_sma
         ({"identity": {}, "net": {}, "optimiser": {}, "step": 1}, "a training run's checkpoint.pt .*extractor.pt"),
         ({"format": "dom.other.v9"}, "format 'dom.other.v9'"),
         ({"format": CHECKPOINT_FORMAT, "plugin": "keygrid"},
-         r"a dom.learned_extractor.v1 file that lacks \['config', 'state_dict'\]"),
+         r"a dom.learned_extractor.v2 file that lacks \['config', 'state_dict', 'contract'\]"),
     ],
 )
 def test_torch_files_that_are_not_extractor_checkpoints_are_refused(tmp_path, build_small, payload, found):
@@ -63,7 +65,8 @@ def test_torch_files_that_are_not_extractor_checkpoints_are_refused(tmp_path, bu
 
 
 def test_a_checkpoint_records_its_task_and_the_caller_checks_it(tmp_path, build_small):
-    build_small("keygrid").save(tmp_path / "anything.pt", dataset_hash="abc", trained_on="letter_shape")
+    build_small("keygrid").save(tmp_path / "anything.pt", dataset_hash="abc",
+                                contract=InputContract(family="keygrid", task="letter_shape"))
     loaded = LearnedExtractor.load(tmp_path / "anything.pt")
     assert loaded.trained_on == "letter_shape" and loaded.dataset_hash == "abc"
     assert "letter_shape" in loaded.check_trained_for("letter_shape")
@@ -77,16 +80,17 @@ def test_a_checkpoint_records_its_task_and_the_caller_checks_it(tmp_path, build_
 def test_training_records_the_task(tmp_path, build_small, boxes):
     extractor = build_small("pointnet2")
     train(extractor, boxes(4), TrainConfig(steps=1, batch_size=2, progress=False), tmp_path, dataset_hash="h",
-          trained_on="square_grab")
+          contract=InputContract(family="pointnet2", task="square_grab"))
     assert extractor.trained_on == "square_grab"
     assert LearnedExtractor.load(tmp_path / "extractor.pt").trained_on == "square_grab"
 
 
 def legacy(tmp_path, build_small, name):
-    """A checkpoint as they were written before the task was recorded (no ``trained_on``), saved as ``name``."""
+    """A checkpoint as they were written before the task was recorded (v1, no ``trained_on``), saved as ``name``."""
     build_small("keygrid").save(tmp_path / "new.pt", dataset_hash="abc")
     checkpoint = torch.load(tmp_path / "new.pt", weights_only=True)
-    del checkpoint["trained_on"]
+    checkpoint["format"] = V1_FORMAT
+    del checkpoint["contract"]
     torch.save(checkpoint, tmp_path / name)
     return LearnedExtractor.load(tmp_path / name)
 
@@ -116,11 +120,6 @@ def test_committed_models_load_and_match_the_task_in_their_name():
         extractor = LearnedExtractor.load(path)
         assert extractor.dataset_hash
         other = next(t for t in TASKS if t != task)
-        if extractor.trained_on is None:  # written before the task was recorded: judged by its name
-            assert "file name" in extractor.check_trained_for(task)
-            refusal = f"not trained for {other}"
-        else:
-            assert extractor.trained_on == task and "recorded" in extractor.check_trained_for(task)
-            refusal = f"trained on {task} data, running {other}"
-        with pytest.raises(ValueError, match=refusal):
+        assert extractor.trained_on == task and "recorded" in extractor.check_trained_for(task)
+        with pytest.raises(ValueError, match=f"trained on {task} data, running {other}"):
             extractor.check_trained_for(other)

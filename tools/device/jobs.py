@@ -75,8 +75,10 @@ def write() -> None:
         for name, weights, smoothness, steps in plan:
             tag = f"{name}_{task}_c5_s{smoothness}"
             perception = {**group_config("perception", name, [f"task={task}"]), "weights": weights}
+            contract = {"family": perception["name"], "task": task, "sampling": "farthest_point", "points": 2048,
+                        "resamples": 1, "size": "paper" if name in PAPER_SIZE else "fast"}  # data/<task>/train.npz
             jobs.append({"name": tag, "seed": 0, "perception": perception, "dataset": f"{OUT}/data/{task}.npz",
-                         "trained_on": task, "run_dir": f"/tmp/device_runs/{tag}",
+                         "contract": contract, "run_dir": f"/tmp/device_runs/{tag}",
                          "train": {"steps": steps, "batch_size": 8, "optimiser": "adam", "lr": 1e-3,
                                    "checkpoint_every": 100, "log_every": 10, "device": "cuda", "progress": False,
                                    "time_limit_s": TIME_LIMIT_S, "consistency_weight": 5.0,
@@ -90,6 +92,7 @@ def train_job(index: int, overrides: dict[str, str]) -> None:
     import torch
 
     import perception
+    from perception.common.input_contract import InputContract
     from perception.common.training import TrainConfig, train
 
     torch.set_num_threads(1)
@@ -106,7 +109,7 @@ def train_job(index: int, overrides: dict[str, str]) -> None:
     start = time.time()
     history = train(extractor, views[:, 0], config, run_dir,
                     dataset_hash=json.loads(Path(job["dataset"]).with_suffix(".json").read_text())["hash"],
-                    trained_on=job["trained_on"], subsets=views[:, 1:],
+                    contract=InputContract(**job["contract"]), subsets=views[:, 1:],
                     sequence=np.repeat(np.arange(len(views) // STEPS_PER_EPISODE), STEPS_PER_EPISODE))
     (run_dir / "done.json").write_text(json.dumps({"job": job, "wall_s": time.time() - start, "last": history[-1]}))
     print(job["name"], "done in", round(time.time() - start), "s:", history[-1])

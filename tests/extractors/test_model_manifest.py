@@ -1,0 +1,62 @@
+"""``models/perception/manifest.json`` names every committed model (issue 32, item 2): each entry's file exists,
+loads and records the manifest's task and input contract; ``perception.model=<name>`` selects the task's file."""
+
+import json
+
+import pytest
+
+import perception
+from dom_experiments.config import group_config
+from dom_experiments.input_contract import encoder_size
+from perception.common.learned import LearnedExtractor
+from perception.common.model_manifest import MANIFEST, MODELS_DIR, load_manifest, model_file
+
+MODELS = load_manifest()
+
+
+@pytest.mark.parametrize("name", sorted(MODELS))
+def test_every_entry_s_file_exists_loads_and_agrees_with_the_manifest(name):
+    model = MODELS[name]
+    for task, file in model.files.items():
+        assert file.path.is_file(), file.path
+        extractor = LearnedExtractor.load(file.path)
+        assert extractor.plugin_name == model.family and extractor.trained_on == task
+        assert extractor.contract == model.contract(task)
+        assert encoder_size(extractor) == model.size
+        assert extractor.config == perception.make(group_config("perception", model.config, [f"task={task}"]),
+                                                   weights=None).config  # the config it names fits its network
+
+
+def test_every_committed_model_is_in_the_manifest():
+    listed = {file.path.name for model in MODELS.values() for file in model.files.values()}
+    assert listed == {path.name for path in MODELS_DIR.glob("*.pt")}
+
+
+def test_perception_model_selects_the_task_s_file_of_that_model():
+    cfg = group_config("perception", "keygrid_fast", ["task=square_grab", "perception.model=keygrid_fast_fixed_pixels"])
+    assert cfg["weights"] == "models/perception/keygrid_fast_fixed_pixels_square_grab.pt"
+    assert perception.make(cfg).contract.sampling == "fixed_pixels"
+    assert group_config("perception", "keygrid_fast", ["task=square_grab"])["weights"] == \
+        "models/perception/keygrid_fast_square_grab.pt"  # null: the config's own file
+    with pytest.raises(ValueError, match="is not perception.model=keygrid_fast_fixed_pixels, whose square_grab file"):
+        perception.make({**cfg, "weights": str(model_file("keygrid_fast", "square_grab"))})
+
+
+def test_an_unknown_model_or_task_is_refused_naming_what_there_is():
+    with pytest.raises(ValueError, match="perception.model=keygrid_huge is not in .*; its models: keygrid_compact"):
+        model_file("keygrid_huge", "slit_open")
+    with pytest.raises(ValueError, match="keygrid_compact has no file for task square_grab .*; it has: slit_open"):
+        model_file("keygrid_compact", "square_grab")
+
+
+def test_a_bad_manifest_is_refused_naming_the_model_and_key(tmp_path):
+    data = json.loads(MANIFEST.read_text())
+    data["models"]["keygrid_fast"]["size"] = "huge"
+    (tmp_path / "manifest.json").write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="manifest.json: model keygrid_fast: size must be one of"):
+        load_manifest(tmp_path / "manifest.json")
+    data["models"]["keygrid_fast"]["size"] = "fast"
+    data["models"]["keygrid_fast"]["tasks"]["slit_open"]["held_out"]["pck_10mm"] = 70
+    (tmp_path / "manifest.json").write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="task slit_open: held_out pck_10mm must be a number in"):
+        load_manifest(tmp_path / "manifest.json")
