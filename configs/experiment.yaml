@@ -22,6 +22,7 @@ cloud_sampling: farthest_point  # network inputs of a camera cloud: farthest_poi
 cloud_resamples: 1  # learned keypoints averaged over this many 2048-point inputs of each camera cloud
 target_resamples: 16  # the same for each stage's target cloud (read once: its noise would be a fixed bias)
 force_task_mismatch: false  # true: run a perception checkpoint trained on another task's data anyway
+force_contract: false  # true: run cloud settings that contradict the perception checkpoint's input contract anyway
 stage_switch: perceived  # a stage ends on the perceived feature error (the paper's protocol), or: ground_truth
 resume: null            # a run directory to resume: finished trials are kept, the others run
 threads: 1  # torch CPU threads of tools/run.py: with more, any other job on the machine stalls the loop (bench_loop.py)

@@ -21,7 +21,6 @@ package's), and a plugin named like one of dom's own options of its group, are r
 
 from __future__ import annotations
 
-import inspect
 import secrets
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -35,6 +34,8 @@ from typing import Any
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, OmegaConf
+
+from dom_experiments.plugin_schema import plain_value, plugin_parameters, store_schemas
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 EXPERIMENT = "experiment"
@@ -256,37 +257,21 @@ def shipped_configs(sources: Sequence[ConfigSource]) -> dict[str, ConfigSource]:
     return owner
 
 
-def _plain(value: Any) -> tuple[bool, Any]:
-    """``(True, value as a config value)`` for None, bool, int, float, str and lists/tuples/str-keyed dicts of
-    them; ``(False, None)`` for anything else."""
-    if value is None or isinstance(value, bool | int | float | str):
-        return True, value
-    if isinstance(value, list | tuple):
-        items = [_plain(v) for v in value]
-        return all(ok for ok, _ in items), [v for _, v in items]
-    if isinstance(value, Mapping) and all(isinstance(k, str) for k in value):
-        items = {k: _plain(v) for k, v in value.items()}
-        return all(ok for ok, _ in items.values()), {k: v for k, (_, v) in items.items()}
-    return False, None
-
-
 def signature_config(name: str, factory: Callable[..., Any]) -> tuple[dict, tuple[str, ...]]:
     """The config of plugin ``name`` from ``factory``'s signature, and the arguments it has no default for.
 
-    ``{"name": name}`` plus each keyword argument with its default; an argument without one is ``???`` (Hydra's
-    mandatory value: a run without it is refused naming the key). ``*args``/``**kwargs`` are left out, and so is an
-    argument whose default a config cannot hold (an object): the plugin keeps that default, and it cannot be set
-    from the command line (ship a YAML for it)."""
+    ``{"name": name}`` plus each keyword argument (:func:`~dom_experiments.plugin_schema.plugin_parameters`: those it
+    forwards through ``**kwargs`` included) with its default; an argument without one is ``???`` (Hydra's mandatory
+    value: a run without it is refused naming the key). An argument whose default a config cannot hold (an object)
+    is left out: the plugin keeps that default, and it cannot be set from the command line (ship a YAML for it)."""
     node: dict[str, Any] = {"name": name}
     required = []
-    for param in inspect.signature(factory).parameters.values():
-        if param.kind in (param.VAR_POSITIONAL, param.VAR_KEYWORD) or param.name == "name":
-            continue
+    for param in plugin_parameters(factory):
         if param.default is param.empty:
             node[param.name] = MISSING
             required.append(param.name)
             continue
-        ok, value = _plain(param.default)
+        ok, value = plain_value(param.default)
         if ok:
             node[param.name] = value
     return node, tuple(required)
@@ -334,9 +319,12 @@ def extend_search_path(search_path: Any) -> None:
     raise :class:`ConfigClashError` (see :func:`shipped_configs`, :func:`plugin_configs`)."""
     from hydra.core.config_store import ConfigStore
 
+    import control_plugins
+
     sources, _, made = discover()
     for source in sources:
         search_path.append(provider=source.provider, path=source.path)
+    store_schemas("controller", {name: control_plugins.CONTROLLERS.get(name) for name in control_plugins.available()})
     store = ConfigStore.instance()
     for plugin in made:
         store.store(group=plugin.group, name=plugin.name, node=plugin.node, provider=plugin.provider)

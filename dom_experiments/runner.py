@@ -41,6 +41,7 @@ from dom_experiments.metrics import (
     summarize,
     trial_metrics,
 )
+from dom_experiments.plugin_schema import schema_defaults
 from dom_experiments.trial import TrialConfig, run_trial
 from dom_tasks.common.plain import plain
 
@@ -379,16 +380,34 @@ def check_resume(cfg: Mapping[str, Any], run_dir: Path) -> None:
                                 "resume=; runs/ holds the run directories)")
     recorded = yaml.safe_load(path.read_text())
     asked = yaml.safe_load(yaml.safe_dump(plain(cfg), sort_keys=True))
-    for config in (recorded, asked):  # a config from before the feature filter stage existed runs without one
+    for config in (recorded, asked):
         if isinstance(config, dict):
-            config.setdefault("filter", {"name": "none"})
-            config.setdefault("preset", None)  # nor a preset, before presets existed
+            for key, value in KEYS_ADDED_SINCE.items():  # a run recorded before a key existed ran at its default
+                config.setdefault(key, value)
             config.pop("threads", None)  # how wide the process runs, not what it runs (results agree to round-off)
-    differences = config_differences(recorded, asked)
+    differences = [key for key in config_differences(recorded, asked) if not _added_at_default(recorded, asked, key)]
     if differences:
         listed = "; ".join(f"{key}: {_show(recorded, key)} -> {_show(asked, key)}" for key in differences)
         raise ValueError(f"resume={run_dir} refused: it holds a different experiment ({path}); differing keys: "
                          f"{listed}. Resume with the same overrides, or start a new run.")
+
+
+KEYS_ADDED_SINCE = {"filter": {"name": "none"}, "preset": None, "force_contract": False}
+"""Experiment keys added after runs were first recorded, with the value such a run ran at."""
+
+
+def _added_at_default(recorded: Mapping[str, Any], asked: Mapping[str, Any], key: str) -> bool:
+    """Whether ``key`` is a controller argument the recording lacks (its config listed fewer before configs came
+    from the plugins' signatures) asked at the plugin's default: the run ran with it."""
+    group, _, argument = key.partition(".")
+    if group != "controller" or key in _flatten(recorded):
+        return False
+    name = asked.get("controller", {}).get("name")
+    try:
+        default = schema_defaults(name, control_plugins.CONTROLLERS.get(name))
+    except (KeyError, TypeError):
+        return False
+    return argument in default and _flatten(asked).get(key, _MISSING) == default[argument]
 
 
 def config_differences(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:

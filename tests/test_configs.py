@@ -1,12 +1,14 @@
 """Every combination of config groups composes, builds its plugins, and bad overrides name the valid choices."""
 
 import itertools
+import re
 import subprocess
 import sys
 
 import gymnasium as gym
 import mani_skill.envs  # noqa: F401  (registers the stock envs the smoke task uses)
 import pytest
+import yaml
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException, MissingConfigException
 from omegaconf import OmegaConf
@@ -24,7 +26,7 @@ from dom_experiments.config import (
     task_name,
 )
 from dom_experiments.config import compose_experiment as resolved_experiment
-from dom_experiments.runner import config_differences
+from dom_experiments.runner import check_resume, config_differences
 
 register_resolvers()
 COMBINATIONS = list(itertools.product(*(group_options(g) for g in GROUPS)))
@@ -131,3 +133,42 @@ def test_ppc_is_one_config_whose_variants_are_options():
     built = control_plugins.make(resolved_experiment(["experiment=keygrid"])["controller"])
     assert type(built).__name__ == "PPCController"
     assert (built.damping, built.kz, built.prediction_step) == (0.05, 1e-4, 0.5)
+
+
+def test_a_controller_yaml_holds_only_what_differs_from_its_plugins_signature():
+    """A default lives once, in the plugin's signature: no value in configs/controller/ equals it (the typed schema
+    of the signature, schema/controller/<name>, gives the rest), and the composed config has every argument."""
+    from dom_experiments.plugin_schema import schema_defaults
+
+    for path in sorted((CONFIG_DIR / "controller").glob("*.yaml")):
+        raw = yaml.safe_load(path.read_text())
+        assert raw["defaults"][0] == f"/schema/controller/{path.stem}@_here_", path.name
+        defaults = schema_defaults(path.stem, control_plugins.CONTROLLERS.get(path.stem))
+        retyped = {k: v for k, v in raw.items() if k != "defaults" and defaults.get(k, object()) == v}
+        assert not retyped, f"{path.name} retypes its signature's defaults: {retyped}"
+        composed = resolved_experiment([f"controller={path.stem}"])["controller"]
+        assert set(composed) == set(defaults), path.name
+
+
+@pytest.mark.parametrize("override, message", [
+    ("controller.k1=fast", r"Value 'fast' of type 'str' could not be converted to Float\n    full_key: controller.k1"),
+    ("controller.num_centres=2.5", r"could not be converted to Integer\n    full_key: controller.num_centres"),
+    ("controller.start_outside=[1]", "full_key: controller.start_outside"),
+    ("controller.nope=1", "Could not override 'controller.nope'"),
+])
+def test_a_wrong_type_or_unknown_controller_key_is_refused_at_composition_naming_it(override, message):
+    with pytest.raises(ConfigCompositionException) as refused:
+        resolved_experiment([override])
+    assert re.search(message, f"{refused.value}\n{refused.value.__cause__}")
+
+
+def test_a_run_recorded_before_a_key_existed_still_resumes(tmp_path):
+    """Keys added since (preset, force_contract, controller arguments the YAML did not list) at the value the old
+    run ran at are no difference; another value is."""
+    cfg = {k: v for k, v in resolved_experiment(["controller=gmlc"]).items() if k != "resume"}
+    old = {k: v for k, v in cfg.items() if k not in ("preset", "force_contract")}
+    old["controller"] = {k: v for k, v in cfg["controller"].items() if k != "damping"}  # gmlc.yaml lacked it
+    (tmp_path / "experiment.yaml").write_text(yaml.safe_dump(old))
+    check_resume(cfg, tmp_path)
+    with pytest.raises(ValueError, match=r"controller.damping: '\(absent\)' -> 0.05"):
+        check_resume({**cfg, "controller": {**cfg["controller"], "damping": 0.05}}, tmp_path)

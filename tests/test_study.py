@@ -221,3 +221,23 @@ def test_a_preset_row_is_named_by_the_preset_and_compared_with_its_controllers_p
     assert paper_result("slit_open", "rl") is None and METHOD_NAMES["ppc"] == "PPC (ours)"
 
 
+
+
+def test_joining_a_cluster_is_said_before_it_happens_and_its_nodes_right_after(monkeypatch, caplog):
+    """study.ray_address=host:port logs the address before ray.init joins it, then the nodes it found (before any
+    worker starts); the local default says nothing of a cluster."""
+    from dom_experiments.study import execution
+
+    calls = []
+    monkeypatch.setattr(ray, "init", lambda **kwargs: calls.append(("init", kwargs, caplog.text)))
+    monkeypatch.setattr(ray, "nodes", lambda: [{"Alive": True, "NodeManagerAddress": "10.0.0.7",
+                                                 "Resources": {"CPU": 16.0}}, {"Alive": False}])
+    with caplog.at_level("WARNING", logger="dom_experiments.study.execution"):
+        execution._init_ray(ExecutionOptions(ray_address="10.0.0.7:6379"))
+    (_, kwargs, said_before), = calls
+    assert kwargs["address"] == "10.0.0.7:6379"
+    assert "joining the Ray cluster at 10.0.0.7:6379" in said_before and "joined" not in said_before
+    assert "joined: 1 node(s): 10.0.0.7 (16 CPU)" in caplog.text
+    caplog.clear()
+    execution._init_ray(ExecutionOptions(workers=2))
+    assert calls[-1][1]["num_cpus"] == 2 and "cluster" not in caplog.text

@@ -1,2 +1,4 @@
 # Null baseline: zero joint velocity.
-name: hold
+defaults:
+  - /schema/controller/hold@_here_
+  - _self_

@@ -42,6 +42,9 @@ class GDOOMController(Controller):
             ``speed_limit``, ``iterations``, ``seed`` of :class:`MPPIPlanner`.
     """
 
+    forwarded_options = (MPPIPlanner,)
+    """Where ``**planner_options`` go: their names and defaults are :class:`MPPIPlanner`'s (its config schema)."""
+
     def __init__(self, checkpoint: str | None = None, **planner_options):
         self.checkpoint = None if checkpoint is None else Path(checkpoint)
         self.planner = MPPIPlanner(**planner_options)

@@ -184,7 +184,9 @@ def check_study(spec: StudySpec) -> list[dict]:
     checked = set()
     for cfg in experiments:
         check_settings(cfg)
-        key = json.dumps([cfg["perception"], cfg["task"]["name"], cfg["force_task_mismatch"]], sort_keys=True)
+        key = json.dumps([cfg["perception"], cfg["task"]["name"], cfg["force_task_mismatch"],
+                          *(cfg.get(k) for k in ("cloud_sampling", "cloud_resamples", "force_contract"))],
+                         sort_keys=True)
         if key not in checked:
             make_extractor(cfg)
             checked.add(key)

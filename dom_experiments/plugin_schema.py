@@ -1,0 +1,130 @@
+"""Typed config schemas built from plugins' signatures: a default lives once, in the plugin's signature.
+
+:func:`plugin_schema` turns a plugin factory into a dataclass (an OmegaConf structured config) with one field per
+keyword argument, typed by its annotation and defaulting to its default. Stored in Hydra's ConfigStore as
+``schema/<group>/<plugin>`` (:func:`store_schemas`, run by dom's SearchPathPlugin before every composition), it is
+the base of the plugin's YAML (``defaults: [/schema/controller/ppc@_here_, _self_]``), which then holds only what
+differs. At composition, a value of the wrong type (``controller.k1=fast``) or a key the plugin does not take
+(``controller.nope=1``) is refused naming the key, the value and the type.
+
+Where a plugin takes ``**kwargs``, the arguments of what receives them are its too: the callables in its
+``forwarded_options`` class attribute, else the next base class's ``__init__`` (``super().__init__(**kwargs)``).
+An annotation OmegaConf cannot check (a union, a mapping) is typed ``Any``; an argument whose default a config
+cannot hold (an object) is left out, and the plugin keeps it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import typing
+from collections.abc import Callable, Iterator, Mapping
+from typing import Any, Optional
+
+SCHEMA_GROUP = "schema"
+"""ConfigStore group of the schemas: ``schema/<plugin group>/<plugin name>``."""
+_CHECKED = (bool, int, float, str)
+
+
+def plain_value(value: Any) -> tuple[bool, Any]:
+    """``(True, value as a config value)`` for None, bool, int, float, str and lists/tuples/str-keyed dicts of
+    them; ``(False, None)`` for anything else."""
+    if value is None or isinstance(value, bool | int | float | str):
+        return True, value
+    if isinstance(value, list | tuple):
+        items = [plain_value(v) for v in value]
+        return all(ok for ok, _ in items), [v for _, v in items]
+    if isinstance(value, Mapping) and all(isinstance(k, str) for k in value):
+        items = {k: plain_value(v) for k, v in value.items()}
+        return all(ok for ok, _ in items.values()), {k: v for k, (_, v) in items.items()}
+    return False, None
+
+
+def plugin_parameters(factory: Callable[..., Any]) -> list[inspect.Parameter]:
+    """The keyword arguments ``factory`` takes, those it forwards through ``**kwargs`` included (see the module);
+    ``self``, ``name`` and ``*args`` are left out."""
+    return [parameter for parameter, _ in _declared_parameters(factory)]
+
+
+def _declared_parameters(factory: Callable[..., Any]) -> list[tuple[inspect.Parameter, Callable[..., Any]]]:
+    """:func:`plugin_parameters`, each with the function that declares it (whose annotations type it)."""
+    owner = vars(factory).get("__init__", factory) if inspect.isclass(factory) else factory
+    signature = inspect.signature(owner)
+    found = [(p, owner) for p in signature.parameters.values()
+             if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD) and p.name not in ("self", "name")]
+    if not any(p.kind == p.VAR_KEYWORD for p in signature.parameters.values()):
+        return found
+    names = {p.name for p, _ in found}
+    for target in _receivers(factory):
+        for parameter, declared_by in _declared_parameters(target):
+            if parameter.name not in names:
+                found.append((parameter, declared_by))
+                names.add(parameter.name)
+    return found
+
+
+def _receivers(factory: Callable[..., Any]) -> Iterator[Callable[..., Any]]:
+    """What receives ``factory``'s ``**kwargs``: its ``forwarded_options``, else its next base class with an
+    ``__init__``."""
+    forwarded = getattr(factory, "forwarded_options", None)
+    if forwarded is not None:
+        yield from forwarded
+    elif inspect.isclass(factory):
+        base = next((b for b in factory.__mro__[1:] if "__init__" in vars(b)), object)
+        if base is not object:
+            yield base
+
+
+def plugin_schema(name: str, factory: Callable[..., Any]) -> type:
+    """A dataclass with ``name`` (fixed to ``name``) and one field per argument of :func:`plugin_parameters`,
+    typed by its annotation (:func:`_field_type`) and defaulting to its default (an argument without one is
+    Hydra's mandatory ``???``)."""
+    fields = [("name", str, dataclasses.field(default=name))]
+    for parameter, owner in _declared_parameters(factory):
+        typed = _field_type(owner, parameter)
+        if parameter.default is parameter.empty:
+            fields.append((parameter.name, typed, dataclasses.field(default="???")))
+            continue
+        holdable, value = plain_value(parameter.default)
+        if not holdable:
+            continue
+        default = (dataclasses.field(default_factory=lambda v=value: v) if isinstance(value, list | dict)
+                   else dataclasses.field(default=value))
+        fields.append((parameter.name, typed, default))
+    return dataclasses.make_dataclass(f"{getattr(factory, '__name__', name)}Schema", fields)
+
+
+_UnionType = type(int | None)
+
+
+def _field_type(owner: Callable[..., Any], parameter: inspect.Parameter) -> Any:
+    """``bool``, ``int``, ``float``, ``str`` or ``Optional`` of one of them, as ``owner`` annotates ``parameter``;
+    ``Any`` otherwise (or when the annotations do not evaluate)."""
+    try:
+        annotation = typing.get_type_hints(owner).get(parameter.name, Any)
+    except Exception:  # an annotation that does not evaluate here: untyped
+        return Any
+    if annotation in _CHECKED:
+        return annotation
+    options = typing.get_args(annotation) if typing.get_origin(annotation) in (typing.Union, _UnionType) else ()
+    if len(options) == 2 and type(None) in options:
+        other = next(o for o in options if o is not type(None))
+        return Optional[other] if other in _CHECKED else Any  # noqa: UP045  (OmegaConf reads typing.Optional)
+    return Any
+
+
+def store_schemas(group: str, factories: dict[str, Callable[..., Any]], provider: str = "dom") -> None:
+    """Store :func:`plugin_schema` of each ``factories`` entry (plugin name -> factory) in Hydra's ConfigStore as
+    ``schema/<group>/<name>``."""
+    from hydra.core.config_store import ConfigStore
+
+    store = ConfigStore.instance()
+    for name, factory in factories.items():
+        store.store(group=f"{SCHEMA_GROUP}/{group}", name=name, node=plugin_schema(name, factory), provider=provider)
+
+
+def schema_defaults(name: str, factory: Callable[..., Any]) -> dict[str, Any]:
+    """The defaults of :func:`plugin_schema` as a plain dict (``name`` included; ``???`` where there is none)."""
+    schema = plugin_schema(name, factory)
+    return {f.name: (f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default)
+            for f in dataclasses.fields(schema)}
