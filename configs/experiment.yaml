@@ -17,9 +17,11 @@ hold_s: 2.0             # a trial ends once the task has succeeded, with the err
 calibration:  # random motions near the start, for controllers that need a Jacobian
   samples: 100  # motions (the paper: 100)
   hold_steps: 1  # control periods each random velocity is held: longer motions rise above keypoint jitter
-cloud_sampling: farthest_point  # network inputs of a camera cloud: farthest_point (the paper's, as trained) or
-                                # fixed_pixels (the points of fixed pixel rankings: smooth along a motion)
-cloud_resamples: 1  # learned keypoints averaged over this many 2048-point inputs of each camera cloud
+cloud_sampling: null  # network inputs of a camera cloud: null = as the perception checkpoint was trained (its
+                      # input contract), else farthest_point (the paper's); or fixed_pixels (the points of fixed
+                      # pixel rankings: smooth along a motion). A run records what it read.
+cloud_resamples: null  # learned keypoints averaged over this many inputs of each camera cloud; null = the
+                       # checkpoint's, else 1
 target_resamples: 16  # the same for each stage's target cloud (read once: its noise would be a fixed bias)
 force_task_mismatch: false  # true: run a perception checkpoint trained on another task's data anyway
 force_contract: false  # true: run cloud settings that contradict the perception checkpoint's input contract anyway

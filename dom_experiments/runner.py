@@ -90,13 +90,13 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
     (:mod:`dom_experiments.study`) runs too, one trial at a time on its workers.
     """
     run = open_run(cfg, run_dir)
-    env = make_env(cfg)
+    env = make_env(run.cfg)
     try:
-        results = [run_one_trial(cfg, run_dir, index, run.trial(index), env, run.extractor, progress)
+        results = [run_one_trial(run.cfg, run_dir, index, run.trial(index), env, run.extractor, progress)
                    for index in tqdm(range(run.trials), desc="trials", disable=not progress)]
     finally:
         env.close()
-    return finish_run(cfg, run_dir, results)
+    return finish_run(run.cfg, run_dir, results)
 
 
 def trial_count(cfg: Mapping[str, Any]) -> int:
@@ -138,9 +138,24 @@ def open_run(cfg: Mapping[str, Any], run_dir: Path) -> OpenedRun:
     """Check ``cfg`` (:func:`check_experiment`), then record the experiment in ``run_dir`` (made if new) or check that
     the directory holds the same one. Nothing is written before every check has passed."""
     extractor = check_experiment(cfg)
+    cfg = with_reading(cfg, extractor)
     run_dir.mkdir(parents=True, exist_ok=True)
     _check_same_experiment(cfg, run_dir)
     return OpenedRun(cfg=cfg, run_dir=run_dir, trials=trial_count(cfg), extractor=extractor)
+
+
+READING_KEYS = ("cloud_sampling", "cloud_resamples")
+"""Experiment keys that may be null: the perception checkpoint's input contract decides them."""
+
+
+def with_reading(cfg: Mapping[str, Any], extractor: perception.KeypointExtractor | None = None) -> dict:
+    """``cfg`` with :data:`READING_KEYS` as the run reads the network (:func:`reading_of`: null ones from the
+    checkpoint's input contract): what a run records, so that its record says what ran. ``extractor``: the
+    experiment's (made, and checked, here when None and a key is null)."""
+    if all(cfg.get(key) is not None for key in READING_KEYS) and extractor is None:
+        return dict(cfg)
+    reading = reading_of(cfg, make_extractor(cfg) if extractor is None else extractor)
+    return {**cfg, "cloud_sampling": reading.sampling, "cloud_resamples": reading.resamples}
 
 
 def make_extractor(cfg: Mapping[str, Any]) -> perception.KeypointExtractor:
@@ -371,15 +386,18 @@ def _yes(flag: bool | None) -> str:
 
 def check_resume(cfg: Mapping[str, Any], run_dir: Path) -> None:
     """Check that ``run_dir`` is a run directory holding the experiment ``cfg`` (the resolved config without
-    ``resume``); reads only. ``FileNotFoundError`` if it is not a run directory, ``ValueError`` naming every
-    key that differs (recorded value -> asked value) if it holds another experiment."""
+    ``resume``; null reading keys resolved as the run would: :func:`with_reading`); reads only.
+    ``FileNotFoundError`` if it is not a run directory, ``ValueError`` naming every key that differs (recorded
+    value -> asked value) if it holds another experiment."""
     path = run_dir / EXPERIMENT_FILE
     if not path.is_file():
         what = "does not exist" if not run_dir.exists() else f"has no {EXPERIMENT_FILE}"
         raise FileNotFoundError(f"resume={run_dir}: {what}, so there is no run to resume (a new run needs no "
                                 "resume=; runs/ holds the run directories)")
     recorded = yaml.safe_load(path.read_text())
-    asked = yaml.safe_load(yaml.safe_dump(plain(cfg), sort_keys=True))
+    if isinstance(recorded, dict) and any(recorded.get(key, "") is None for key in READING_KEYS):
+        recorded = with_reading(recorded)  # a record holding nulls (runs record what they read)
+    asked = yaml.safe_load(yaml.safe_dump(plain(with_reading(cfg)), sort_keys=True))
     for config in (recorded, asked):
         if isinstance(config, dict):
             for key, value in KEYS_ADDED_SINCE.items():  # a run recorded before a key existed ran at its default

@@ -104,3 +104,22 @@ def test_training_records_the_dataset_s_sampling_and_points_and_the_encoder_s_si
         dataset = CloudDataset(clouds=clouds, material_points=clouds, config=config)
         assert training_contract(fast, dataset, "square_grab", 1) == InputContract(
             family="keygrid", task="square_grab", sampling=sampling, points=300, resamples=1, size="fast")
+
+
+def test_a_run_reads_the_network_as_its_checkpoint_says_and_records_what_it_read(tmp_path):
+    """The experiment's default (cloud_sampling and cloud_resamples null) takes the checkpoint's contract: a
+    fixed-pixel model is read through fixed pixels without a word, and the run's record says so (a resume with the
+    settings spelled out, or left null, is the same experiment)."""
+    import yaml
+
+    from dom_experiments.config import compose_experiment
+    from dom_experiments.runner import check_resume, open_run
+
+    cfg = {k: v for k, v in compose_experiment(["perception=keygrid_fast_fixed_pixels"]).items() if k != "resume"}
+    assert cfg["cloud_sampling"] is None and cfg["cloud_resamples"] is None
+    run = open_run(cfg, tmp_path / "run")
+    recorded = yaml.safe_load((tmp_path / "run" / "experiment.yaml").read_text())
+    assert (recorded["cloud_sampling"], recorded["cloud_resamples"]) == ("fixed_pixels", 1) == (
+        run.cfg["cloud_sampling"], run.cfg["cloud_resamples"])
+    check_resume(cfg, tmp_path / "run")
+    check_resume({**cfg, "cloud_sampling": "fixed_pixels", "cloud_resamples": 1}, tmp_path / "run")

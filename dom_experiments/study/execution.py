@@ -199,21 +199,23 @@ def open_study(spec: StudySpec, study_dir: Path, experiments: list[dict] | None 
     check a resumed one holds the same) and open each cell's run directory (:func:`~dom_experiments.runner.open_run`:
     a cell holding another experiment is refused naming the keys). Returns the trials left to run, cell by cell
     (a trial whose files do not load is set aside and left: :func:`~dom_experiments.runner.finished_trial`), per
-    cell the results found (None where a trial is left), and each cell's experiment config (by cell name)."""
+    cell the results found (None where a trial is left), and each cell's experiment config as its run records it
+    (by cell name)."""
     cells = spec.cells()
     experiments = check_study(spec) if experiments is None else experiments
     record_study(spec, study_dir)
-    jobs, found = [], {}
+    jobs, found, opened = [], {}, {}
     for cell, cfg in zip(cells, experiments, strict=True):
         run_dir = study_dir / cell.name
         run = open_run(cfg, run_dir)
+        opened[cell.name] = run.cfg
         found[cell.name] = []
         for index in range(run.trials):
             seed = run.trial(index).seed
             found[cell.name].append(finished_trial(trial_dir(run_dir, index, seed)))
             if found[cell.name][-1] is None:
-                jobs.append(TrialJob(cell=cell, cfg=cfg, run_dir=run_dir, index=index, seed=seed))
-    return jobs, found, {cell.name: cfg for cell, cfg in zip(cells, experiments, strict=True)}
+                jobs.append(TrialJob(cell=cell, cfg=run.cfg, run_dir=run_dir, index=index, seed=seed))
+    return jobs, found, opened
 
 
 def trials_left(spec: StudySpec, study_dir: Path) -> int:
