@@ -31,6 +31,7 @@ import time
 
 import numpy as np
 import warp as wp
+from transforms3d.quaternions import qmult  # wxyz, as dom's poses
 
 from dom_tasks.softbody import SoftBodySim, SolverSettings, sponge_l, sponge_slit, sponge_square_hole
 from dom_tasks.softbody.linear_solvers import LINEAR_SOLVERS
@@ -169,20 +170,12 @@ def fast_targets(num_steps, seed):
             axis /= np.linalg.norm(axis)
             for sign in (1.0, -1.0):
                 half = sign * np.radians(rng.uniform(10.0, 20.0)) / 2
-                turned = quat_multiply(np.concatenate([[np.cos(half)], np.sin(half) * axis]), poses[g, 3:])
+                turned = qmult(np.concatenate([[np.cos(half)], np.sin(half) * axis]), poses[g, 3:])
                 if 2 * np.arccos(min(1.0, abs(turned[0]))) <= np.radians(25.0):
                     break
             poses[g, 3:] = turned / np.linalg.norm(turned)
         targets.append(poses.copy())
     return np.stack(targets)[:, None]
-
-
-def quat_multiply(a, b):
-    """Hamilton product of wxyz quaternions."""
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
 
 
 def bench_fast_motion(presets, device, num_steps, seed, time_budget):
