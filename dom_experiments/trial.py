@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from tqdm import tqdm
 
-from control_plugins import Controller, ControlObservation
+from control_plugins import Controller, ControllerDiagnostics, ControlObservation
 from dom_experiments.env_calibration import calibrate
 from dom_experiments.failures import FemFailure, fem_failure
 from dom_experiments.features import FeatureReader
@@ -30,14 +30,15 @@ class TrialLog:
     ``p`` the features the controller saw (after the feature filter, :mod:`dom_experiments.filters`), ``p_raw``
     the perception's features before it (``p_raw == p`` with ``filter=none``), ``e = p - p_star``;
     ``error_norm (T,)`` m (``|e|``: the perceived features, as the controller saw them); ``true_error_norm (T,)`` m
-    (ground-truth ROI, from the env); ``bound (T, 3n)`` m (the controller's upper bound, NaN if it has none);
-    ``stage (T,)``; ``violations (T,)`` bound components violated; ``success (T,)`` the env's task success
-    (ground-truth ROI error below the task's threshold, plus the task's own check: Task A's marker seen);
+    (ground-truth ROI, from the env); ``bound (T, 3n)`` m (the controller's bound, NaN if it has none) and
+    ``violations (T,)`` (bound components violated), both from the controller's
+    :meth:`~control_plugins.common.controller.Controller.diagnostics`; ``stage (T,)``; ``success (T,)`` the env's
+    task success (ground-truth ROI error below the task's threshold, plus the task's own check: Task A's marker seen);
     ``perceived_success (T,)`` the paper's protocol, which has no ground truth: the *perceived* feature error
     (``error_norm``) below the threshold in the last stage, plus the same task check; ``fem_failure (T,)`` the FEM
     solve of the step commanded on this row failed (then it is the last row: the env refused the step and ended
     the episode). Besides the columns, ``notices (M,)``: what the controller reported on the way
-    (``last_info["notice"]``, e.g. PPC widening its bounds for a stage that starts outside them), each prefixed
+    (its diagnostics' ``notice``, e.g. PPC widening its bounds for a stage that starts outside them), each prefixed
     with its time; ``filter_lag_s ()``: the feature filter's lag, s, on a ramp from rest
     (:func:`~dom_experiments.filters.ramp_lag`; 0 for ``filter=none``).
     """
@@ -168,15 +169,14 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
         control = ControlObservation(t=(step - stage_start) * dt, dt=dt, q=info["q"][0].numpy(), p=p,
                                      p_star=targets[stage], stage=stage)
         q_dot = controller.act(control)
-        diagnostics = getattr(controller, "last_info", {})
-        bound = diagnostics.get("bound", np.full(p.shape, np.nan))
-        if diagnostics.get("notice"):
-            log.notices.append(f"t = {t:.1f} s: {diagnostics['notice']}")
+        report = controller.diagnostics()
+        if report.notice is not None:
+            log.notices.append(f"t = {t:.1f} s: {report.notice}")
             tqdm.write(f"seed {seed}, {log.notices[-1]}")
         error_norm = float(np.linalg.norm(control.error))
         log.append(t=t, q=control.q, q_dot=q_dot, p=p, p_raw=p_raw, p_star=control.p_star, e=control.error,
                    error_norm=error_norm, true_error_norm=float(info["error_norm"][0]),
-                   bound=bound, stage=stage, violations=int(diagnostics.get("bound_violation", 0)),
+                   bound=_logged_bound(report, p), stage=stage, violations=report.bound_violations,
                    success=bool(info["success"][0]),
                    perceived_success=stage == last_stage and error_norm < threshold and _task_check(task, info),
                    fem_failure=False)
@@ -196,6 +196,15 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
         if held * dt >= config.hold_s and max(recent) - min(recent) < SETTLED_M:
             break
     return log.arrays()
+
+
+def _logged_bound(report: ControllerDiagnostics, p: np.ndarray) -> np.ndarray:
+    """The ``bound`` row ``(3n,)`` m of a step: the controller's, or NaN where it has none."""
+    if report.bound is None:
+        return np.full(p.shape, np.nan)
+    if report.bound.shape != p.shape:
+        raise RuntimeError(f"the controller reported a bound of shape {report.bound.shape} for features {p.shape}")
+    return report.bound
 
 
 def _task_check(task, info) -> bool:

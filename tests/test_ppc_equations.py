@@ -195,9 +195,9 @@ def test_controller_step_logs_violations_and_respects_the_speed_limit():
     ctrl.act(ControlObservation(t=0.0, dt=0.1, q=np.zeros(12), p=p_star, p_star=p_star))  # the stage starts inside
     q_dot = ctrl.act(ControlObservation(t=0.0, dt=0.1, q=np.zeros(12), p=p, p_star=p_star))
     assert np.abs(q_dot).max() == pytest.approx(0.03)
-    info = ctrl.last_info
-    assert info["bound_violation"] == 1 and info["saturated"] and ctrl.stats["bound_violations"] == 1
-    np.testing.assert_allclose(info["bound"], 0.1)
-    assert np.isfinite(info["z"]).all() and info["z"][0] > 0
+    info = ctrl.diagnostics()
+    assert info.bound_violations == 1 and info.saturated and ctrl.stats["bound_violations"] == 1
+    np.testing.assert_allclose(info.bound, 0.1)
+    assert np.isfinite(info.z).all() and info.z[0] > 0
     ctrl.reset({"stage": 0})
     assert ctrl.stats["bound_violations"] == 0

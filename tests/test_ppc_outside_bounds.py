@@ -4,7 +4,7 @@ Before the fix, a stage that started with ``|e_i(0)| >= mu_i0`` stalled on the a
 clipped at every step, eq. 21 learned from the clipped transient variable (huge and of one sign) and the
 weights drifted until the command no longer reduced the error (max |e(0)| = 0.2 m with Task A's mu0 = 0.1 m:
 ``|e|`` 0.362 -> 0.335 m, a bound violation on every one of 600 steps). The controller now widens ``mu0`` of
-such components for that stage (reported in ``last_info`` and ``stats``) or, with ``start_outside="refuse"``,
+such components for that stage (reported in ``diagnostics()`` and ``stats``) or, with ``start_outside="refuse"``,
 refuses at the stage start; and eq. 21 stops learning for the rest of a stage once an error is clipped in it
 (freezing only the clipped components' rows was not enough: the same start stalled at |e| = 0.20 m).
 """
@@ -49,13 +49,13 @@ def test_ppc_started_outside_its_bounds_widens_them_and_converges(plant, calibra
     print(f"seed {seed}, max|e(0)| {max_error} m: |e| {norms[0]:.3f} -> {norms[100]:.3f} (10 s) -> "
           f"{norms[300]:.4f} (30 s) -> {norms[600]:.2e} (60 s) -> {norms[-1]:.2e} m (120 s); {controller.stats}")
     assert np.abs(run.error[-1]).max() < 0.1 * MU_INF, norms[::100]
-    assert controller.stats["clipped"] > 0 and not controller.last_info["adapting"]  # eq. 21 stopped at a clip
+    assert controller.stats["clipped"] > 0 and not controller.diagnostics().adapting  # eq. 21 stopped at a clip
     outside = np.abs(run.error[0]) > (1 - controller.clip_eps) * MU0
     assert controller.stats["widened_components"] == outside.sum() > 0
-    info = controller.last_info
-    assert info["widened"] == outside.sum()
-    np.testing.assert_array_equal(info["mu0"] > MU0, outside)  # only the components outside were widened
-    np.testing.assert_allclose(info["mu0"][outside], np.abs(run.error[0][outside]) / (1 - controller.widen_margin))
+    info = controller.diagnostics()
+    assert info.widened == outside.sum()
+    np.testing.assert_array_equal(info.mu0 > MU0, outside)  # only the components outside were widened
+    np.testing.assert_allclose(info.mu0[outside], np.abs(run.error[0][outside]) / (1 - controller.widen_margin))
 
 
 def test_refuse_names_the_component_and_its_bound(plant, calibration):
@@ -75,19 +75,19 @@ def test_a_later_stage_starting_outside_is_widened_afresh(plant, calibration):
     p0 = plant.features(plant.start)
     controller.reset({"stage": 0})
     controller.act(ControlObservation(t=0.0, dt=DT, q=plant.start, p=p0, p_star=p0 + 0.01))
-    assert controller.last_info["widened"] == 0
+    assert controller.diagnostics().widened == 0
     far = p0.copy()
     far[4] += 0.15
     controller.reset({"stage": 1})
     controller.act(ControlObservation(t=0.0, dt=DT, q=plant.start, p=far, p_star=p0, stage=1))
-    assert controller.last_info["widened"] == 1 and controller.last_info["bound_violation"] == 0
-    assert "stage 1" in controller.last_info["notice"] and "component 4" in controller.last_info["notice"]
+    assert controller.diagnostics().widened == 1 and controller.diagnostics().bound_violations == 0
+    assert "stage 1" in controller.diagnostics().notice and "component 4" in controller.diagnostics().notice
     controller.act(ControlObservation(t=DT, dt=DT, q=plant.start, p=far, p_star=p0, stage=1))
-    assert controller.last_info["widened"] == 1 and "notice" not in controller.last_info
+    assert controller.diagnostics().widened == 1 and controller.diagnostics().notice is None
     controller.reset({"stage": 2})  # the next stage starts from the paper's mu0 again
     controller.act(ControlObservation(t=0.0, dt=DT, q=plant.start, p=p0, p_star=p0 + 0.01, stage=2))
-    assert controller.last_info["widened"] == 0
-    np.testing.assert_array_equal(controller.last_info["mu0"], MU0)
+    assert controller.diagnostics().widened == 0
+    np.testing.assert_array_equal(controller.diagnostics().mu0, MU0)
 
 
 def test_eq_21_stops_learning_for_the_rest_of_a_stage_once_an_error_is_clipped(plant, calibration):
@@ -104,24 +104,24 @@ def test_eq_21_stops_learning_for_the_rest_of_a_stage_once_an_error_is_clipped(p
         theta = controller.estimator.features(np.concatenate([obs.q, obs.p]))
         q_dot = controller.act(obs)
         leaked = before * (1 - DT * 0.05)
-        learned = leaked + DT * 1.0 * theta[:, None, None] * np.multiply.outer(controller.last_info["z"], q_dot)[None]
+        learned = leaked + DT * 1.0 * theta[:, None, None] * np.multiply.outer(controller.diagnostics().z, q_dot)[None]
         return leaked, learned
 
     controller.reset({"stage": 0})
     _, learned = step(0.0, inside)
     np.testing.assert_allclose(controller.estimator.weights, learned, rtol=1e-12, atol=1e-15)
-    assert controller.last_info["adapting"]
+    assert controller.diagnostics().adapting
     leaked, learned = step(10.0, beyond)
-    assert controller.last_info["clipped"] == 1 and controller.last_info["bound_violation"] == 1
+    assert controller.diagnostics().clipped == 1 and controller.diagnostics().bound_violations == 1
     np.testing.assert_array_equal(controller.estimator.weights, leaked)  # frozen: only the leak
     assert np.abs(learned - leaked).max() > 1e-6  # what eq. 21 would have learned from the clipped z
     leaked, _ = step(10.1, inside)
     np.testing.assert_array_equal(controller.estimator.weights, leaked)  # still frozen in this stage
-    assert not controller.last_info["adapting"] and controller.stats["frozen_steps"] == 2
+    assert not controller.diagnostics().adapting and controller.stats["frozen_steps"] == 2
     controller.reset({"stage": 1})
     _, learned = step(0.0, inside, stage=1)
     np.testing.assert_allclose(controller.estimator.weights, learned, rtol=1e-12, atol=1e-15)
-    assert controller.last_info["adapting"]
+    assert controller.diagnostics().adapting
 
 
 def paper_law_rollout(controller, plant, p_star, steps):

@@ -2,7 +2,9 @@
 
 A controller sees features, never the simulator: each control step it receives a
 :class:`ControlObservation` and returns joint velocities ``q_dot`` of shape ``(12,)`` in rad/s (two 6-DoF
-arms, left arm first). Shapes and values are checked here, once, for every plugin.
+arms, left arm first), and reports what the runner logs of the step in a
+:class:`~control_plugins.common.diagnostics.ControllerDiagnostics`. Shapes and values are checked here, once, for
+every plugin.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from control_plugins.common.diagnostics import ControllerDiagnostics
 from dom_tasks.common.joints import NUM_JOINTS
 
 if TYPE_CHECKING:
@@ -109,6 +112,11 @@ class Controller(abc.ABC):
         if not np.isfinite(q_dot).all():
             raise RuntimeError(f"{type(self).__name__} returned a non-finite q_dot: {q_dot}")
         return q_dot
+
+    def diagnostics(self) -> ControllerDiagnostics:
+        """What the runner logs of the last :meth:`act` (its bound, violations, notice); by default nothing:
+        no bound, no violation, no notice. A controller with bounds or messages overrides it."""
+        return ControllerDiagnostics()
 
     @abc.abstractmethod
     def compute(self, obs: ControlObservation) -> np.ndarray:

@@ -49,7 +49,6 @@ class GDOOMController(Controller):
         self.checkpoint = None if checkpoint is None else Path(checkpoint)
         self.planner = MPPIPlanner(**planner_options)
         self.model: KeypointGraphDynamics | None = None
-        self.last_info: dict[str, Any] = {}
         self._previous_p: np.ndarray | None = None
 
     def prepare(self) -> None:
@@ -92,5 +91,4 @@ class GDOOMController(Controller):
 
         with torch.inference_mode():
             command = self.planner.plan(predict, torch.as_tensor(obs.p_star, dtype=torch.float32))
-        self.last_info = {"planned_cost": self.planner.last_cost}
         return command.numpy().astype(np.float64)

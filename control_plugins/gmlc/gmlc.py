@@ -38,7 +38,6 @@ wrong ``W(0)`` on the analytic plant (tests/test_gmlc.py).
 from __future__ import annotations
 
 from collections import deque
-from typing import Any
 
 import numpy as np
 
@@ -106,7 +105,6 @@ class GMLCController(EstimatorController):
         if min_motion is not None and not min_motion > 0:
             raise ValueError(f"min_motion must be > 0 rad/m or None (from the calibration), got {min_motion}")
         self._configured_min_motion = self.min_motion = None if min_motion is None else float(min_motion)
-        self.last_info: dict[str, Any] = {}
         self._window: deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = deque()
         self._previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
@@ -139,12 +137,6 @@ class GMLCController(EstimatorController):
         damping = self.lambda_gain * float(np.linalg.norm(error))
         q_dot = box_damped_least_squares(jacobian, -self.gain * error, damping, self.speed_limit)
         self._previous = (theta, obs.q, obs.p)
-        self.last_info = {
-            "lambda": damping,
-            "active_limits": int(np.sum(np.abs(q_dot) >= self.speed_limit * (1 - 1e-9))),
-            "window": len(self._window),
-            "weight_norm": float(np.linalg.norm(self.estimator.weights)),
-        }
         return q_dot
 
     def _adapt(self, obs: ControlObservation, theta: np.ndarray, error: np.ndarray) -> None:

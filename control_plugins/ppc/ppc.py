@@ -29,12 +29,12 @@ Two choices the paper leaves open (its analysis assumes ``|e_i(0)| < mu_i0`` and
   (``start_outside="widen"``), ``mu_i0`` of those components raised for that stage so that ``xi_i = 1 -
   widen_margin`` there: the paper's own rule (choose ``mu0`` above the initial error) applied per stage and
   per component; ``mu_inf`` and ``alpha`` stay the paper's, the other components keep their bounds, and the
-  next stage starts from the configured ``mu0`` again. :attr:`PPCController.last_info` says so on every
+  next stage starts from the configured ``mu0`` again. :meth:`PPCController.diagnostics` says so on every
   step (``widened``, ``mu0``; ``notice`` on the stage's first step) and :attr:`PPCController.notices` keeps
   the messages of the episode. ``start_outside="refuse"`` raises ``ValueError`` at the stage start instead,
   naming the components and their bounds.
 * **Eq. 21 once an error is clipped**: ``z'`` is ``z`` until a component's ``|xi|`` first exceeds ``1 - eps``
-  in the stage, and 0 from that step to the stage's end (``W`` only leaks; ``last_info["adapting"]``,
+  in the stage, and 0 from that step to the stage's end (``W`` only leaks; ``diagnostics().adapting``,
   ``stats["frozen_steps"]``); the next stage, or episode, learns again. The command itself still uses the
   clipped ``z``. Eq. 21 moves ``J_hat`` along ``z q_dot^T`` whatever the features did, which is harmless
   while ``z`` is moderate; once an error has reached its bound ``z`` sits near the barrier, large and of
@@ -46,20 +46,22 @@ Two choices the paper leaves open (its analysis assumes ``|e_i(0)| < mu_i0`` and
   ~1 rad away, where the calibrated Jacobian is wrong). Where nothing is clipped the law is the paper's,
   bit for bit.
 
-Per-step diagnostics for the runner's log are in :attr:`PPCController.last_info`, totals since the
-episode start in :attr:`PPCController.stats`.
+What the last step did is :meth:`PPCController.diagnostics` (a :class:`~control_plugins.ppc.diagnostics.PPCDiagnostics`:
+the bound, violations and notice the runner logs, and PPC's own state), totals since the episode start are
+:attr:`PPCController.stats`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
 
 import numpy as np
 
 from control_plugins.common.command import damped_pinv, saturate_speed
 from control_plugins.common.controller import ControlObservation
+from control_plugins.common.diagnostics import ControllerDiagnostics
 from control_plugins.common.estimator_controller import EstimatorController
+from control_plugins.ppc.diagnostics import PPCDiagnostics
 from control_plugins.ppc.performance import AxisBounds, ComponentBounds
 from control_plugins.ppc.transformed_error import clip_into_bounds, eta_gain, transformed_error, transient_variable
 from control_plugins.registry import register
@@ -129,7 +131,7 @@ class PPCController(EstimatorController):
         self.clip_eps = float(clip_eps)
         self.adapt_gain, self.leak = float(adapt_gain), float(leak)
         self.prediction_step, self.min_motion = float(prediction_step), float(min_motion)
-        self.last_info: dict[str, Any] = {}
+        self._diagnostics: ControllerDiagnostics = ControllerDiagnostics()
         self.stats: dict[str, int] = dict.fromkeys(STAT_KEYS, 0)
         self.notices: list[str] = []
         """What the controller did about bounds this episode (one message per widened stage)."""
@@ -141,6 +143,7 @@ class PPCController(EstimatorController):
     def start_episode(self) -> None:
         self.stats = dict.fromkeys(STAT_KEYS, 0)
         self.notices = []
+        self._diagnostics = ControllerDiagnostics()
         self.start_stage()
 
     def start_stage(self) -> None:
@@ -170,8 +173,13 @@ class PPCController(EstimatorController):
         if not np.isfinite(self.estimator.weights).all():
             raise RuntimeError("RBFNN weights became non-finite; lower adapt_gain or prediction_step")
         self._previous = (theta, obs.q, obs.p)
-        self._record(clipped.violated, clipped.clipped, saturated, z, eta, bounds.upper, notice)
+        self._record(clipped.violated, clipped.clipped, saturated, z, bounds.upper, notice)
         return q_dot
+
+    def diagnostics(self) -> ControllerDiagnostics:
+        """The last step's :class:`~control_plugins.ppc.diagnostics.PPCDiagnostics`; nothing to report (the plain
+        :class:`ControllerDiagnostics`) before the first step of an episode."""
+        return self._diagnostics
 
     def _begin_stage(self, obs: ControlObservation) -> str | None:
         """Fix this stage's bounds at its first step: the configured ones, or ``mu0`` widened (or a refusal)
@@ -197,7 +205,7 @@ class PPCController(EstimatorController):
         self.stats["widened_components"] += int(outside.sum())
         return notice
 
-    def _record(self, violated, clipped, saturated, z, eta, upper, notice) -> None:
+    def _record(self, violated, clipped, saturated, z, upper, notice) -> None:
         violations = int(violated.sum())
         self.stats["steps"] += 1
         self.stats["bound_violations"] += violations
@@ -205,17 +213,7 @@ class PPCController(EstimatorController):
         self.stats["clipped"] += int(clipped.sum())
         self.stats["saturated_steps"] += int(saturated)
         self.stats["frozen_steps"] += int(not self._learning)
-        self.last_info = {
-            "bound_violation": violations,
-            "clipped": int(clipped.sum()),
-            "saturated": saturated,
-            "z": z,
-            "eta": eta,
-            "bound": upper,
-            "weight_norm": float(np.linalg.norm(self.estimator.weights)),
-            "widened": int(self._widened.sum()),
-            "adapting": self._learning,
-            "mu0": self._stage_bounds.mu0,
-        }
-        if notice is not None:
-            self.last_info["notice"] = notice
+        self._diagnostics = PPCDiagnostics(
+            bound=upper, bound_violations=violations, notice=notice, clipped=int(clipped.sum()),
+            saturated=bool(saturated), z=z, widened=int(self._widened.sum()), adapting=self._learning,
+            mu0=self._stage_bounds.mu0.copy())
