@@ -1,4 +1,7 @@
-"""From observations to controller features: a perception plugin plus the task's region of interest."""
+"""From observations to controller features: a perception plugin plus the task's region of interest.
+
+A reading reports its phases (the camera cloud, its preparation, the network; see
+:data:`~dom_experiments.phases.READING_PHASES`) to the ``phase`` hook it is given, by default none."""
 
 from __future__ import annotations
 
@@ -17,6 +20,7 @@ from dom_experiments.collection.clouds import (
     resampled_clouds,
 )
 from dom_experiments.input_contract import reading_of
+from dom_experiments.phases import PhaseHook, no_phase
 from perception import KeypointExtractor
 
 
@@ -76,25 +80,27 @@ class FeatureReader:
         return cls(extractor, env, num_points=reading.points, resamples=reading.resamples,
                    target_resamples=cfg["target_resamples"], seed=seed, sampling=reading.sampling)
 
-    def keypoints(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
-        """All keypoints ``(K, 3)`` m of the current observation."""
+    def keypoints(self, obs: Any, info: Mapping[str, Any], phase: PhaseHook = no_phase) -> np.ndarray:
+        """All keypoints ``(K, 3)`` m of the current observation; its phases reported to ``phase``."""
         if self.extractor.input_key == "material_points":
-            return self.reading(None, info["material_points"][0].numpy())
-        return self.reading(self._camera_cloud(obs), None, self.camera_pixels(obs))
+            return self.reading(None, info["material_points"][0].numpy(), phase=phase)
+        return self.reading(self._camera_cloud(obs, phase), None, self.camera_pixels(obs), phase=phase)
 
     def reading(self, cloud: np.ndarray | None, material_points: np.ndarray | None,
-                pixels: np.ndarray | None = None) -> np.ndarray:
+                pixels: np.ndarray | None = None, phase: PhaseHook = no_phase) -> np.ndarray:
         """All keypoints ``(K, 3)`` m of a recorded frame: its camera cloud ``(M, 3)`` m (and, for fixed-pixel
         inputs, the pixels ``(M,)`` that saw it, see :meth:`subset_keypoints`) or, for an extractor of material
         points, those ``(P, 3)`` m (only what the extractor reads is needed)."""
         if self.extractor.input_key == "material_points":
-            return self.extractor(material_points)
+            with phase("network"):
+                return self.extractor(material_points)
         if self.extractor.input_key != "point_cloud":
             raise ValueError(f"unknown extractor input_key {self.extractor.input_key!r}")
-        return self.cloud_keypoints(cloud, pixels=pixels)
+        return self.cloud_keypoints(cloud, pixels=pixels, phase=phase)
 
-    def _camera_cloud(self, obs: Any) -> np.ndarray:
-        cloud = self.task.sponge_cloud(obs)
+    def _camera_cloud(self, obs: Any, phase: PhaseHook = no_phase) -> np.ndarray:
+        with phase("cloud"):
+            cloud = self.task.sponge_cloud(obs)
         if len(cloud) == 0:
             raise ValueError("the camera sees no sponge point: empty point cloud")
         return cloud
@@ -104,27 +110,33 @@ class FeatureReader:
         return self.task.sponge_pixels(obs) if self.sampling == "fixed_pixels" else None
 
     def cloud_keypoints(self, cloud: np.ndarray, resamples: int | None = None,
-                        pixels: np.ndarray | None = None) -> np.ndarray:
+                        pixels: np.ndarray | None = None, phase: PhaseHook = no_phase) -> np.ndarray:
         """Keypoints ``(K, 3)`` m of a camera cloud ``(M, 3)`` m: of the one network input (farthest points: the
         prepared cloud), or the mean over ``resamples`` (default ``self.resamples``) inputs (``pixels``: see
         :meth:`subset_keypoints`)."""
         resamples = self.resamples if resamples is None else resamples
         if resamples == 1 and self.sampling == "farthest_point":
-            return self.extractor(prepare_cloud(cloud, self.num_points))
-        return self.subset_keypoints(cloud, resamples, pixels).mean(axis=0)
+            prepared = prepare_cloud(cloud, self.num_points, phase=phase)
+            with phase("network"):
+                return self.extractor(prepared)
+        return self.subset_keypoints(cloud, resamples, pixels, phase).mean(axis=0)
 
-    def subset_keypoints(self, cloud: np.ndarray, count: int, pixels: np.ndarray | None = None) -> np.ndarray:
+    def subset_keypoints(self, cloud: np.ndarray, count: int, pixels: np.ndarray | None = None,
+                         phase: PhaseHook = no_phase) -> np.ndarray:
         """Keypoints ``(count, K, 3)`` m of ``count`` network inputs of a camera cloud ``(M, 3)`` m, one batch:
         farthest-point subsets from random starts, or the points of the first ``count`` pixel rankings, ``pixels
         (M,)`` being the pixels that saw the points (the env's ``sponge_pixels``; required for fixed pixels:
         ``ValueError`` without them)."""
         if self.sampling == "farthest_point":
-            return self.extractor(resampled_clouds(cloud, self.num_points, count, self.rng))
-        if pixels is None:
+            inputs = resampled_clouds(cloud, self.num_points, count, self.rng, phase=phase)
+        elif pixels is None:
             raise ValueError("fixed-pixel inputs need the pixels that saw the cloud (the env's sponge_pixels(obs))")
-        if count > len(self.rankings):
-            self.rankings = pixel_rankings(count, self.num_pixels)
-        return self.extractor(ranked_pixel_clouds(cloud, pixels, self.num_points, self.rankings[:count]))
+        else:
+            if count > len(self.rankings):
+                self.rankings = pixel_rankings(count, self.num_pixels)
+            inputs = ranked_pixel_clouds(cloud, pixels, self.num_points, self.rankings[:count], phase=phase)
+        with phase("network"):
+            return self.extractor(inputs)
 
     def select_roi(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
         """Choose the ROI keypoints from a start observation; returns their indices ``(n,)``. A tracking
@@ -147,9 +159,9 @@ class FeatureReader:
         _, self.roi = linear_sum_assignment(cost)
         return self.roi
 
-    def features(self, obs: Any, info: Mapping[str, Any]) -> np.ndarray:
-        """Current features ``p`` ``(3n,)`` m."""
-        return self.roi_features(self.keypoints(obs, info))
+    def features(self, obs: Any, info: Mapping[str, Any], phase: PhaseHook = no_phase) -> np.ndarray:
+        """Current features ``p`` ``(3n,)`` m; the reading's phases are reported to ``phase``."""
+        return self.roi_features(self.keypoints(obs, info, phase))
 
     def target_features(self, info: Mapping[str, Any], stage: int) -> np.ndarray:
         """Target features ``p*`` ``(3n,)`` m of ``stage``, extracted from the reset info's target data (for the

@@ -1,8 +1,9 @@
-"""One trial: reset with a seed, calibrate if the controller needs it, run the closed loop, log every step."""
+"""One trial: reset with a seed, calibrate if the controller needs it, run the closed loop, log every step; trial
+callbacks (:mod:`dom_experiments.trial_callbacks`) hear of its steps and phases."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -13,6 +14,7 @@ from dom_experiments.env_calibration import calibrate
 from dom_experiments.failures import FemFailure, fem_failure
 from dom_experiments.features import FeatureReader
 from dom_experiments.filters import FilterConfig, ramp_lag, trial_filter
+from dom_experiments.trial_callbacks import CallbackList, TrialCallback
 from dom_tasks.tasks.options import STAGE_SWITCHES, StageSwitch
 
 SETTLED_M = 1e-3
@@ -125,8 +127,8 @@ def _at_least(name: str, value, minimum) -> None:
         raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
 
 
-def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialConfig,
-              progress: bool = True) -> dict[str, np.ndarray]:
+def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialConfig, progress: bool = True,
+              callbacks: Sequence[TrialCallback] = ()) -> dict[str, np.ndarray]:
     """Run one closed-loop episode of ``config``; returns the :class:`TrialLog` arrays.
 
     Calibrates first (:func:`calibrate`) if the controller needs it, or the feature filter (``filter=kalman`` sizes
@@ -136,19 +138,24 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
     starts at the first reading and hears of every stage switch. A failed FEM solve (in the calibration
     or the loop) raises :class:`~dom_experiments.failures.FemFailure` with the log up to it. The episode ends after
     ``config.duration_s``, or once the task has succeeded for ``config.hold_s`` in a row with the feature
-    error settled (its norm varying by less than :data:`SETTLED_M` over that time).
+    error settled (its norm varying by less than :data:`SETTLED_M` over that time). ``callbacks`` are called at
+    the points :mod:`dom_experiments.trial_callbacks` lists, with the phases of :mod:`dom_experiments.phases`;
+    they change nothing of the trial.
     """
     seed, stage_switch = config.seed, config.stage_switch
     task = env.unwrapped
     if task.task_options.stage_switch != stage_switch:
         raise ValueError(f"stage_switch={stage_switch!r} needs the env made with stage_switch={stage_switch!r}, "
                          f"not {task.task_options.stage_switch!r}")
+    hooks = CallbackList(callbacks)
+    hooks.on_trial_start(env, config)
     reader.extractor.reseed(seed)
     obs, info = env.reset(seed=seed)
     reader.select_roi(obs, info)
     calibration = None
     if controller.needs_calibration or config.filter.needs_motions:
-        calibration = calibrate(env, reader, config.calibration_samples, config.calibration_hold_steps, seed=seed)
+        with hooks.phase("calibration"):
+            calibration = calibrate(env, reader, config.calibration_samples, config.calibration_hold_steps, seed=seed)
         if controller.needs_calibration:
             controller.calibrate(calibration)
         obs, info = env.reset(seed=seed)
@@ -163,12 +170,16 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
     log = TrialLog(filter_lag_s=ramp_lag(feature_filter, len(targets[0]), dt))
     steps = max(1, int(round(config.duration_s / dt)))
     for step in tqdm(range(steps), desc=f"seed {seed}", leave=False, disable=not progress):
+        hooks.on_step_start(step)
         t = step * dt
-        p_raw = reader.features(obs, info)
-        p = feature_filter.reset(p_raw) if step == 0 else feature_filter.update(p_raw)
+        with hooks.phase("features"):
+            p_raw = reader.features(obs, info, phase=hooks.phase)
+        with hooks.phase("filter"):
+            p = feature_filter.reset(p_raw) if step == 0 else feature_filter.update(p_raw)
         control = ControlObservation(t=(step - stage_start) * dt, dt=dt, q=info["q"][0].numpy(), p=p,
                                      p_star=targets[stage], stage=stage)
-        q_dot = controller.act(control)
+        with hooks.phase("controller"):
+            q_dot = controller.act(control)
         report = controller.diagnostics()
         if report.notice is not None:
             log.notices.append(f"t = {t:.1f} s: {report.notice}")
@@ -182,7 +193,8 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
                    fem_failure=False)
         if stage_switch == "perceived" and stage < last_stage and error_norm < threshold:
             task.advance_stage()
-        obs, _, _, _, info = env.step(q_dot)
+        with hooks.phase("env_step"):
+            obs, _, _, _, info = env.step(q_dot)
         failure = fem_failure(info)
         if failure is not None:
             log.mark_last("fem_failure", True)
@@ -193,9 +205,13 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
             feature_filter.stage_switched()
         held = held + 1 if bool(info["success"][0]) else 0
         recent = log.columns["error_norm"][-max(1, int(round(config.hold_s / dt))):]
-        if held * dt >= config.hold_s and max(recent) - min(recent) < SETTLED_M:
+        settled = held * dt >= config.hold_s and max(recent) - min(recent) < SETTLED_M
+        hooks.on_step_end(step)
+        if settled:
             break
-    return log.arrays()
+    arrays = log.arrays()
+    hooks.on_trial_end(arrays)
+    return arrays
 
 
 def _logged_bound(report: ControllerDiagnostics, p: np.ndarray) -> np.ndarray:

@@ -1,6 +1,6 @@
-"""The loop's stage timing (dom_experiments.loop_timing, tools/bench_loop.py): steps are cut at the feature reads,
-the calibration's are left out, the stages add up to the step, and timing changes neither the trial nor anything
-it wrapped."""
+"""The loop's stage timing (dom_experiments.loop_timing, tools/bench_loop.py): a trial callback whose steps are
+the trial's loop steps (not the calibration's), whose stages add up to the step, and which changes nothing of the
+trial (nothing is patched)."""
 
 from __future__ import annotations
 
@@ -16,12 +16,10 @@ import pytest
 import torch
 
 import control_plugins
-import dom_experiments.collection.clouds as clouds
-import dom_experiments.trial as trial
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 from dom_experiments.config import group_config
 from dom_experiments.features import FeatureReader
-from dom_experiments.loop_timing import STAGES, StageClock, _patched, timed_trial
+from dom_experiments.loop_timing import STAGES, LoopTiming
 from dom_experiments.trial import TrialConfig, run_trial
 from dom_tasks.common.point_ops import farthest_point_sample
 from perception import KeypointExtractor
@@ -29,42 +27,38 @@ from perception import KeypointExtractor
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_a_step_runs_from_one_feature_read_to_the_next_and_only_acting_steps_count():
-    clock = StageClock()
-    clock.add("fem", 1.0)  # before the first step: counted nowhere
-    clock.new_step()
-    clock.add("fps", 0.002)  # a calibration step: no controller act
-    clock.new_step()
-    clock.timed("fps", time.sleep)(0.01)
-    clock.acted()
-    clock.timed("control", time.sleep)(0.005)
-    clock.finish()
-    assert len(clock.steps) == 1
-    step = clock.steps[0]
-    assert step["fem"] == 0.0 and 0.01 <= step["fps"] < 0.1 and step["control"] >= 0.005
+def test_stages_come_from_the_phases_and_the_env_timings_and_add_up_to_the_step():
+    timings = {"physx": 0.001, "fem": 0.002, "total": 0.0035}
+    timing = LoopTiming()
+    timing.on_trial_start(SimpleNamespace(unwrapped=SimpleNamespace(step_timings=timings)), None)
+    with timing.phase("calibration"):
+        with timing.phase("fps"):  # the calibration's own work: in no loop step
+            time.sleep(0.002)
+    timing.on_step_start(0)
+    with timing.phase("features"):
+        with timing.phase("fps"):
+            time.sleep(0.01)
+        with timing.phase("network"):
+            pass
+    for name in ("filter", "controller"):
+        with timing.phase(name):
+            time.sleep(0.003)
+    with timing.phase("env_step"):
+        pass
+    timing.on_step_end(0)
+    timing.on_trial_end({})
+    assert len(timing.steps) == 1
+    step = timing.steps[0]
+    assert 0.01 <= step["fps"] < 0.1 and step["control"] >= 0.006 and step["cloud"] == 0.0
+    assert (step["physx"], step["fem"]) == (0.001, 0.002) and step["render"] == pytest.approx(0.0005)
     assert sum(step[stage] for stage in STAGES) == pytest.approx(step["step"])
-    assert step["rest"] >= 0.0 and 0.0 <= step["step_cpu"] < step["step"]  # asleep: no CPU time
-    split = clock.split()
+    assert 0.0 <= step["step_cpu"] < step["step"]  # asleep: little CPU time
+    assert timing.totals["calibration"] >= 0.002 and timing.totals["trial"] >= step["step"]
+    split = timing.split()
     assert set(split) == {*STAGES, "step", "step_cpu"}
     assert split["fps"]["median"] == pytest.approx(1e3 * step["fps"])
     with pytest.raises(ValueError, match="no loop step"):
-        StageClock().split()
-
-
-def test_patching_restores_instance_module_and_class_attributes():
-    owner = SimpleNamespace(value=1)
-    with _patched(owner, "value", 2):
-        assert owner.value == 2
-    assert owner.value == 1
-    clock = StageClock()
-    method = clock.new_step
-    with _patched(clock, "new_step", None):
-        assert clock.new_step is None
-    assert "new_step" not in vars(clock) and clock.new_step == method
-    original = clouds.voxel_thin
-    with pytest.raises(RuntimeError), _patched(clouds, "voxel_thin", None):
-        raise RuntimeError
-    assert clouds.voxel_thin is original
+        LoopTiming().split()
 
 
 class SampledKeypoints(KeypointExtractor):
@@ -77,36 +71,28 @@ class SampledKeypoints(KeypointExtractor):
         return torch.stack([c[i] for c, i in zip(cloud, index, strict=True)])
 
 
-def test_a_timed_trial_logs_what_the_plain_trial_logs_and_restores_everything():
+def test_a_timed_trial_logs_what_the_plain_trial_logs_and_its_stages_fit_in_each_step():
     env = gym.make("DOM-SlitOpen-v1", obs_mode="pointcloud", sim_backend="physx_cpu", render_backend="sapien_cpu",
                    stage_switch="perceived")
     config = TrialConfig(seed=3, duration_s=0.4, hold_s=0.4, calibration_samples=12)
+    timing = LoopTiming()
     try:
         logs = []
-        for timed in (False, True):
-            extractor = SampledKeypoints()
-            reader = FeatureReader(extractor, env, num_points=512)
+        for callbacks in ((), (timing,)):
+            reader = FeatureReader(SampledKeypoints(), env, num_points=512)
             controller = control_plugins.make(group_config("controller", "pinv_p"))
-            wrapped = (trial.calibrate, trial.trial_filter, clouds.farthest_point_sample, clouds.voxel_thin)
-            if timed:
-                log, clock = timed_trial(env, reader, controller, config)
-            else:
-                log = run_trial(env, reader, controller, config, progress=False)
-            assert (trial.calibrate, trial.trial_filter, clouds.farthest_point_sample, clouds.voxel_thin) == wrapped
-            assert reader.extractor is extractor
-            for owner, name in ((reader, "features"), (controller, "act"), (env, "step"),
-                                (env.unwrapped, "sponge_cloud")):
-                assert name not in vars(owner), name
-            logs.append(log)
+            logs.append(run_trial(env, reader, controller, config, progress=False, callbacks=callbacks))
     finally:
         env.close()
     for key, plain in logs[0].items():
         np.testing.assert_array_equal(plain, logs[1][key], err_msg=key)  # NaNs (no bound) equal
-    assert len(clock.steps) == 4 and {"calibration", "trial"} <= set(clock.totals)
-    split = clock.split()
+    assert len(timing.steps) == 4 and {"calibration", "trial"} <= set(timing.totals)
+    for step in timing.steps:  # the stages timed are within the step's wall time: nothing counted twice
+        assert step["rest"] >= 0.0 and step["physx"] + step["fem"] + step["render"] < step["step"]
+    split = timing.split()
     for stage in ("fem", "render", "cloud", "voxel", "outliers", "fps", "network", "control"):
         assert split[stage]["median"] > 0, stage
-    assert split["step"]["median"] < 1e3 * clock.totals["trial"] / 4
+    assert sum(step["step"] for step in timing.steps) < timing.totals["trial"] - timing.totals["calibration"]
 
 
 @pytest.mark.slow

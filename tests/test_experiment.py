@@ -131,8 +131,8 @@ class OffsetReader(FeatureReader):
         super().__init__(perception.make({"name": "oracle", "num_keypoints": 32}), env)
         self.offset = offset
 
-    def features(self, obs, info):
-        return super().features(obs, info) + self.offset
+    def features(self, obs, info, **options):
+        return super().features(obs, info, **options) + self.offset
 
 
 @pytest.mark.parametrize("offset, switches", [(0.0, True), (0.05, False)])
@@ -272,7 +272,8 @@ def test_a_bad_experiment_fails_before_anything_is_built_or_written(tmp_path, ov
 
 
 def test_a_checkpoint_trained_on_another_task_is_refused_unless_forced(tmp_path):
-    letter_model = group_config("perception", "keygrid_fast", ["task=letter_shape"])
+    letter_model = group_config("perception", "keygrid", ["task=letter_shape", "perception_sizes@perception=fast",
+                                                        "perception.model=keygrid_fast"])
     cfg = {**experiment({"name": "hold"}), "perception": letter_model}
     with pytest.raises(ValueError, match="letter_shape"):
         run_experiment(cfg, tmp_path / "run", progress=False)

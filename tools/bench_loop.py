@@ -1,4 +1,4 @@
-"""Wall time of the closed loop per step, stage by stage: the trial of ``tools/run.py`` with timers around its stages.
+"""Wall time of the closed loop per step, stage by stage: the trial of ``tools/run.py``, timed by a trial callback.
 
     python tools/bench_loop.py [--task slit_open] [--perception keygrid_fast] [--controller ppc] [--steps 100]
                                [--full] [--seed 7] [--threads N] [--json bench_loop.json] [OVERRIDE ...]
@@ -6,10 +6,11 @@
 Runs one trial of the experiment ``tools/run.py task=... perception=... controller=... OVERRIDE ...`` would run
 (:func:`dom_experiments.trial.run_trial`, calibration included: e.g. ``calibration.hold_steps=5``) for ``--steps``
 loop steps, or for the task's whole ``duration_s`` with ``--full``; the trial never ends early on success.
-Prints the median, p90 and mean ms per loop step of each stage (:mod:`dom_experiments.loop_timing`: env PhysX,
-FEM solve, render and observations; the sponge's cloud, voxel thinning, outlier removal, farthest-point
-sampling; network; filter and controller; the rest; the step's wall and process CPU time), the wall time of the
-calibration and of the whole trial, and the machine's load average before and after. ``--threads`` sets torch's
+Prints the median, p90 and mean ms per loop step of each stage (:class:`dom_experiments.loop_timing.LoopTiming`,
+from the trial's phases and the env's own step timings: env PhysX, FEM solve, render and observations; the
+sponge's cloud, voxel thinning, outlier removal, farthest-point sampling; network; filter and controller; the
+rest; the step's wall and process CPU time), the wall time of the calibration and of the whole trial, and the
+machine's load average before and after. ``--threads`` sets torch's
 CPU threads (``tools/run.py`` leaves torch's default, one per core).
 """
 
@@ -28,8 +29,8 @@ import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
 from dom_experiments.config import compose_experiment
 from dom_experiments.features import FeatureReader
-from dom_experiments.loop_timing import STAGES, timed_trial
-from dom_experiments.trial import TrialConfig
+from dom_experiments.loop_timing import STAGES, LoopTiming
+from dom_experiments.trial import TrialConfig, run_trial
 
 
 def main() -> None:
@@ -68,12 +69,13 @@ def bench(cfg: dict, steps: int, full: bool) -> dict:
         duration = config.duration_s if full else steps * env.unwrapped.control_timestep
         config = dataclasses.replace(config, duration_s=duration, hold_s=duration)  # no early end on success
         reader = FeatureReader.from_config(extractor, env, cfg, config.seed)
-        _, clock = timed_trial(env, reader, control_plugins.make(cfg["controller"]), config)
+        timing = LoopTiming()
+        run_trial(env, reader, control_plugins.make(cfg["controller"]), config, progress=False, callbacks=[timing])
     finally:
         env.close()
     return {"task": cfg["task"]["name"], "perception": cfg["perception"]["name"],
-            "controller": cfg["controller"]["name"], "seed": config.seed, "steps": len(clock.steps),
-            "duration_s": duration, "split_ms": clock.split(), "wall_s": clock.totals}
+            "controller": cfg["controller"]["name"], "seed": config.seed, "steps": len(timing.steps),
+            "duration_s": duration, "split_ms": timing.split(), "wall_s": timing.totals}
 
 
 def report(result: dict) -> None:

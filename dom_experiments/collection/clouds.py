@@ -20,6 +20,9 @@ raw camera points' centroid is 0.16 mm rough per frame, the farthest-point subse
 keypoints on it 1.9 mm). :func:`ranked_pixel_clouds` is the smoother alternative: the points of the best-ranked
 pixels in fixed random rankings of the camera's pixels (from frame to frame the subset changes only where the
 sponge's silhouette does).
+
+The preparations report their steps to an optional ``phase`` hook (``voxel``, ``outliers``, ``fps``:
+:mod:`dom_experiments.phases`), which is how the loop's callbacks time them.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
+from dom_experiments.phases import PhaseHook, no_phase
 from dom_tasks.common.point_ops import farthest_point_sample
 from perception.common.input_contract import SAMPLINGS  # noqa: F401  (the samplings made here: re-exported)
 
@@ -37,30 +41,35 @@ from perception.common.input_contract import SAMPLINGS  # noqa: F401  (the sampl
 
 
 def prepare_cloud(cloud: np.ndarray, num_points: int, voxel: float = 0.0015, radius: float = 0.005,
-                  min_neighbours: int = 4) -> np.ndarray:
+                  min_neighbours: int = 4, *, phase: PhaseHook = no_phase) -> np.ndarray:
     """``(num_points, 3)`` float32: ``cloud (M, 3)`` (metres) thinned to ``voxel`` m cubes, cleared of radius
-    outliers, farthest-point sampled from its first point (deterministic)."""
-    inliers = clean_cloud(cloud, num_points, voxel, radius, min_neighbours)
-    index = farthest_point_sample(torch.from_numpy(inliers)[None], num_points)[0].numpy()
+    outliers, farthest-point sampled from its first point (deterministic); phases ``voxel``, ``outliers``,
+    ``fps``."""
+    inliers = clean_cloud(cloud, num_points, voxel, radius, min_neighbours, phase=phase)
+    with phase("fps"):
+        index = farthest_point_sample(torch.from_numpy(inliers)[None], num_points)[0].numpy()
     return inliers[index]
 
 
 def resampled_clouds(cloud: np.ndarray, num_points: int, count: int, rng: np.random.Generator,
-                     voxel: float = 0.0015, radius: float = 0.005, min_neighbours: int = 4) -> np.ndarray:
+                     voxel: float = 0.0015, radius: float = 0.005, min_neighbours: int = 4, *,
+                     phase: PhaseHook = no_phase) -> np.ndarray:
     """``(count, num_points, 3)`` float32: ``count`` farthest-point subsets of ``cloud (M, 3)`` (metres), prepared
     as :func:`prepare_cloud` does but each started at a different random point.
 
     For averaging a network's output over the choice of points: which ~2048 of the ~9000 cleaned points a
     network sees moves learned keypoints by ~2 mm. The subsets keep the even coverage of farthest-point
     sampling that the training clouds have (random subsets would not, and shift the keypoints); they cost
-    ~8 ms each here (one batch).
+    ~8 ms each here (one batch). Phases ``voxel``, ``outliers``, ``fps``.
     """
     if count < 1:
         raise ValueError(f"count must be >= 1, got {count}")
-    inliers = clean_cloud(cloud, num_points, voxel, radius, min_neighbours)
+    inliers = clean_cloud(cloud, num_points, voxel, radius, min_neighbours, phase=phase)
     starts = torch.from_numpy(rng.choice(len(inliers), count, replace=count > len(inliers)))
     copies = torch.from_numpy(inliers)[None].expand(count, -1, -1).contiguous()
-    return inliers[farthest_point_sample(copies, num_points, starts).numpy()]
+    with phase("fps"):
+        index = farthest_point_sample(copies, num_points, starts).numpy()
+    return inliers[index]
 
 
 def pixel_rankings(count: int, num_pixels: int, seed: int = 0) -> np.ndarray:
@@ -73,11 +82,11 @@ def pixel_rankings(count: int, num_pixels: int, seed: int = 0) -> np.ndarray:
 
 
 def ranked_pixel_clouds(cloud: np.ndarray, pixels: np.ndarray, num_points: int, rankings: np.ndarray,
-                        radius: float = 0.005, min_neighbours: int = 4) -> np.ndarray:
+                        radius: float = 0.005, min_neighbours: int = 4, *, phase: PhaseHook = no_phase) -> np.ndarray:
     """``(K, num_points, 3)`` float32: per ranking of ``rankings (K, P)`` (:func:`pixel_rankings`), the points of
     ``cloud (M, 3)`` m seen by its best-ranked pixels (in rank order), ``pixels (M,)`` being each point's pixel
-    index; radius outliers removed first (:func:`inlier_mask`). No voxels, no farthest points (see the module).
-    ``ValueError`` if fewer than ``num_points`` points are left.
+    index; radius outliers removed first (:func:`inlier_mask`, phase ``outliers``). No voxels, no farthest points
+    (see the module). ``ValueError`` if fewer than ``num_points`` points are left.
 
     The cloud's extreme points are not forced in: that would make the subset's bounding box (the networks'
     normalisation) the whole cloud's, but the extreme points, which hop between the sponge's corners from frame
@@ -91,7 +100,8 @@ def ranked_pixel_clouds(cloud: np.ndarray, pixels: np.ndarray, num_points: int, 
     rankings = np.asarray(rankings)
     if rankings.ndim != 2 or len(cloud) and not 0 <= pixels.min() <= pixels.max() < rankings.shape[1]:
         raise ValueError(f"rankings must be (K, P) with every pixel index in [0, P); got {rankings.shape}")
-    keep = np.flatnonzero(inlier_mask(cloud, radius, min_neighbours))
+    with phase("outliers"):
+        keep = np.flatnonzero(inlier_mask(cloud, radius, min_neighbours))
     if len(keep) < num_points:
         raise ValueError(f"cloud has {len(keep)} points left of {len(cloud)} after outlier removal, fewer than "
                          f"{num_points}")
@@ -104,11 +114,13 @@ def ranked_pixel_clouds(cloud: np.ndarray, pixels: np.ndarray, num_points: int, 
 
 
 def clean_cloud(cloud: np.ndarray, num_points: int, voxel: float = 0.0015, radius: float = 0.005,
-                min_neighbours: int = 4) -> np.ndarray:
-    """``(M', 3)`` float32: ``cloud (M, 3)`` thinned to ``voxel`` m cubes and cleared of radius outliers; raises
-    ``ValueError`` if fewer than ``num_points`` points are left."""
-    thinned = voxel_thin(cloud, voxel)
-    inliers = thinned[inlier_mask(thinned, radius, min_neighbours)]
+                min_neighbours: int = 4, *, phase: PhaseHook = no_phase) -> np.ndarray:
+    """``(M', 3)`` float32: ``cloud (M, 3)`` thinned to ``voxel`` m cubes (phase ``voxel``) and cleared of radius
+    outliers (phase ``outliers``); raises ``ValueError`` if fewer than ``num_points`` points are left."""
+    with phase("voxel"):
+        thinned = voxel_thin(cloud, voxel)
+    with phase("outliers"):
+        inliers = thinned[inlier_mask(thinned, radius, min_neighbours)]
     if len(inliers) < num_points:
         raise ValueError(f"cloud has {len(inliers)} points left of {len(cloud)} after voxel thinning and outlier "
                          f"removal, fewer than {num_points}: use a smaller voxel")
