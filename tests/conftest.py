@@ -1,14 +1,14 @@
 """Shared test setup: configure Vulkan before anything imports sapien; the analytic plant of the controller
-tests (:mod:`plants`) and its calibration (control period 0.1 s)."""
+tests (:mod:`dom_experiments.analysis.analytic_plant`) and its calibration (control period 0.1 s)."""
 
 from dom_tasks.vulkan import configure_process
 
 configure_process()  # before any test module imports sapien
 
 import pytest  # noqa: E402
-from plants import DualArmStripPlant  # noqa: E402
 
 from control_plugins.common.calibration import collect_calibration  # noqa: E402
+from dom_experiments.analysis.analytic_plant import DualArmStripPlant  # noqa: E402
 
 PLANT_DT = 0.1
 

@@ -8,7 +8,6 @@ import torch
 from hydra import compose, initialize_config_dir
 from mani_skill.utils.registration import REGISTERED_ENVS
 from omegaconf import OmegaConf
-from plants import DualArmStripPlant, rollout
 
 import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the sponge tasks)
@@ -18,6 +17,7 @@ from control_plugins.gdoom.dynamics import GraphDynamicsConfig, KeypointGraphDyn
 from control_plugins.gdoom.motion_data import MotionSequences, plant_motion_sequences
 from control_plugins.gdoom.planner import MPPIPlanner
 from control_plugins.gdoom.training import TrainingConfig, one_step_errors, train_graph_dynamics
+from dom_experiments.analysis.analytic_plant import DualArmStripPlant, rollout
 from dom_experiments.config import CONFIG_DIR, EXPERIMENT, group_options, register_resolvers
 from dom_tasks.tasks.options import SpongeTaskOptions
 

@@ -4,12 +4,12 @@ import copy
 
 import numpy as np
 import pytest
-from plants import rollout
 from scipy.optimize import lsq_linear
 
 from control_plugins.common.bounded_command import box_damped_least_squares
 from control_plugins.common.rbf_jacobian import RBFJacobian
 from control_plugins.gmlc import GMLCController, limit_keypoint_errors
+from dom_experiments.analysis.analytic_plant import rollout
 
 DT = 0.1
 LIMIT = 0.03

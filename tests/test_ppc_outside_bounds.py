@@ -13,13 +13,13 @@ import copy
 
 import numpy as np
 import pytest
-from plants import rollout
 from scipy.optimize import brentq
 
 from control_plugins.common.command import damped_pinv, saturate_speed
 from control_plugins.common.controller import ControlObservation
 from control_plugins.ppc import PPCController
 from control_plugins.ppc.transformed_error import clip_into_bounds, eta_gain, transient_variable
+from dom_experiments.analysis.analytic_plant import rollout
 
 DT = 0.1
 STEPS = 600  # 60 s

@@ -9,13 +9,13 @@ import copy
 
 import numpy as np
 import pytest
-from plants import rollout
 
 import control_plugins
 from control_plugins.common.rbf_jacobian import RBFJacobian
 from control_plugins.pinv_p import PseudoInversePController
 from control_plugins.ppc import PPCController
 from control_plugins.ppc.performance import performance
+from dom_experiments.analysis.analytic_plant import rollout
 from dom_experiments.config import compose_experiment, group_config
 
 DT = 0.1

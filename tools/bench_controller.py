@@ -2,7 +2,7 @@
 
     .venv/bin/python tools/bench_controller.py [--steps 2000] [--mpc-steps 200] [--gdoom-checkpoint MODEL.pt]
 
-Each controller is calibrated (100 random motions) on :class:`plants.DualArmStripPlant`
+Each controller is calibrated (100 random motions) on :class:`dom_experiments.analysis.analytic_plant.DualArmStripPlant`
 (n = 6 keypoints, 18 features, 12 joints) and run closed loop toward a reachable target; the table gives
 the median and 90th-percentile wall time of ``act`` in microseconds (the plant's own cost excluded).
 ``gdoom`` plans through a learned model: without ``--gdoom-checkpoint`` one is trained first on the
@@ -13,7 +13,6 @@ uses ``--threads`` CPU threads (default 1).
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -27,9 +26,7 @@ from control_plugins.common.calibration import collect_calibration
 from control_plugins.common.controller import ControlObservation
 from control_plugins.gdoom.motion_data import plant_motion_sequences
 from control_plugins.gdoom.training import TrainingConfig, train_graph_dynamics
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the analytic plant lives with the tests
-from plants import DualArmStripPlant  # noqa: E402
+from dom_experiments.analysis.analytic_plant import DualArmStripPlant
 
 DT = 0.1
 
@@ -70,7 +67,7 @@ def main() -> None:
 
     data = collect_calibration(step, plant.start, plant.features(plant.start), dt=DT)
     p_star = plant.features(plant.start + np.random.default_rng(0).uniform(-0.1, 0.1, 12))
-    print(f"{'controller':<16}{'median us':>12}{'p90 us':>10}   ({args.steps} steps, n = 6, 12 joints)")
+    print(f"{'controller':<26}{'median us':>12}{'p90 us':>10}   ({args.steps} steps, n = 6, 12 joints)")
     with tempfile.TemporaryDirectory() as scratch:
         for name in args.controllers:
             spec, steps = controller_spec(name), args.steps
@@ -78,7 +75,7 @@ def main() -> None:
                 spec = {"name": "gdoom", "checkpoint": args.gdoom_checkpoint or plant_model(plant, Path(scratch))}
                 steps = args.mpc_steps
             times = time_act(spec, plant, data, p_star, steps)
-            print(f"{name:<16}{np.median(times):>12.1f}{np.percentile(times, 90):>10.1f}   ({steps} steps)")
+            print(f"{name:<26}{np.median(times):>12.1f}{np.percentile(times, 90):>10.1f}   ({steps} steps)")
 
 
 def controller_spec(text: str) -> dict:

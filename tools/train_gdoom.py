@@ -15,17 +15,13 @@ constant-velocity guess's. ``tools/run.py task=<task> controller=gdoom`` loads `
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import torch
 
 from control_plugins.gdoom.motion_data import MotionSequences, plant_motion_sequences
 from control_plugins.gdoom.training import TrainingConfig, one_step_errors, train_graph_dynamics
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the analytic plant lives with the tests
-from plants import DualArmStripPlant  # noqa: E402
+from dom_experiments.analysis.analytic_plant import DualArmStripPlant
 
 
 def main() -> None:

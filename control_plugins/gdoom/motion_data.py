@@ -8,7 +8,7 @@ One ``.npz`` file holds ``E`` episodes of ``T`` control steps each::
     dt     ()              control period, s
 
 :func:`collect_motion_sequences` records such episodes from any plant given as callables (a task's env
-through a thin adapter, or :class:`plants.DualArmStripPlant` in tests)::
+through a thin adapter, or :class:`dom_experiments.analysis.analytic_plant.DualArmStripPlant` in tests)::
 
     data = collect_motion_sequences(reset_fn, step_fn, dt=0.1)  # reset_fn() -> (q0, p0); step_fn(q_dot) -> (q, p)
     data.save("runs/task_a_motions.npz")
@@ -131,7 +131,7 @@ def collect_motion_sequences(
 
 def plant_motion_sequences(plant, dt: float, **options) -> MotionSequences:
     """:func:`collect_motion_sequences` on a plant ``p = plant.features(q)`` that starts at ``plant.start`` and
-    integrates ``q += dt q_dot`` exactly (e.g. :class:`plants.DualArmStripPlant`)."""
+    integrates ``q += dt q_dot`` exactly (e.g. :class:`dom_experiments.analysis.analytic_plant.DualArmStripPlant`)."""
     state = {}
 
     def reset() -> tuple[np.ndarray, np.ndarray]:

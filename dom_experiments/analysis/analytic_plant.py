@@ -1,6 +1,6 @@
 """A known smooth plant ``p = f(q)`` for testing and benchmarking controllers without a simulator.
 
-Lives with the tests (``tools/bench_controller.py`` and ``tools/train_gdoom.py --analytic-plant`` borrow it). Two
+Used by the tests, ``tools/bench_controller.py`` and ``tools/train_gdoom.py --analytic-plant``. Two
 UR3 arms (the agent's standard DH table, :data:`dom_tasks.agents.ur3_model.UR3_DH`) face each other across the table
 and hold a virtual strip by its two ends. Six points are tracked (18 features from 12 joints): two fixed in each
 gripper frame, and two between the grippers that blend the two grippers' points and bulge upward when the grippers
