@@ -320,11 +320,13 @@ def extend_search_path(search_path: Any) -> None:
     from hydra.core.config_store import ConfigStore
 
     import control_plugins
+    import perception
 
     sources, _, made = discover()
     for source in sources:
         search_path.append(provider=source.provider, path=source.path)
     store_schemas("controller", {name: control_plugins.CONTROLLERS.get(name) for name in control_plugins.available()})
+    store_schemas("perception", {name: perception.EXTRACTORS.get(name) for name in perception.available()})
     store = ConfigStore.instance()
     for plugin in made:
         store.store(group=plugin.group, name=plugin.name, node=plugin.node, provider=plugin.provider)

@@ -3,12 +3,15 @@
 =====================  ==========================================  ==============================
 subpackage             method                                      config (``perception=...``)
 =====================  ==========================================  ==============================
-``keygrid/``           Key-Grid, the paper's perception            keygrid, keygrid_compact, keygrid_fast
-``pointnet2/``         Key-Grid without its grid heatmap           pointnet2, pointnet2_compact, pointnet2_fast
-``skeleton_merger/``   Skeleton Merger                             skeleton_merger, ..._compact, ..._fast
+``keygrid/``           Key-Grid, the paper's perception            keygrid
+``pointnet2/``         Key-Grid without its grid heatmap           pointnet2
+``skeleton_merger/``   Skeleton Merger                             skeleton_merger
 ``fpfh/``              FPFH descriptors, tracked (learning-free)   fpfh
 ``oracle/``            ground-truth material points                oracle
 =====================  ==========================================  ==============================
+
+A learned one's network size is ``perception_sizes@perception=paper|compact|fast`` (``configs/perception_sizes/``),
+its trained model ``perception.model=<name>`` (``models/perception/manifest.json``).
 
 A plugin imports :mod:`perception.common`, :mod:`perception.registry` and :mod:`dom_tasks.common` only; it
 never imports another plugin, the controllers, the env or the experiment layer. Importing this package loads

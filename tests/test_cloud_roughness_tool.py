@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_the_roughness_tool_reports_each_stage_and_the_material_is_the_smoothest():
     done = subprocess.run([sys.executable, str(ROOT / "tools" / "bench_cloud_roughness.py"), "--steps", "6",
-                           "--resamples", "2", "--perception", "keygrid_fast"], capture_output=True, text=True,
+                           "--resamples", "2", "--perception", "keygrid"], capture_output=True, text=True,
                           cwd=ROOT, timeout=600)
     assert done.returncode == 0, done.stderr
     values = {name.strip(): float(v) for name, v in re.findall(r"^(.+?)\s+centroid roughness\s+([\d.]+) mm$",
@@ -19,7 +19,7 @@ def test_the_roughness_tool_reports_each_stage_and_the_material_is_the_smoothest
     assert len(values) == 8 and "fixed pixels" in values, done.stdout
     material = values.pop("FEM material (all nodes)")
     assert all(material < v for v in values.values()), done.stdout
-    keypoints = re.findall(r"^keygrid_fast on (.+?)\s+keypoint roughness\s+([\d.]+) mm$", done.stdout, flags=re.M)
+    keypoints = re.findall(r"^keygrid on (.+?)\s+keypoint roughness\s+([\d.]+) mm$", done.stdout, flags=re.M)
     assert [name for name, _ in keypoints] == ["farthest-point, first", "farthest-point, random",
                                                "mean of 2 farthest-point", "fixed pixels",
                                                "mean of 2 fixed-pixel rankings"], done.stdout

@@ -29,7 +29,26 @@ from dom_experiments.config import compose_experiment as resolved_experiment
 from dom_experiments.runner import check_resume, config_differences
 
 register_resolvers()
-COMBINATIONS = list(itertools.product(*(group_options(g) for g in GROUPS)))
+SIZES = group_options("perception_sizes")
+
+
+def sized(option: str) -> bool:
+    """Whether perception ``option`` takes a size (``perception_sizes@perception=<size>``): its defaults list
+    selects one."""
+    defaults = yaml.safe_load((CONFIG_DIR / "perception" / f"{option}.yaml").read_text())["defaults"]
+    return any(isinstance(entry, dict) and "/perception_sizes@_here_" in entry for entry in defaults)
+
+
+PERCEPTIONS = [f"{option}@{size}" if sized(option) else option for option in group_options("perception")
+               for size in (SIZES if sized(option) else [None])]
+"""Every perception option, a sized one at each size of configs/perception_sizes/ (``keygrid@fast``)."""
+COMBINATIONS = list(itertools.product(group_options("task"), PERCEPTIONS, group_options("controller")))
+
+
+def perception_overrides(choice: str) -> list[str]:
+    """The overrides of a :data:`PERCEPTIONS` entry."""
+    option, _, size = choice.partition("@")
+    return [f"perception={option}", *([f"perception_sizes@perception={size}"] if size else [])]
 
 
 @pytest.fixture
@@ -41,11 +60,12 @@ def compose_experiment():
 def test_every_group_has_options():
     for group in GROUPS:
         assert group_options(group), f"configs/{group}/ is empty"
+    assert SIZES == ["compact", "fast", "paper"] and sum(map(sized, group_options("perception"))) == 3
 
 
 @pytest.mark.parametrize(("task", "extractor", "controller"), COMBINATIONS)
 def test_combination_composes_and_builds(compose_experiment, task, extractor, controller):
-    cfg = compose_experiment([f"task={task}", f"perception={extractor}", f"controller={controller}"])
+    cfg = compose_experiment([f"task={task}", *perception_overrides(extractor), f"controller={controller}"])
     assert gym.spec(cfg.task.env_id) is not None
     built = perception.make(OmegaConf.to_container(cfg.perception, resolve=True))
     assert isinstance(built, perception.KeypointExtractor)
@@ -69,7 +89,7 @@ def test_unknown_option_lists_the_valid_ones(compose_experiment):
 
 
 def test_group_config_composes_one_option_with_its_defaults_list():
-    compact = group_config("perception", "keygrid_compact")
+    compact = group_config("perception", "keygrid", ["perception_sizes@perception=compact"])
     assert compact["name"] == "keygrid" and [level["centroids"] for level in compact["levels"]] == [512, 128, 32, 8]
     assert isinstance(compact["levels"], list)  # plain containers, not OmegaConf nodes
     with pytest.raises(ValueError, match="no perception config 'nope'; choose from"):
@@ -102,8 +122,9 @@ def test_a_task_name_is_found_from_its_env_id():
         task_name("DOM-Nope-v1")
 
 
-PIPELINE = ["perception=keygrid_fast_fixed_pixels", "filter=kalman", "calibration.hold_steps=5",
-            "cloud_sampling=fixed_pixels", "cloud_resamples=1"]
+PIPELINE = ["perception=keygrid", "perception_sizes@perception=fast",
+            "perception.weights=models/perception/keygrid_fast_fixed_pixels_${task.name}.pt", "filter=kalman",
+            "calibration.hold_steps=5", "cloud_sampling=fixed_pixels", "cloud_resamples=1"]
 """The overrides of the Key-Grid pipeline the keygrid presets name (the studies copied them before)."""
 PRESETS = {
     "keygrid": PIPELINE + ["controller.damping=0.05", "controller.kz=1e-4", "controller.prediction_step=0.5"],
@@ -125,6 +146,15 @@ def test_a_preset_is_the_experiment_of_its_overrides_and_names_itself(preset, ta
     assert sorted(p.stem for p in (CONFIG_DIR / "experiment").glob("*.yaml")) == sorted(PRESETS)
 
 
+def test_perception_is_one_config_per_family_whose_size_and_model_are_options():
+    """No perception config exists only to change a size or the weights: each option is its plugin
+    (``perception=<family>``), the size ``perception_sizes@perception=<size>``, the model
+    ``perception.model=<name>``."""
+    for option in group_options("perception"):
+        assert group_config("perception", option)["name"] == option
+    assert len(group_options("perception")) <= 8
+
+
 def test_ppc_is_one_config_whose_variants_are_options():
     """No controller config or plugin exists only to change a default: the composite step and the conditioning are
     options of ``controller=ppc`` (built with them by the keygrid preset)."""
@@ -135,19 +165,37 @@ def test_ppc_is_one_config_whose_variants_are_options():
     assert (built.damping, built.kz, built.prediction_step) == (0.05, 1e-4, 0.5)
 
 
-def test_a_controller_yaml_holds_only_what_differs_from_its_plugins_signature():
-    """A default lives once, in the plugin's signature: no value in configs/controller/ equals it (the typed schema
-    of the signature, schema/controller/<name>, gives the rest), and the composed config has every argument."""
+@pytest.mark.parametrize("group, registry", [("controller", control_plugins.CONTROLLERS),
+                                             ("perception", perception.EXTRACTORS)])
+def test_a_plugin_yaml_holds_only_what_differs_from_its_plugins_signature(group, registry):
+    """A default lives once, in the plugin's signature: no value in configs/controller/ or configs/perception/
+    equals it (the typed schema of the signature, schema/<group>/<name>, gives the rest), and the composed config
+    has every argument."""
     from dom_experiments.plugin_schema import schema_defaults
 
-    for path in sorted((CONFIG_DIR / "controller").glob("*.yaml")):
+    for path in sorted((CONFIG_DIR / group).glob("*.yaml")):
         raw = yaml.safe_load(path.read_text())
-        assert raw["defaults"][0] == f"/schema/controller/{path.stem}@_here_", path.name
-        defaults = schema_defaults(path.stem, control_plugins.CONTROLLERS.get(path.stem))
+        assert raw["defaults"][0] == f"/schema/{group}/{path.stem}@_here_", path.name
+        defaults = schema_defaults(path.stem, registry.get(path.stem))
         retyped = {k: v for k, v in raw.items() if k != "defaults" and defaults.get(k, object()) == v}
         assert not retyped, f"{path.name} retypes its signature's defaults: {retyped}"
-        composed = resolved_experiment([f"controller={path.stem}"])["controller"]
+        composed = resolved_experiment([f"{group}={path.stem}"])[group]
         assert set(composed) == set(defaults), path.name
+
+
+@pytest.mark.parametrize("choice", [choice for choice in PERCEPTIONS if "@" in choice])
+def test_a_size_holds_only_what_differs_from_the_network_s_signature(choice):
+    """``perception_sizes@perception=<size>`` sets network arguments of the family (its encoder, shared, and the
+    family's decoder), each unlike the signature's default: ``paper`` sets none."""
+    from dom_experiments.plugin_schema import schema_defaults
+
+    family, _, size = choice.partition("@")
+    defaults = schema_defaults(family, perception.EXTRACTORS.get(family))
+    composed = resolved_experiment(perception_overrides(choice))["perception"]
+    changed = {key for key, value in composed.items() if value != defaults[key]}
+    decoder = {"edge_mlp", "decoder", "reconstruction_mlp"} & set(defaults)
+    network = set() if size == "paper" else {"levels", "propagation", "head", *decoder}
+    assert changed == network, choice  # weights: null, the default, without a model
 
 
 @pytest.mark.parametrize("override, message", [
@@ -159,6 +207,20 @@ def test_a_controller_yaml_holds_only_what_differs_from_its_plugins_signature():
 def test_a_wrong_type_or_unknown_controller_key_is_refused_at_composition_naming_it(override, message):
     with pytest.raises(ConfigCompositionException) as refused:
         resolved_experiment([override])
+    assert re.search(message, f"{refused.value}\n{refused.value.__cause__}")
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["perception=keygrid", "perception.nu=wide"], r"could not be converted to Float\n    full_key: perception.nu"),
+    (["perception=keygrid", "perception.nope=1"], "Key 'nope' not in 'KeyGridExtractorSchema'"),
+    (["perception=keygrid", "perception_sizes@perception=huge"],
+     "Could not find 'perception_sizes/huge'\n\nAvailable options in 'perception_sizes':\n\tcompact\n\tfast\n\tpaper"),
+    (["perception=oracle", "perception_sizes@perception=fast"],
+     "Could not override 'perception_sizes@perception'. No match in the defaults list"),
+])
+def test_a_wrong_perception_key_type_or_size_is_refused_at_composition_naming_it(overrides, message):
+    with pytest.raises((ConfigCompositionException, MissingConfigException)) as refused:
+        resolved_experiment(overrides)
     assert re.search(message, f"{refused.value}\n{refused.value.__cause__}")
 
 

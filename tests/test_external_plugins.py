@@ -200,9 +200,9 @@ CLASHES = {
         "dom.configs clash_a = 'clash_a.configs' of clash-a) and by pkg://clash_b.configs/perception/twin.yaml "
         "(entry point dom.configs clash_b = 'clash_b.configs' of clash-b)"),
     "a plugin named like one of dom's options": (
-        {"clash_a": ({"kp.py": EXTRACTOR}, {"dom.perception": {"keygrid_fast": "clash_a.kp:MyKp"}})},
-        "perception plugin 'keygrid_fast' (entry point dom.perception keygrid_fast = 'clash_a.kp:MyKp' of clash-a) "
-        f"has the name of dom's own option {CONFIG_DIR}/perception/keygrid_fast.yaml (dom's own)"),
+        {"clash_a": ({"kp.py": EXTRACTOR}, {"dom.perception": {"keygrid": "clash_a.kp:MyKp"}})},
+        "perception plugin 'keygrid' (entry point dom.perception keygrid = 'clash_a.kp:MyKp' of clash-a) "
+        f"has the name of dom's own option {CONFIG_DIR}/perception/keygrid.yaml (dom's own)"),
 }
 
 

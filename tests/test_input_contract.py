@@ -65,9 +65,14 @@ def test_bad_values_are_refused_whatever_the_checkpoint():
         reading_of({"force_contract": "yes"}, extractor())
 
 
+FIXED_PIXEL_MODEL = ["perception=keygrid", "perception_sizes@perception=fast",
+                     "perception.model=keygrid_fast_fixed_pixels"]
+"""The experiment overrides of the committed fixed-pixel Key-Grid model."""
+
+
 def door(**settings):
     """A run's config as far as :func:`make_extractor` reads it: the committed fixed-pixel Key-Grid of Task A."""
-    return {"perception": group_config("perception", "keygrid_fast_fixed_pixels", ["task=slit_open"]),
+    return {"perception": group_config("perception", "keygrid", ["task=slit_open", *FIXED_PIXEL_MODEL[1:]]),
             "task": {"name": "slit_open"}, "force_task_mismatch": False, "cloud_resamples": 1, **settings}
 
 
@@ -93,7 +98,7 @@ def test_the_reader_of_an_experiment_takes_its_inputs_from_the_checkpoint():
 
 
 def test_training_records_the_dataset_s_sampling_and_points_and_the_encoder_s_size():
-    fast = perception.make(group_config("perception", "keygrid_fast", ["task=slit_open"]), weights=None)
+    fast = perception.make(group_config("perception", "keygrid", ["perception_sizes@perception=fast"]), weights=None)
     assert encoder_size(fast) == "fast"
     assert encoder_size(perception.make("pointnet2")) == "paper"
     assert encoder_size(perception.make("pointnet2", head=[16])) == "custom"
@@ -115,7 +120,7 @@ def test_a_run_reads_the_network_as_its_checkpoint_says_and_records_what_it_read
     from dom_experiments.config import compose_experiment
     from dom_experiments.runner import check_resume, open_run
 
-    cfg = {k: v for k, v in compose_experiment(["perception=keygrid_fast_fixed_pixels"]).items() if k != "resume"}
+    cfg = {k: v for k, v in compose_experiment(FIXED_PIXEL_MODEL).items() if k != "resume"}
     assert cfg["cloud_sampling"] is None and cfg["cloud_resamples"] is None
     run = open_run(cfg, tmp_path / "run")
     recorded = yaml.safe_load((tmp_path / "run" / "experiment.yaml").read_text())

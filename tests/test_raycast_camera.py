@@ -259,7 +259,8 @@ def check_task(env_id: str, task_name: str, steps: int, checks: int) -> list[dic
         world2cam = np.linalg.inv(camera.cam2world)[:3]
         np.testing.assert_allclose(world2cam, params["extrinsic_cv"][0].numpy(), atol=1e-6)
         raycast = RaycastCamera(task.mesh, camera)
-        extractor = perception.make(group_config("perception", "keygrid_fast", [f"task={task_name}"]))
+        fast_model = [f"task={task_name}", "perception_sizes@perception=fast", "perception.model=keygrid_fast"]
+        extractor = perception.make(group_config("perception", "keygrid", fast_model))
         results = [dict(step=0, stage=0, **compare_with_rendered(task, obs, raycast, extractor))]
         for step in range(1, steps + 1):
             obs, *_ = env.step(joint_line_action(task))

@@ -80,7 +80,7 @@ def test_a_changed_grid_is_refused_naming_the_difference(tmp_path):
 
 
 def test_a_cell_with_an_untrained_extractor_is_refused_before_the_study_writes_anything(tmp_path):
-    spec = study_spec("study=tiny", "study.axes.perception=[keygrid_fast]",
+    spec = study_spec("study=tiny", "study.axes.perception=[keygrid]",
                       'study.overrides=["perception.weights=/nonexistent/extractor.pt"]')
     with pytest.raises(FileNotFoundError, match="no checkpoint at /nonexistent/extractor.pt"):
         open_study(spec, tmp_path / "study")

@@ -1,13 +1,13 @@
-# Table III with the committed Key-Grid models trained with the sampling-consistency term
-# (models/perception/keygrid_fast_consistency_<task>.pt, README: Sampling consistency) and the Kalman feature
+# Table III with the committed fast Key-Grid model trained with the sampling-consistency term
+# (perception.model=keygrid_fast_consistency: models/perception/keygrid_fast_consistency_<task>.pt, README: Sampling consistency) and the Kalman feature
 # filter, each calibration velocity held 5 control periods (README, Feature filter: with learned keypoint noise
 # the one-period calibration diverges). study.seeds=5 for a quicker first look.
 name: table3_keygrid
 axes:
   task: [slit_open, square_grab, letter_shape]
   controller: [ppc, gmlc, gdoom]
-  perception: [keygrid_fast_consistency]
+  perception: [keygrid]
   filter: [kalman]
 seeds: 20
 seed: 0
-overrides: [calibration.hold_steps=5]
+overrides: [perception_sizes@perception=fast, perception.model=keygrid_fast_consistency, calibration.hold_steps=5]

@@ -1,6 +1,6 @@
 """Key-Grid (Hou et al., NeurIPS 2024): keypoints learned by reconstructing the cloud from a grid heatmap of
-the keypoint skeleton; the paper's perception. Selected by ``perception=keygrid`` (paper size),
-``keygrid_compact`` or ``keygrid_fast`` (the CPU control-loop size)."""
+the keypoint skeleton; the paper's perception. Selected by ``perception=keygrid`` (paper size; with
+``perception_sizes@perception=compact`` or ``fast``, the CPU control-loop size)."""
 
 from perception.keygrid.keygrid import KeyGridExtractor, KeyGridNet
 

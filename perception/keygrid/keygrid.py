@@ -47,4 +47,5 @@ class KeyGridExtractor(LearnedExtractor):
     """Key-Grid keypoints ``(B, N, 3) -> (B, K, 3)``, metres; config: :class:`KeyGridNet`'s arguments."""
 
     net_class = KeyGridNet
+    forwarded_options = (net_class,)  # its **config: the network's arguments (schema/perception/<name>)
     plugin_name = "keygrid"

@@ -1,5 +1,5 @@
 """The ``pointnet2`` ablation: Key-Grid's PointNet++ encoder and loss with a plain decoder (no grid heatmap).
-Selected by ``perception=pointnet2`` (or ``pointnet2_compact`` / ``pointnet2_fast``)."""
+Selected by ``perception=pointnet2`` (sizes: ``perception_sizes@perception=paper|compact|fast``)."""
 
 from perception.pointnet2.pointnet2 import PointNet2Extractor, PointNet2KeypointNet
 

@@ -31,4 +31,5 @@ class PointNet2Extractor(LearnedExtractor):
     """PointNet++ keypoints ``(B, N, 3) -> (B, K, 3)``, metres; config: :class:`PointNet2KeypointNet`'s arguments."""
 
     net_class = PointNet2KeypointNet
+    forwarded_options = (net_class,)  # its **config: the network's arguments (schema/perception/<name>)
     plugin_name = "pointnet2"

@@ -67,4 +67,5 @@ class SkeletonMergerExtractor(LearnedExtractor):
     """Skeleton Merger keypoints ``(B, N, 3) -> (B, K, 3)``, metres; config: :class:`SkeletonMergerNet`'s arguments."""
 
     net_class = SkeletonMergerNet
+    forwarded_options = (net_class,)  # its **config: the network's arguments (schema/perception/<name>)
     plugin_name = "skeleton_merger"

@@ -23,8 +23,10 @@ def test_every_entry_s_file_exists_loads_and_agrees_with_the_manifest(name):
         assert extractor.plugin_name == model.family and extractor.trained_on == task
         assert extractor.contract == model.contract(task)
         assert encoder_size(extractor) == model.size
-        assert extractor.config == perception.make(group_config("perception", model.config, [f"task={task}"]),
-                                                   weights=None).config  # the config it names fits its network
+        chosen = group_config("perception", model.family, [f"task={task}", f"perception_sizes@perception={model.size}",
+                                                           f"perception.model={name}"])
+        assert chosen["weights"] == str(file.path.relative_to(MODELS_DIR.parents[1]))
+        assert perception.make(chosen).config == extractor.config  # its family and size are the config that runs it
 
 
 def test_every_committed_model_is_in_the_manifest():
@@ -33,11 +35,11 @@ def test_every_committed_model_is_in_the_manifest():
 
 
 def test_perception_model_selects_the_task_s_file_of_that_model():
-    cfg = group_config("perception", "keygrid_fast", ["task=square_grab", "perception.model=keygrid_fast_fixed_pixels"])
+    fast = ["task=square_grab", "perception_sizes@perception=fast"]
+    cfg = group_config("perception", "keygrid", [*fast, "perception.model=keygrid_fast_fixed_pixels"])
     assert cfg["weights"] == "models/perception/keygrid_fast_fixed_pixels_square_grab.pt"
     assert perception.make(cfg).contract.sampling == "fixed_pixels"
-    assert group_config("perception", "keygrid_fast", ["task=square_grab"])["weights"] == \
-        "models/perception/keygrid_fast_square_grab.pt"  # null: the config's own file
+    assert group_config("perception", "keygrid", fast)["weights"] is None  # no model: untrained
     with pytest.raises(ValueError, match="is not perception.model=keygrid_fast_fixed_pixels, whose square_grab file"):
         perception.make({**cfg, "weights": str(model_file("keygrid_fast", "square_grab"))})
 

@@ -13,10 +13,10 @@ from perception.common.learned import LearnedExtractor
 ROOT = Path(__file__).resolve().parents[2]
 SMALL = [
     "perception.num_keypoints=4",
-    "+perception.levels=[{centroids:16,radii:[0.5],samples:[8],mlps:[[16]]},"
+    "perception.levels=[{centroids:16,radii:[0.5],samples:[8],mlps:[[16]]},"
     "{centroids:4,radii:[1.0],samples:[4],mlps:[[16]]}]",
-    "+perception.propagation=[[16],[16]]", "+perception.head=[16]", "+perception.edge_mlp=[16]",
-    "+perception.decoder=[[16],[16]]", "+perception.reconstruction_mlp=[16]", "+perception.grid_shape=[4,4,2]",
+    "perception.propagation=[[16],[16]]", "perception.head=[16]", "perception.edge_mlp=[16]",
+    "perception.decoder=[[16],[16]]", "perception.reconstruction_mlp=[16]", "perception.grid_shape=[4,4,2]",
     "train.batch_size=2", "train.progress=false", "train.log_every=1", "train.device=cpu",
 ]
 
