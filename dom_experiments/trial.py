@@ -15,6 +15,7 @@ from dom_experiments.failures import FemFailure, fem_failure
 from dom_experiments.features import FeatureReader
 from dom_experiments.filters import FilterConfig, ramp_lag, trial_filter
 from dom_experiments.trial_callbacks import CallbackList, TrialCallback
+from dom_tasks.common.checks import is_finite, is_integer, require
 from dom_tasks.tasks.options import STAGE_SWITCHES, StageSwitch
 
 SETTLED_M = 1e-3
@@ -90,22 +91,15 @@ class TrialConfig:
     filter: FilterConfig = field(default_factory=FilterConfig)
 
     def __post_init__(self):
-        for name in ("seed", "calibration_samples", "calibration_hold_steps"):
+        for name, minimum in (("seed", 0), ("calibration_samples", 1), ("calibration_hold_steps", 1)):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | np.integer):
-                raise ValueError(f"{name} must be an integer, got {value!r}")
-        _at_least("seed", self.seed, 0)
-        _at_least("calibration_samples", self.calibration_samples, 1)
-        _at_least("calibration_hold_steps", self.calibration_hold_steps, 1)
+            require(name, value, is_integer(value), "an integer")
+            require(name, value, value >= minimum, f">= {minimum}")
         for name in ("duration_s", "hold_s"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
-                raise ValueError(f"{name} must be a finite number of seconds, got {value!r}")
-        if self.duration_s <= 0:
-            raise ValueError(f"duration_s must be > 0 s, got {self.duration_s!r}")
-        _at_least("hold_s", self.hold_s, 0)
-        if self.stage_switch not in STAGE_SWITCHES:
-            raise ValueError(f"stage_switch must be one of {STAGE_SWITCHES}, got {self.stage_switch!r}")
+            require(name, getattr(self, name), is_finite(getattr(self, name)), "a finite number of seconds")
+        require("duration_s", self.duration_s, self.duration_s > 0, "> 0 s")
+        require("hold_s", self.hold_s, self.hold_s >= 0, ">= 0")
+        require("stage_switch", self.stage_switch, self.stage_switch in STAGE_SWITCHES, f"one of {STAGE_SWITCHES}")
         if not isinstance(self.filter, FilterConfig):
             raise ValueError(f"filter must be a FilterConfig, got {self.filter!r}")
 
@@ -120,11 +114,6 @@ class TrialConfig:
                    calibration_samples=cfg["calibration"]["samples"],
                    calibration_hold_steps=cfg["calibration"]["hold_steps"], stage_switch=cfg["stage_switch"],
                    filter=FilterConfig.from_mapping(cfg.get("filter")))
-
-
-def _at_least(name: str, value, minimum) -> None:
-    if value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
 
 
 def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialConfig, progress: bool = True,

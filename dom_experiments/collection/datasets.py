@@ -49,11 +49,11 @@ from mani_skill.envs.sapien_env import BaseEnv
 from tqdm import tqdm
 
 from control_plugins.gdoom.motion_data import MotionSequences
-from dom_experiments.collection.checks import is_integer, is_positive, require
 from dom_experiments.collection.clouds import SAMPLINGS
 from dom_experiments.collection.episodes import EpisodeRecord, record_episode
 from dom_experiments.collection.motions import check_motion
 from dom_experiments.files import read_json, write_text
+from dom_tasks.common.checks import is_integer, is_positive, require
 from dom_tasks.common.plain import plain
 from dom_tasks.envs import TASK_IDS
 from dom_tasks.tasks.options import SpongeTaskOptions

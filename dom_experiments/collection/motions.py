@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from dom_experiments.collection.checks import is_integer, is_positive, is_real, require
+from dom_tasks.common.checks import is_integer, is_positive, is_real, require
 
 Motion = Callable[[int, np.ndarray], np.ndarray]
 

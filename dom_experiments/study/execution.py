@@ -36,6 +36,7 @@ from dom_experiments.runner import (
     trial_dir,
 )
 from dom_experiments.study.grid import Cell, StudySpec, record_study
+from dom_tasks.common.checks import is_integer, is_positive, require
 
 log = logging.getLogger(__name__)
 
@@ -66,16 +67,12 @@ class ExecutionOptions:
     worker_start_timeout_s: float = 180.0
 
     def __post_init__(self):
-        for name in ("workers", "threads_per_worker"):
-            value = getattr(self, name)
-            if value is None and name == "workers":
-                continue
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"study.{name} must be an integer >= 1{' or null' if name == 'workers' else ''}, "
-                                 f"got {value!r}")
-        timeout = self.worker_start_timeout_s
-        if isinstance(timeout, bool) or not isinstance(timeout, int | float) or not 0 < timeout < float("inf"):
-            raise ValueError(f"study.worker_start_timeout_s must be a positive number of seconds, got {timeout!r}")
+        require("study.workers", self.workers, self.workers is None or (is_integer(self.workers) and self.workers >= 1),
+                "an integer >= 1 or null")
+        require("study.threads_per_worker", self.threads_per_worker,
+                is_integer(self.threads_per_worker) and self.threads_per_worker >= 1, "an integer >= 1")
+        require("study.worker_start_timeout_s", self.worker_start_timeout_s, is_positive(self.worker_start_timeout_s),
+                "a positive number of seconds")
 
     @classmethod
     def from_mapping(cls, cfg: Mapping[str, Any]) -> ExecutionOptions:

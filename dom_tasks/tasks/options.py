@@ -7,13 +7,12 @@ and the experiment layer.
 
 from __future__ import annotations
 
-import math
-import numbers
 import re
 from dataclasses import dataclass, fields
-from typing import Any, Literal, get_args
+from typing import Literal, get_args
 
 from dom_tasks.agents import PAPER_JOINT_SPEED_CLIP, UR3
+from dom_tasks.common.checks import is_finite, is_integer, is_positive, require
 from dom_tasks.softbody import NeoHookeanMaterial, SolverSettings
 
 StageSwitch = Literal["ground_truth", "perceived"]
@@ -72,23 +71,20 @@ class SpongeTaskOptions:
     fem_time_budget_s: float | None = 1.0
 
     def __post_init__(self):
+        owner = type(self).__name__
         for name in ("joint_speed_clip", "youngs_modulus", "poisson_ratio", "density", "target_scale"):
-            value = getattr(self, name)
-            if not (_is_number(value, numbers.Real) and math.isfinite(value)):
-                raise _invalid(name, value, "a finite number")
+            require(name, getattr(self, name), is_finite(getattr(self, name)), "a finite number", owner)
         for name in ("control_freq", "camera_width", "camera_height", "fem_max_substeps"):
             value = getattr(self, name)
-            if not (_is_number(value, numbers.Integral) and value > 0):
-                raise _invalid(name, value, "a positive integer")
+            require(name, value, is_integer(value) and value > 0, "a positive integer", owner)
         budget = self.fem_time_budget_s
-        if budget is not None and not (_is_number(budget, numbers.Real) and math.isfinite(budget) and budget > 0):
-            raise _invalid("fem_time_budget_s", budget, "a positive finite number of seconds, or None (no budget)")
-        if self.target_scale < 0:
-            raise _invalid("target_scale", self.target_scale, ">= 0")
-        if not (isinstance(self.fem_device, str) and FEM_DEVICE.fullmatch(self.fem_device)):
-            raise _invalid("fem_device", self.fem_device, '"cpu", "cuda" or "cuda:N"')
-        if self.stage_switch not in STAGE_SWITCHES:
-            raise _invalid("stage_switch", self.stage_switch, f"one of {STAGE_SWITCHES}")
+        require("fem_time_budget_s", budget, budget is None or is_positive(budget),
+                "a positive finite number of seconds, or None (no budget)", owner)
+        require("target_scale", self.target_scale, self.target_scale >= 0, ">= 0", owner)
+        require("fem_device", self.fem_device, isinstance(self.fem_device, str) and FEM_DEVICE.fullmatch(
+            self.fem_device) is not None, '"cpu", "cuda" or "cuda:N"', owner)
+        require("stage_switch", self.stage_switch, self.stage_switch in STAGE_SWITCHES, f"one of {STAGE_SWITCHES}",
+                owner)
         for check in (lambda: self.arm, lambda: self.material):  # their own range checks, named by option
             try:
                 check()
@@ -130,11 +126,3 @@ class SpongeTaskOptions:
         and ``fem_time_budget_s``."""
         budget = None if self.fem_time_budget_s is None else float(self.fem_time_budget_s)
         return SolverSettings(max_substeps=int(self.fem_max_substeps), time_budget=budget)
-
-
-def _is_number(value: Any, kind: type) -> bool:
-    return isinstance(value, kind) and not isinstance(value, bool)
-
-
-def _invalid(name: str, value: Any, allowed: str) -> ValueError:
-    return ValueError(f"{SpongeTaskOptions.__name__}: {name} must be {allowed}, got {value!r}")
