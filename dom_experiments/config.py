@@ -124,6 +124,30 @@ def group_config(group: str, option: str, overrides: Sequence[str] = ()) -> dict
     return OmegaConf.to_container(_compose([f"{group}={option}", *overrides])[group], resolve=True)
 
 
+def perception_overrides(spec: str) -> list[str]:
+    """The experiment overrides that select perception ``spec``: a ``configs/perception`` option (``oracle``,
+    ``keygrid``: ``["perception=keygrid"]``), or a model of ``models/perception/manifest.json`` by name
+    (``keygrid_fast_fixed_pixels``: its family, its size and the model: ``["perception=keygrid",
+    "perception_sizes@perception=fast", "perception.model=keygrid_fast_fixed_pixels"]``), so that tools can take
+    either as one word. ValueError naming both lists for anything else."""
+    from perception.common.model_manifest import load_manifest
+
+    if spec in available_options("perception"):
+        return [f"perception={spec}"]
+    models = load_manifest()
+    if spec in models:
+        entry = models[spec]
+        return [f"perception={entry.family}", f"perception_sizes@perception={entry.size}", f"perception.model={spec}"]
+    raise ValueError(f"{spec!r} is neither a perception option ({', '.join(available_options('perception'))}) nor a "
+                     f"model of models/perception/manifest.json ({', '.join(sorted(models))})")
+
+
+def perception_config(spec: str, overrides: Sequence[str] = ()) -> dict:
+    """The resolved perception config of :func:`perception_overrides` ``(spec)`` with ``overrides`` (e.g.
+    ``["task=square_grab"]``), as a plain dict."""
+    return OmegaConf.to_container(_compose([*perception_overrides(spec), *overrides])["perception"], resolve=True)
+
+
 def task_name(env_id: str) -> str:
     """The ``configs/task`` option (e.g. ``"slit_open"``) whose ``env_id`` is ``env_id``; ValueError if none."""
     for option in group_options("task"):

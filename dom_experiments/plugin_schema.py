@@ -48,7 +48,8 @@ def plugin_parameters(factory: Callable[..., Any]) -> list[inspect.Parameter]:
 
 def _declared_parameters(factory: Callable[..., Any]) -> list[tuple[inspect.Parameter, Callable[..., Any]]]:
     """:func:`plugin_parameters`, each with the function that declares it (whose annotations type it)."""
-    owner = vars(factory).get("__init__", factory) if inspect.isclass(factory) else factory
+    owner = next(vars(c)["__init__"] for c in factory.__mro__ if "__init__" in vars(c)) if inspect.isclass(factory) \
+        else factory  # a class's arguments are its nearest __init__'s
     signature = inspect.signature(owner)
     found = [(p, owner) for p in signature.parameters.values()
              if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD) and p.name not in ("self", "name")]

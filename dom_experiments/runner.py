@@ -414,15 +414,19 @@ KEYS_ADDED_SINCE = {"filter": {"name": "none"}, "preset": None, "force_contract"
 """Experiment keys added after runs were first recorded, with the value such a run ran at."""
 
 
+PLUGIN_GROUPS = {"controller": control_plugins.CONTROLLERS, "perception": perception.EXTRACTORS}
+"""The experiment's plugin groups and their registries (whose signatures give the configs' defaults)."""
+
+
 def _added_at_default(recorded: Mapping[str, Any], asked: Mapping[str, Any], key: str) -> bool:
-    """Whether ``key`` is a controller argument the recording lacks (its config listed fewer before configs came
-    from the plugins' signatures) asked at the plugin's default: the run ran with it."""
+    """Whether ``key`` is a controller or perception argument the recording lacks (its config listed fewer before
+    configs came from the plugins' signatures) asked at the plugin's default: the run ran with it."""
     group, _, argument = key.partition(".")
-    if group != "controller" or key in _flatten(recorded):
+    if group not in PLUGIN_GROUPS or key in _flatten(recorded):
         return False
-    name = asked.get("controller", {}).get("name")
+    name = asked.get(group, {}).get("name")
     try:
-        default = schema_defaults(name, control_plugins.CONTROLLERS.get(name))
+        default = schema_defaults(name, PLUGIN_GROUPS[group].get(name))
     except (KeyError, TypeError):
         return False
     return argument in default and _flatten(asked).get(key, _MISSING) == default[argument]

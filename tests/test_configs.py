@@ -234,3 +234,7 @@ def test_a_run_recorded_before_a_key_existed_still_resumes(tmp_path):
     check_resume(cfg, tmp_path)
     with pytest.raises(ValueError, match=r"controller.damping: '\(absent\)' -> 0.05"):
         check_resume({**cfg, "controller": {**cfg["controller"], "damping": 0.05}}, tmp_path)
+    keygrid = {k: v for k, v in resolved_experiment(["experiment=keygrid"]).items() if k != "resume"}
+    old = {**keygrid, "perception": {k: v for k, v in keygrid["perception"].items() if k not in ("nu", "grid_shape")}}
+    (tmp_path / "experiment.yaml").write_text(yaml.safe_dump(old))  # keygrid_fast_fixed_pixels.yaml lacked them
+    check_resume(keygrid, tmp_path)

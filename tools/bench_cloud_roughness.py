@@ -37,7 +37,7 @@ from dom_experiments.collection.clouds import (
     voxel_thin,
 )
 from dom_experiments.collection.motions import make_motion
-from dom_experiments.config import group_config
+from dom_experiments.config import group_config, perception_config
 from dom_experiments.features import FeatureReader
 from perception.common.metrics import roughness
 
@@ -67,7 +67,7 @@ def main() -> None:
     ranking = pixel_rankings(1, task.task_options.camera_pixels)
     centroids = {name: [] for name in stages}
     extractor = None if args.perception is None else perception.make(
-        group_config("perception", args.perception, [f"task={args.task}"]))
+        perception_config(args.perception, [f"task={args.task}"]))
     inputs = ("farthest-point, first", "farthest-point, random", f"mean of {args.resamples} farthest-point",
               "fixed pixels", f"mean of {args.resamples} fixed-pixel rankings")
     keypoints = {name: [] for name in inputs}

@@ -27,7 +27,7 @@ import torch
 import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
-from dom_experiments.config import compose_experiment
+from dom_experiments.config import compose_experiment, perception_overrides
 from dom_experiments.features import FeatureReader
 from dom_experiments.loop_timing import STAGES, LoopTiming
 from dom_experiments.trial import TrialConfig, run_trial
@@ -36,7 +36,8 @@ from dom_experiments.trial import TrialConfig, run_trial
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--task", default="slit_open")
-    parser.add_argument("--perception", default="keygrid_fast")
+    parser.add_argument("--perception", default="keygrid_fast",
+                        help="a configs/perception option or a models/perception/manifest.json model")
     parser.add_argument("--controller", default="ppc")
     parser.add_argument("--steps", type=int, default=100, help="loop steps (after the calibration)")
     parser.add_argument("--full", action="store_true", help="run the task's whole duration_s instead of --steps")
@@ -47,7 +48,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
-    cfg = compose_experiment([f"task={args.task}", f"perception={args.perception}",
+    cfg = compose_experiment([f"task={args.task}", *perception_overrides(args.perception),
                               f"controller={args.controller}", f"seed={args.seed}", *args.overrides])
     load_before = os.getloadavg()
     result = bench(cfg, args.steps, args.full)

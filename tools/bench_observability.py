@@ -19,7 +19,7 @@ import torch
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
-from dom_experiments.config import group_config
+from dom_experiments.config import group_config, perception_config
 from dom_experiments.env_calibration import calibrate
 from dom_experiments.features import FeatureReader
 from dom_experiments.observability import MaterialAlongside, observability
@@ -28,7 +28,8 @@ from dom_experiments.observability import MaterialAlongside, observability
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default="slit_open", help="a configs/task option")
-    parser.add_argument("--perception", nargs="+", default=["oracle", "keygrid_fast"], help="configs/perception")
+    parser.add_argument("--perception", nargs="+", default=["oracle", "keygrid_fast"],
+                        help="configs/perception options or manifest models")
     parser.add_argument("--samples", type=int, default=60, help="calibration motions per seed")
     parser.add_argument("--hold-steps", type=int, default=5, help="control periods each motion is held")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
@@ -44,7 +45,7 @@ def main() -> None:
           f"{'max gain':>8s} {'iso gain':>8s}   ({args.task}, {args.samples} motions x {args.hold_steps} periods)")
     try:
         for name in args.perception:
-            extractor = perception.make(group_config("perception", name, [f"task={args.task}"]))
+            extractor = perception.make(perception_config(name, [f"task={args.task}"]))
             if extractor.untrained:
                 raise SystemExit(f"perception={name} has no trained weights")
             for seed in args.seeds:

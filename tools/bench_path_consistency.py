@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 import control_plugins
-from dom_experiments.config import compose_experiment
+from dom_experiments.config import compose_experiment, perception_overrides
 from dom_experiments.features import FeatureReader
 from dom_experiments.path_consistency import (
     LoggedPath,
@@ -71,8 +71,8 @@ def main() -> None:
         print(f"{'perception':<22s} {'t (s)':>6s} " + " ".join(f"{c:>11.11s}" for c in COLUMNS))
         for option in args.perception:
             name, _, weights = option.partition("=")
-            run_cfg = compose_experiment([*base, f"perception={name}", *([f"perception.weights={weights}"]
-                                                                          if weights else [])])
+            run_cfg = compose_experiment([*base, *perception_overrides(name), *([f"perception.weights={weights}"]
+                                                                                 if weights else [])])
             reader = FeatureReader.from_config(make_extractor(run_cfg), env, run_cfg, args.seed)
             report = consistency(recording, reader, control_plugins.make(run_cfg["controller"]),
                                  probe_resamples=args.probe_resamples, dt=env.unwrapped.control_timestep,

@@ -1,8 +1,9 @@
 """Inference latency of the learned extractors, as configured in ``configs/perception/``, on a 2048-point cloud.
 
-``python tools/bench_perception.py [--configs keygrid keygrid_compact ...] [--points 2048] [--threads 2]
-[--device cpu] [--repeats 20]``: prints, per config, the median wall ms and the median process CPU ms per
-unbatched cloud (the CPU time is less affected by other work on a shared machine), and the parameter count.
+``python tools/bench_perception.py [--configs keygrid keygrid:compact keygrid_fast_fixed_pixels ...] [--points 2048]
+[--threads 2] [--device cpu] [--repeats 20]``: prints, per network (``FAMILY``, ``FAMILY:SIZE`` or a manifest
+model), the median wall ms and the median process CPU ms per unbatched cloud (the CPU time is less affected by other
+work on a shared machine), and the parameter count.
 Weights are untrained: the cost does not depend on them. Writes JSON with ``--json``.
 """
 
@@ -15,11 +16,13 @@ import numpy as np
 import torch
 
 import perception
-from dom_experiments.config import group_config
+from dom_experiments.config import perception_config
 from perception.common.metrics import inference_latency
 
-CONFIGS = ("keygrid", "pointnet2", "skeleton_merger", "keygrid_compact", "pointnet2_compact", "skeleton_merger_compact",
-           "keygrid_fast")
+CONFIGS = ("keygrid", "pointnet2", "skeleton_merger", "keygrid:compact", "pointnet2:compact", "skeleton_merger:compact",
+           "keygrid:fast")
+"""The networks timed by default: ``FAMILY`` (the paper's size) or ``FAMILY:SIZE`` (``perception_sizes@perception``);
+a manifest model's name also works."""
 
 
 def main() -> None:
@@ -37,8 +40,10 @@ def main() -> None:
     results = []
     print(f"{'config':<26s} {'wall ms':>8s} {'cpu ms':>8s} {'params':>10s}   ({args.device}, {args.threads} thread(s))")
     for name in args.configs:
-        config = group_config("perception", name)
-        extractor = perception.make({**config, "device": args.device, "weights": None})
+        family, _, size = name.partition(":")
+        config = perception_config(family, [f"perception_sizes@perception={size}"] if size else [])
+        untrained = {"device": args.device, "weights": None, **({"model": None} if "model" in config else {})}
+        extractor = perception.make({**config, **untrained})
         wall_ms, cpu_ms = inference_latency(extractor, cloud, args.repeats)
         params = sum(p.numel() for p in extractor.net.parameters())
         results.append({"config": name, "wall_ms": wall_ms, "cpu_ms": cpu_ms, "params": params,

@@ -21,7 +21,7 @@ from pathlib import Path
 import torch
 
 import perception
-from dom_experiments.config import group_config
+from dom_experiments.config import perception_config
 from perception.common.comparison import compare, keypoint_figure, report_table
 from perception.common.dataset import CloudDataset, file_hash
 from perception.common.learned import LearnedExtractor
@@ -33,7 +33,7 @@ def load_extractor(spec: str, device: str):
         raise SystemExit(f"--extractor needs LABEL=CHECKPOINT or LABEL=config:CONFIG, got {spec!r}")
     if source.startswith("config:"):
         try:
-            config = group_config("perception", source.removeprefix("config:"))
+            config = perception_config(source.removeprefix("config:"))
         except ValueError as error:
             raise SystemExit(f"--extractor {label}: {error}") from None
         learned = {"weights": None, "device": device}  # only for the options a plugin has

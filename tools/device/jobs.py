@@ -65,7 +65,7 @@ def unpack(packed: np.ndarray, low: np.ndarray, scale: np.ndarray) -> np.ndarray
 
 
 def write() -> None:
-    from dom_experiments.config import group_config
+    from dom_experiments.config import perception_config
 
     jobs = []
     for task in TASKS:
@@ -74,7 +74,7 @@ def write() -> None:
         plan += [(n, None, 20, 100_000) for n in PAPER_SIZE]
         for name, weights, smoothness, steps in plan:
             tag = f"{name}_{task}_c5_s{smoothness}"
-            perception = {**group_config("perception", name, [f"task={task}"]), "weights": weights}
+            perception = {**perception_config(name, [f"task={task}"]), "weights": weights}
             contract = {"family": perception["name"], "task": task, "sampling": "farthest_point", "points": 2048,
                         "resamples": 1, "size": "paper" if name in PAPER_SIZE else "fast"}  # data/<task>/train.npz
             jobs.append({"name": tag, "seed": 0, "perception": perception, "dataset": f"{OUT}/data/{task}.npz",
