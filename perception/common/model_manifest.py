@@ -11,7 +11,8 @@ The manifest's format (JSON)::
     {"format": "dom.perception_models.v1",
      "models": {"<name>": {"family": "keygrid", "size": "fast",
                            "input": {"sampling": "farthest_point", "points": 2048, "resamples": 1},
-                           "config": "keygrid_fast", "trained": "<command or description>",
+                           "config": "perception=keygrid perception_sizes@perception=fast",
+                           "trained": "<command or description>",
                            "tasks": {"<task>": {"file": "<name>_<task>.pt",
                                                 "held_out": {"data": "data/<task>/eval.npz", "drift_mm": 7.88, ...}}}}}}
 
@@ -64,7 +65,8 @@ class ModelEntry:
         name: the model's name (``perception.model=<name>``).
         family, size: its plugin and encoder size (:data:`~perception.common.input_contract.SIZES`).
         sampling, points, resamples: the inputs it reads (:class:`~perception.common.input_contract.InputContract`).
-        config: the perception config whose network it fits (``perception=<config> perception.model=<name>``).
+        config: the experiment overrides that build the network it fits (its family and size: ``perception=keygrid
+            perception_sizes@perception=fast``; add ``perception.model=<name>`` for its weights).
         trained: how it was trained (a command, or a short description).
         files: its file of each task, by task name.
     """

@@ -62,3 +62,13 @@ def test_a_bad_manifest_is_refused_naming_the_model_and_key(tmp_path):
     (tmp_path / "manifest.json").write_text(json.dumps(data))
     with pytest.raises(ValueError, match="task slit_open: held_out pck_10mm must be a number in"):
         load_manifest(tmp_path / "manifest.json")
+
+
+def test_each_models_config_is_the_overrides_that_select_its_network():
+    """The manifest's ``config`` of a model is its family and size as experiment overrides (what
+    ``perception_overrides`` gives tools for the model's name, less the model itself)."""
+    from dom_experiments.config import perception_overrides
+
+    for name, entry in load_manifest().items():
+        assert entry.config.split() == perception_overrides(name)[:2] == [
+            f"perception={entry.family}", f"perception_sizes@perception={entry.size}"], name
