@@ -10,7 +10,7 @@ defaults:
 out_dir: data/${task.name}
 seed: 0  # seeds every episode's motion
 num_points: 2048  # points per cloud after voxel thinning, outlier removal and farthest point sampling
-cloud:  # dom_tasks/collection/clouds.py
+cloud:  # dom_experiments/loop/clouds.py
   voxel: 0.0015  # m, thinning cube (one camera point kept per cube)
   radius: 0.005  # m, radius outlier removal: a point needs min_neighbours others within radius
   min_neighbours: 4
@@ -33,9 +33,9 @@ sets:
     motion: {kind: smooth, components: 2, min_hz: 0.03, max_hz: 0.15}
 
 hydra:
-  callbacks:  # checks and locks the output directory before anything is written (dom_experiments.run_directory)
+  callbacks:  # checks and locks the output directory before anything is written (dom_experiments.storage.run_directory)
     output_directory:
-      _target_: dom_experiments.run_directory.OutputDirectoryGuard
+      _target_: dom_experiments.storage.run_directory.OutputDirectoryGuard
       tool: tools/collect.py
       markers: ['*.partial/config.json', '*_motions.json']
       resume_key: null  # it continues in its own directory when pointed at it again

@@ -30,9 +30,9 @@ resume: null            # a run directory to resume: finished trials are kept, t
 threads: 1  # torch CPU threads of tools/run.py: with more, any other job on the machine stalls the loop (bench_loop.py)
 
 hydra:
-  callbacks:  # checks and locks the output directory before anything is written (dom_experiments.run_directory)
+  callbacks:  # checks and locks the output directory before anything is written (dom_experiments.storage.run_directory)
     output_directory:
-      _target_: dom_experiments.run_directory.OutputDirectoryGuard
+      _target_: dom_experiments.storage.run_directory.OutputDirectoryGuard
       tool: tools/run.py
       markers: [experiment.yaml]
   run:

@@ -15,9 +15,9 @@ study:
 resume: null               # a study directory to resume: finished trials are kept, the others run
 
 hydra:
-  callbacks:  # checks and locks the output directory before anything is written (dom_experiments.run_directory)
+  callbacks:  # checks and locks the output directory before anything is written (dom_experiments.storage.run_directory)
     output_directory:
-      _target_: dom_experiments.run_directory.OutputDirectoryGuard
+      _target_: dom_experiments.storage.run_directory.OutputDirectoryGuard
       tool: tools/study.py
       markers: [study.yaml]
   run:

@@ -27,9 +27,9 @@ train:  # perception.common.training.TrainConfig
   smoothness_weight: 0.0  # temporal-smoothness term over consecutive frames of each episode (any collected set)
 
 hydra:
-  callbacks:  # checks and locks the output directory before anything is written (dom_experiments.run_directory)
+  callbacks:  # checks and locks the output directory before anything is written (dom_experiments.storage.run_directory)
     output_directory:
-      _target_: dom_experiments.run_directory.OutputDirectoryGuard
+      _target_: dom_experiments.storage.run_directory.OutputDirectoryGuard
       tool: tools/train_perception.py
       markers: [checkpoint.pt]
       resume_key: null  # it continues in its own directory when pointed at it again

@@ -60,9 +60,9 @@ sac:                    # stable_baselines3.SAC keyword arguments
     net_arch: [256, 256]
 
 hydra:
-  callbacks:  # checks and locks the output directory before anything is written (dom_experiments.run_directory)
+  callbacks:  # checks and locks the output directory before anything is written (dom_experiments.storage.run_directory)
     output_directory:
-      _target_: dom_experiments.run_directory.OutputDirectoryGuard
+      _target_: dom_experiments.storage.run_directory.OutputDirectoryGuard
       tool: tools/train_rl.py
       markers: [train_rl.yaml]
   run:

@@ -4,7 +4,7 @@ Data flows one way: env -> observation -> perception (:class:`FeatureReader`) ->
 joint velocities -> env. :func:`run_experiment` is what ``tools/run.py`` calls.
 """
 
-from dom_experiments.features import FeatureReader
-from dom_experiments.runner import run_experiment
+from dom_experiments.loop.features import FeatureReader
+from dom_experiments.loop.runner import run_experiment
 
 __all__ = ["FeatureReader", "run_experiment"]

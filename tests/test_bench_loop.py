@@ -1,4 +1,4 @@
-"""The loop's stage timing (dom_experiments.loop_timing, tools/bench_loop.py): a trial callback whose steps are
+"""The loop's stage timing (dom_experiments.analysis.loop_timing, tools/bench_loop.py): a trial callback whose steps are
 the trial's loop steps (not the calibration's), whose stages add up to the step, and which changes nothing of the
 trial (nothing is patched)."""
 
@@ -17,10 +17,10 @@ import torch
 
 import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
+from dom_experiments.analysis.loop_timing import STAGES, LoopTiming
 from dom_experiments.config import group_config
-from dom_experiments.features import FeatureReader
-from dom_experiments.loop_timing import STAGES, LoopTiming
-from dom_experiments.trial import TrialConfig, run_trial
+from dom_experiments.loop.features import FeatureReader
+from dom_experiments.loop.trial import TrialConfig, run_trial
 from dom_tasks.common.point_ops import farthest_point_sample
 from perception import KeypointExtractor
 

@@ -8,7 +8,7 @@ import pytest
 import torch
 from scipy.spatial import cKDTree
 
-from dom_experiments.collection.clouds import inlier_mask, voxel_thin
+from dom_experiments.loop.clouds import inlier_mask, voxel_thin
 from dom_tasks.common.point_kernels import FPS_BLOCK, SPATIAL_ORDER_MIN, spatial_order
 from dom_tasks.common.point_ops import farthest_point_sample, outermost_point
 

@@ -19,7 +19,8 @@ from dom_experiments.collection import (
     datasets,
     prepare_cloud,
 )
-from dom_experiments.collection.clouds import (
+from dom_experiments.collection.episodes import record_episode
+from dom_experiments.loop.clouds import (
     clean_cloud,
     inlier_mask,
     pixel_rankings,
@@ -27,7 +28,6 @@ from dom_experiments.collection.clouds import (
     resampled_clouds,
     voxel_thin,
 )
-from dom_experiments.collection.episodes import record_episode
 from dom_tasks.common.plain import plain
 from perception.common.dataset import CloudDataset, file_hash
 

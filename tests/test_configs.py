@@ -26,7 +26,7 @@ from dom_experiments.config import (
     task_name,
 )
 from dom_experiments.config import compose_experiment as resolved_experiment
-from dom_experiments.runner import check_resume, config_differences
+from dom_experiments.loop.runner import check_resume, config_differences
 
 register_resolvers()
 SIZES = group_options("perception_sizes")
@@ -171,7 +171,7 @@ def test_a_plugin_yaml_holds_only_what_differs_from_its_plugins_signature(group,
     """A default lives once, in the plugin's signature: no value in configs/controller/ or configs/perception/
     equals it (the typed schema of the signature, schema/<group>/<name>, gives the rest), and the composed config
     has every argument."""
-    from dom_experiments.plugin_schema import schema_defaults
+    from dom_experiments.config.plugin_schema import schema_defaults
 
     for path in sorted((CONFIG_DIR / group).glob("*.yaml")):
         raw = yaml.safe_load(path.read_text())
@@ -187,7 +187,7 @@ def test_a_plugin_yaml_holds_only_what_differs_from_its_plugins_signature(group,
 def test_a_size_holds_only_what_differs_from_the_network_s_signature(choice):
     """``perception_sizes@perception=<size>`` sets network arguments of the family (its encoder, shared, and the
     family's decoder), each unlike the signature's default: ``paper`` sets none."""
-    from dom_experiments.plugin_schema import schema_defaults
+    from dom_experiments.config.plugin_schema import schema_defaults
 
     family, _, size = choice.partition("@")
     defaults = schema_defaults(family, perception.EXTRACTORS.get(family))

@@ -11,8 +11,8 @@ import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
 from control_plugins import Controller, ControllerDiagnostics
-from dom_experiments.features import FeatureReader
-from dom_experiments.trial import TrialConfig, run_trial
+from dom_experiments.loop.features import FeatureReader
+from dom_experiments.loop.trial import TrialConfig, run_trial
 
 
 def test_nothing_to_report_by_default_and_a_bound_is_a_read_only_copy():

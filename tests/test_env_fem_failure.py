@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
-from dom_experiments.failures import fem_failure
+from dom_experiments.loop.failures import fem_failure
 from dom_tasks.agents import flat_qpos, flat_qvel, tcp_poses
 from dom_tasks.softbody import SolverSettings
 

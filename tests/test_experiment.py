@@ -13,12 +13,13 @@ from omegaconf import OmegaConf
 import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
-from dom_experiments import FeatureReader, run_experiment, runner
+from dom_experiments import FeatureReader, run_experiment
 from dom_experiments.config import CONFIG_DIR, EXPERIMENT, group_config, register_resolvers
-from dom_experiments.features import sampling_spread
-from dom_experiments.metrics import summarize, trial_metrics
-from dom_experiments.runner import rescore
-from dom_experiments.trial import TrialConfig, run_trial
+from dom_experiments.loop import runner
+from dom_experiments.loop.features import sampling_spread
+from dom_experiments.loop.metrics import summarize, trial_metrics
+from dom_experiments.loop.runner import rescore
+from dom_experiments.loop.trial import TrialConfig, run_trial
 from dom_tasks.common.point_ops import farthest_point_sample
 from perception import KeypointExtractor
 

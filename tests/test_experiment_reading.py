@@ -10,9 +10,9 @@ import pytest
 
 import perception
 from dom_experiments.config import group_config
-from dom_experiments.features import FeatureReader
-from dom_experiments.input_contract import encoder_size, reading_of, training_contract
-from dom_experiments.runner import make_extractor
+from dom_experiments.loop.features import FeatureReader
+from dom_experiments.loop.input_contract import encoder_size, reading_of, training_contract
+from dom_experiments.loop.runner import make_extractor
 from perception.common.dataset import CloudDataset
 from perception.common.input_contract import InputContract
 
@@ -118,7 +118,7 @@ def test_a_run_reads_the_network_as_its_checkpoint_says_and_records_what_it_read
     import yaml
 
     from dom_experiments.config import compose_experiment
-    from dom_experiments.runner import check_resume, open_run
+    from dom_experiments.loop.runner import check_resume, open_run
 
     cfg = {k: v for k, v in compose_experiment(FIXED_PIXEL_MODEL).items() if k != "resume"}
     assert cfg["cloud_sampling"] is None and cfg["cloud_resamples"] is None

@@ -10,8 +10,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from dom_experiments import runner
-from dom_experiments.runner import rescore, run_experiment
+from dom_experiments.loop import runner
+from dom_experiments.loop.runner import rescore, run_experiment
 
 
 class FailingSolves(gym.Wrapper):

@@ -11,7 +11,7 @@ import yaml
 
 from dom_experiments import run_experiment
 from dom_experiments.config import compose_experiment
-from dom_experiments.filters import (
+from dom_experiments.loop.filters import (
     ConstantVelocityKalman,
     EmaFilter,
     FilterConfig,
@@ -20,9 +20,9 @@ from dom_experiments.filters import (
     ramp_lag,
     static_jitter,
 )
-from dom_experiments.metrics import summarize, trial_metrics
-from dom_experiments.runner import check_resume
-from dom_experiments.trial import TrialConfig
+from dom_experiments.loop.metrics import summarize, trial_metrics
+from dom_experiments.loop.runner import check_resume
+from dom_experiments.loop.trial import TrialConfig
 
 DT = 0.1
 SIGMA = 2.8e-3  # m, the reading noise of the synthetic signals

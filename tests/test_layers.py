@@ -3,7 +3,8 @@
 Layers, bottom first: ``dom_tasks`` (tasks, agents, scene, soft body; ``dom_tasks.common`` the leaf helpers),
 the plugin families ``perception`` and ``control_plugins``, the experiment layer ``dom_experiments``, then
 ``tools/`` and dom's Hydra plugin ``hydra_plugins/dom_searchpath`` (above the experiment layer: nothing of dom
-imports it). Checked twice: statically (every import statement of every module, function-level ones included)
+imports it). Inside the experiment layer, rooms (:data:`ROOMS`) point down too. Checked twice: statically
+(every import statement of every module, function-level ones included)
 and dynamically (what importing a package really loads, in a fresh interpreter).
 """
 
@@ -31,6 +32,18 @@ ALLOWED = {
 PLUGIN_SHARED = {"perception": ("common", "registry"), "control_plugins": ("common", "registry")}
 """What a plugin subpackage may import from its own family besides itself."""
 HEAVY = ("sapien", "mani_skill", "warp")
+ROOMS = {
+    "storage": set(),
+    "config": set(),
+    "loop": {"storage", "config"},
+    "analysis": {"loop", "storage", "config"},
+    "collection": {"loop", "storage", "config"},
+    "rl_training": {"loop", "storage", "config"},
+    "study": {"loop", "storage", "config"},
+}
+"""The experiment layer's rooms (its subpackages, README Architecture) and the rooms each may import besides
+itself: files on disk at the bottom, then Hydra plumbing, the loop, and the four rooms built on the loop, which
+do not import each other."""
 
 
 def imported_modules(path: Path) -> list[tuple[int, str]]:
@@ -74,6 +87,44 @@ def layer_violations(package: str) -> list[str]:
     return list(problems.values())
 
 
+def room_violations() -> list[str]:
+    """Imports between the experiment layer's rooms that :data:`ROOMS` does not allow, and modules outside every
+    room, as ``file:line: module`` strings."""
+    problems: dict[str, str] = {}
+    for path in sorted((ROOT / "dom_experiments").rglob("*.py")):
+        rel = path.relative_to(ROOT)
+        if len(rel.parts) == 2:
+            if rel.name != "__init__.py":
+                problems[str(rel)] = f"{rel}: a module outside the rooms {sorted(ROOMS)}"
+            continue
+        room = rel.parts[1]
+        if room not in ROOMS:
+            problems[str(rel)] = f"{rel}: {room!r} is not a room of dom_experiments ({sorted(ROOMS)})"
+            continue
+        for line, module in imported_modules(path):
+            parts = module.split(".")
+            if parts[0] == "dom_experiments" and len(parts) > 1 and parts[1] in ROOMS and parts[1] != room \
+                    and parts[1] not in ROOMS[room]:
+                problems.setdefault(f"{rel}:{line}", f"{rel}:{line}: {module} (the {room} room may import only "
+                                                      f"{sorted(ROOMS[room])})")
+    return list(problems.values())
+
+
+def test_the_experiment_layer_is_rooms_that_point_down():
+    assert room_violations() == []
+
+
+def test_the_room_checker_catches_a_stray_module_and_a_sideways_import(tmp_path, monkeypatch):
+    (tmp_path / "dom_experiments" / "loop").mkdir(parents=True)
+    (tmp_path / "dom_experiments" / "stray.py").write_text("")
+    (tmp_path / "dom_experiments" / "loop" / "bad.py").write_text("from dom_experiments.study import run_study\n"
+                                                                   "from dom_experiments.storage import files\n")
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    problems = room_violations()
+    assert len(problems) == 2
+    assert "dom_experiments.study" in problems[0] and "stray.py" in problems[1]
+
+
 @pytest.mark.parametrize("package", PACKAGES)
 def test_imports_point_down_and_plugins_do_not_import_each_other(package):
     assert layer_violations(package) == []
@@ -82,12 +133,12 @@ def test_imports_point_down_and_plugins_do_not_import_each_other(package):
 def test_the_checker_catches_an_upward_import_and_a_plugin_importing_another(tmp_path, monkeypatch):
     fake = tmp_path / "perception" / "keygrid"
     fake.mkdir(parents=True)
-    (fake / "bad.py").write_text("import dom_experiments.runner\nfrom perception.fpfh import FPFHExtractor\n"
+    (fake / "bad.py").write_text("import dom_experiments.loop.runner\nfrom perception.fpfh import FPFHExtractor\n"
                                  "from perception.common.ops import knn\nfrom . import keygrid\n")
     monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
     problems = layer_violations("perception")
     assert len(problems) == 2
-    assert "dom_experiments.runner" in problems[0] and "perception.fpfh" in problems[1]
+    assert "dom_experiments.loop.runner" in problems[0] and "perception.fpfh" in problems[1]
 
 
 DOM_SETTINGS = ("VK_ICD_FILENAMES", "MS_SKIP_ASSET_DOWNLOAD_PROMPT")

@@ -27,9 +27,9 @@ import dom_tasks.envs  # noqa: F401  (registers the tasks: rescore reads the tas
 from control_plugins.gdoom.dynamics import KeypointGraphDynamics
 from control_plugins.gdoom.motion_data import MotionSequences
 from control_plugins.rl.checkpoint import NORMALIZATION, REPLAY_BUFFER, WEIGHTS, load_checkpoint, restore_training
+from dom_experiments.analysis.path_consistency import load_recording
 from dom_experiments.collection.episodes import EpisodeRecord
-from dom_experiments.path_consistency import load_recording
-from dom_experiments.runner import rescore
+from dom_experiments.loop.runner import rescore
 from perception.common.dataset import CloudDataset
 from perception.common.learned import LearnedExtractor
 from perception.common.training import TrainConfig, train

@@ -1,6 +1,6 @@
 """Nothing of the user's destroyed, nothing half-written, nothing silent (README, Nothing lost or silent).
 
-The output-directory guard (:mod:`dom_experiments.run_directory`) claims a tool's directory before Hydra writes
+The output-directory guard (:mod:`dom_experiments.storage.run_directory`) claims a tool's directory before Hydra writes
 into it: a folder of the user's is refused and left as it was, a directory in use is refused naming its holder,
 and a refused launch leaves the file system as it found it. Files are written atomically under unique temporary
 names; readers of run files name the file and what is wrong; a resume runs again a trial whose files do not load,
@@ -25,10 +25,10 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from dom_experiments.config import CONFIG_DIR, register_resolvers
-from dom_experiments.files import FILE_MODE, read_json, write_json, write_npz
-from dom_experiments.metrics import LOG_COLUMNS
-from dom_experiments.run_directory import HOLDER, LOCK, LaunchRefused, OutputDirectoryGuard, launch
-from dom_experiments.runner import MAX_TRIALS, finished_trial, open_run, rescore, run_experiment, trial_count
+from dom_experiments.loop.metrics import LOG_COLUMNS
+from dom_experiments.loop.runner import MAX_TRIALS, finished_trial, open_run, rescore, run_experiment, trial_count
+from dom_experiments.storage.files import FILE_MODE, read_json, write_json, write_npz
+from dom_experiments.storage.run_directory import HOLDER, LOCK, LaunchRefused, OutputDirectoryGuard, launch
 from dom_experiments.study import StudySpec, write_tables
 from dom_experiments.study.grid import record_study
 
@@ -291,7 +291,7 @@ def test_readers_name_the_file_that_does_not_load(tmp_path):
 def test_a_run_logs_each_trial_and_every_tool_writes_a_log_file(tmp_path, caplog):
     cfg = experiment_config(tmp_path, trials=2, duration_s=0.3, controller={"name": "hold"})
     cfg["task"]["env_kwargs"].update(obs_mode="state", render_backend="none")
-    with caplog.at_level("INFO", logger="dom_experiments.runner"):
+    with caplog.at_level("INFO", logger="dom_experiments.loop.runner"):
         run_experiment(cfg, tmp_path / "run", progress=False)
     for seed in (0, 1):
         assert f"trial {seed} (seed {seed}): started" in caplog.text
@@ -305,11 +305,11 @@ def test_a_run_logs_each_trial_and_every_tool_writes_a_log_file(tmp_path, caplog
 
 
 REMOVERS = {  # the only places of dom that delete or move anything, and what each touches
-    "dom_experiments/run_directory.py": "what the launch wrote (Hydra's record and log, the lock), dirs it made",
-    "dom_experiments/files.py": "its own temporary file, when a write fails",
+    "dom_experiments/storage/run_directory.py": "what the launch wrote (Hydra's record and log, the lock), its dirs",
+    "dom_experiments/storage/files.py": "its own temporary file, when a write fails",
     "control_plugins/rl/checkpoint.py": "its own temporary file, when a write fails",
     "dom_experiments/collection/datasets.py": "a set's .partial config and episodes, after merging them",
-    "dom_experiments/runner.py": "moves a broken or crashed trial's files into set_aside_<time>/",
+    "dom_experiments/loop/runner.py": "moves a broken or crashed trial's files into set_aside_<time>/",
     "tools/convert_rl_checkpoint.py": "keeps the old policy.json as policy.v0.json; moves its new files in",
 }
 

@@ -7,9 +7,9 @@ import pytest
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
 from control_plugins.common.calibration import CalibrationData
-from dom_experiments.env_calibration import calibrate
-from dom_experiments.features import FeatureReader
-from dom_experiments.observability import MaterialAlongside, observability
+from dom_experiments.analysis.observability import MaterialAlongside, observability
+from dom_experiments.loop.calibration import calibrate
+from dom_experiments.loop.features import FeatureReader
 
 
 def linear_motions(feature_jacobian, material_jacobian, noise=0.0, motions=200, seed=0):

@@ -9,8 +9,8 @@ import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
 from dom_experiments.config import compose_experiment
-from dom_experiments.features import FeatureReader
-from dom_experiments.trial import TrialConfig, run_trial
+from dom_experiments.loop.features import FeatureReader
+from dom_experiments.loop.trial import TrialConfig, run_trial
 
 POINTS = np.random.default_rng(0).uniform(-0.1, 0.1, size=(32, 3)).astype(np.float32)
 

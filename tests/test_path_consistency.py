@@ -1,6 +1,6 @@
-"""The path-consistency diagnosis (dom_experiments/path_consistency.py): its measures on analytic plants, and the
-recording on a real task (the scripted path reaches the target, probes return, a logged path replays); the
-feature descent (dom_experiments/feature_descent.py) with the oracle on that task."""
+"""The path-consistency diagnosis (dom_experiments/analysis/path_consistency.py): its measures on analytic plants, and
+the recording on a real task (the scripted path reaches the target, probes return, a logged path replays); the
+feature descent (dom_experiments/analysis/feature_descent.py) with the oracle on that task."""
 
 import gymnasium as gym
 import numpy as np
@@ -11,9 +11,8 @@ import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
 from control_plugins.common.calibration import CalibrationData
-from dom_experiments.feature_descent import descend_features
-from dom_experiments.features import FeatureReader
-from dom_experiments.path_consistency import (
+from dom_experiments.analysis.feature_descent import descend_features
+from dom_experiments.analysis.path_consistency import (
     Frame,
     LoggedPath,
     PathRecording,
@@ -24,6 +23,7 @@ from dom_experiments.path_consistency import (
     record_path,
     save_recording,
 )
+from dom_experiments.loop.features import FeatureReader
 from dom_tasks.agents import flat_qpos
 from dom_tasks.common.joints import NUM_JOINTS
 from dom_tasks.tasks.scripted import joint_line_action

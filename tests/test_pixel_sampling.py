@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from dom_experiments.collection.clouds import pixel_rankings, prepare_cloud, ranked_pixel_clouds
-from dom_experiments.features import FeatureReader
+from dom_experiments.loop.clouds import pixel_rankings, prepare_cloud, ranked_pixel_clouds
+from dom_experiments.loop.features import FeatureReader
 from dom_tasks.scene.camera import top_camera_config
 from dom_tasks.scene.raycast_camera import PinholeCamera, RaycastCamera, RaycastOptions
 from dom_tasks.softbody import voxel_sponge

@@ -12,8 +12,8 @@ from scipy.spatial.transform import Rotation
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
-from dom_experiments.collection.clouds import prepare_cloud, resampled_clouds
 from dom_experiments.config import group_config
+from dom_experiments.loop.clouds import prepare_cloud, resampled_clouds
 from dom_tasks.agents import flat_qpos, tcp_poses
 from dom_tasks.scene.camera import CAMERA_UID, capture_object_cloud, top_camera_config
 from dom_tasks.scene.occluders import BOX, CYLINDER, Occluders, arm_occluders, static_box_occluders

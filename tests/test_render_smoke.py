@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from dom_experiments.camera_check import step_with_camera
+from dom_experiments.analysis.camera_check import step_with_camera
 from dom_tasks.vulkan import probe_renderer
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from dom_experiments.config import compose_experiment
-from dom_experiments.runner import check_resume
+from dom_experiments.loop.runner import check_resume
 from dom_tasks.common.plain import plain
 
 ROOT = Path(__file__).resolve().parents[1]

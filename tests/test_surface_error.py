@@ -10,9 +10,9 @@ import yaml
 from trimesh.triangles import closest_point
 
 import dom_tasks.envs  # noqa: F401
+from dom_experiments.analysis.surface_replay import replay_run, replay_surface_split
 from dom_experiments.config import compose_experiment
-from dom_experiments.files import write_json
-from dom_experiments.surface_replay import replay_run, replay_surface_split
+from dom_experiments.storage.files import write_json
 from dom_tasks.tasks.scripted import joint_line_action
 from dom_tasks.tasks.surface_error import TriangleSurface, surface_split
 

@@ -1,5 +1,5 @@
-"""Trial callbacks (dom_experiments.trial_callbacks): a trial calls the hooks in the documented order with the
-phases of dom_experiments.phases, a reading reports its own phases, and the hooks change nothing."""
+"""Trial callbacks (dom_experiments.loop.callbacks): a trial calls the hooks in the documented order with the
+phases of dom_experiments.loop.phases, a reading reports its own phases, and the hooks change nothing."""
 
 from __future__ import annotations
 
@@ -12,10 +12,10 @@ import pytest
 import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
-from dom_experiments.features import FeatureReader
-from dom_experiments.phases import READING_PHASES, TRIAL_PHASES
-from dom_experiments.trial import TrialConfig, run_trial
-from dom_experiments.trial_callbacks import CallbackList, TrialCallback
+from dom_experiments.loop.callbacks import CallbackList, TrialCallback
+from dom_experiments.loop.features import FeatureReader
+from dom_experiments.loop.phases import READING_PHASES, TRIAL_PHASES
+from dom_experiments.loop.trial import TrialConfig, run_trial
 from perception import KeypointExtractor
 
 

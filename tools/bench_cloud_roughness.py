@@ -4,8 +4,8 @@ cloud preparation, along a smooth motion of the sponge.
 ``python tools/bench_cloud_roughness.py [--task slit_open] [--steps 40] [--seed 0] [--voxel 0.0015]
 [--num-points 2048] [--resamples 8] [--perception NAME]``: drives the arms with the held-out sets' smooth sinusoids
 (:class:`~dom_experiments.collection.motions.SmoothSinusoids`) and prints, for the raw camera points of the sponge,
-the voxel-thinned cloud, the cleaned one (:func:`~dom_experiments.collection.clouds.clean_cloud`), its
-farthest-point subset from the first point (:func:`~dom_experiments.collection.clouds.prepare_cloud`, the training
+the voxel-thinned cloud, the cleaned one (:func:`~dom_experiments.loop.clouds.clean_cloud`), its
+farthest-point subset from the first point (:func:`~dom_experiments.loop.clouds.prepare_cloud`, the training
 clouds), one from a random point (the loop's reading), the mean of ``--resamples`` of those and the fixed-pixel
 input of ``cloud_sampling=fixed_pixels``, the RMS second difference of the cloud's centroid
 (:func:`perception.common.metrics.roughness`, mm per frame) beside the FEM material's: a network that reads the
@@ -14,7 +14,7 @@ cloud cannot be smoother than what it is given.
 With ``--perception NAME`` (a learned extractor of configs/perception, its task's weights) it also prints the
 roughness of that extractor's keypoints (mm per frame) on each network input: the farthest-point subsets as above,
 and the fixed-pixel inputs of ``cloud_sampling=fixed_pixels``
-(:func:`~dom_experiments.collection.clouds.ranked_pixel_clouds`: no voxels, no farthest points), one ranking and
+(:func:`~dom_experiments.loop.clouds.ranked_pixel_clouds`: no voxels, no farthest points), one ranking and
 the mean over ``--resamples`` rankings.
 """
 
@@ -28,7 +28,9 @@ import torch
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
-from dom_experiments.collection.clouds import (
+from dom_experiments.collection.motions import make_motion
+from dom_experiments.config import group_config, perception_config
+from dom_experiments.loop.clouds import (
     clean_cloud,
     pixel_rankings,
     prepare_cloud,
@@ -36,9 +38,7 @@ from dom_experiments.collection.clouds import (
     resampled_clouds,
     voxel_thin,
 )
-from dom_experiments.collection.motions import make_motion
-from dom_experiments.config import group_config, perception_config
-from dom_experiments.features import FeatureReader
+from dom_experiments.loop.features import FeatureReader
 from perception.common.metrics import roughness
 
 

@@ -1,5 +1,5 @@
 """From a closed-loop trial's state, descend the perceived feature error with measured Jacobians: can any
-controller lower it there, and does the material follow? (:mod:`dom_experiments.feature_descent`)
+controller lower it there, and does the material follow? (:mod:`dom_experiments.analysis.feature_descent`)
 
 ``python tools/bench_feature_descent.py RUN_DIR/trial_000_seed0/log.npz [--from-step 200] [--iterations 12]
 [--move-steps 10] [--probe-steps 3] [--probe-resamples 8] [--damping 0.01] EXPERIMENT OVERRIDES ...`` (the trial's
@@ -15,10 +15,10 @@ import argparse
 import numpy as np
 import torch
 
+from dom_experiments.analysis.feature_descent import descend_features
 from dom_experiments.config import compose_experiment
-from dom_experiments.feature_descent import descend_features
-from dom_experiments.features import FeatureReader
-from dom_experiments.runner import make_env, make_extractor
+from dom_experiments.loop.features import FeatureReader
+from dom_experiments.loop.runner import make_env, make_extractor
 
 
 def main() -> None:

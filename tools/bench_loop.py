@@ -4,10 +4,11 @@
                                [--full] [--seed 7] [--threads N] [--json bench_loop.json] [OVERRIDE ...]
 
 Runs one trial of the experiment ``tools/run.py task=... perception=... controller=... OVERRIDE ...`` would run
-(:func:`dom_experiments.trial.run_trial`, calibration included: e.g. ``calibration.hold_steps=5``) for ``--steps``
+(:func:`dom_experiments.loop.trial.run_trial`, calibration included: e.g. ``calibration.hold_steps=5``) for ``--steps``
 loop steps, or for the task's whole ``duration_s`` with ``--full``; the trial never ends early on success.
-Prints the median, p90 and mean ms per loop step of each stage (:class:`dom_experiments.loop_timing.LoopTiming`,
-from the trial's phases and the env's own step timings: env PhysX, FEM solve, render and observations; the
+Prints the median, p90 and mean ms per loop step of each stage
+(:class:`dom_experiments.analysis.loop_timing.LoopTiming`, from the trial's phases and the env's own step timings:
+env PhysX, FEM solve, render and observations; the
 sponge's cloud, voxel thinning, outlier removal, farthest-point sampling; network; filter and controller; the
 rest; the step's wall and process CPU time), the wall time of the calibration and of the whole trial, and the
 machine's load average before and after. ``--threads`` sets torch's
@@ -27,10 +28,10 @@ import torch
 import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
+from dom_experiments.analysis.loop_timing import STAGES, LoopTiming
 from dom_experiments.config import compose_experiment, perception_overrides
-from dom_experiments.features import FeatureReader
-from dom_experiments.loop_timing import STAGES, LoopTiming
-from dom_experiments.trial import TrialConfig, run_trial
+from dom_experiments.loop.features import FeatureReader
+from dom_experiments.loop.trial import TrialConfig, run_trial
 
 
 def main() -> None:

@@ -1,6 +1,6 @@
 """How well each perception's ROI features pin down the material ROI points around a task's start: the
 feature and material Jacobians fitted to the same random calibration motions
-(:mod:`dom_experiments.observability`).
+(:mod:`dom_experiments.analysis.observability`).
 
 ``python tools/bench_observability.py [--task slit_open] [--perception oracle keygrid_fast] [--samples 60]
 [--hold-steps 5] [--seeds 0 1] [--resamples 1] [--threads 1]``: per perception and seed, the RMS motion of the
@@ -19,10 +19,10 @@ import torch
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
+from dom_experiments.analysis.observability import MaterialAlongside, observability
 from dom_experiments.config import group_config, perception_config
-from dom_experiments.env_calibration import calibrate
-from dom_experiments.features import FeatureReader
-from dom_experiments.observability import MaterialAlongside, observability
+from dom_experiments.loop.calibration import calibrate
+from dom_experiments.loop.features import FeatureReader
 
 
 def main() -> None:

@@ -1,5 +1,6 @@
 """Along a path from the start to the target, how each perception's features respond to the arms, against the
-material they stand for and against the controller's Jacobian estimate (:mod:`dom_experiments.path_consistency`).
+material they stand for and against the controller's Jacobian estimate
+(:mod:`dom_experiments.analysis.path_consistency`).
 
 ``python tools/bench_path_consistency.py [--task slit_open] [--perception oracle keygrid_fast
 pointnet2_fast=models/perception/pointnet2_fast_slit_open.pt ...] [--seed 7] [--log RUN_DIR/trial_000_seed7/log.npz]
@@ -25,9 +26,7 @@ import numpy as np
 import torch
 
 import control_plugins
-from dom_experiments.config import compose_experiment, perception_overrides
-from dom_experiments.features import FeatureReader
-from dom_experiments.path_consistency import (
+from dom_experiments.analysis.path_consistency import (
     LoggedPath,
     PathRecording,
     ScriptedPath,
@@ -36,7 +35,9 @@ from dom_experiments.path_consistency import (
     record_path,
     save_recording,
 )
-from dom_experiments.runner import make_env, make_extractor
+from dom_experiments.config import compose_experiment, perception_overrides
+from dom_experiments.loop.features import FeatureReader
+from dom_experiments.loop.runner import make_env, make_extractor
 
 COLUMNS = ("vs_material", "noise", "rows_material", "vs_controller", "rows_controller", "gain", "explained",
            "slide_mm", "material_mm")

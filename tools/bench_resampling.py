@@ -18,7 +18,7 @@ import torch
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 from dom_experiments.config import group_config
-from dom_experiments.features import FeatureReader, sampling_spread
+from dom_experiments.loop.features import FeatureReader, sampling_spread
 from perception.common.learned import LearnedExtractor
 
 

@@ -20,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from dom_experiments.collection import CollectionConfig, SetSpec, collect
 from dom_experiments.config import CONFIG_DIR, register_resolvers
-from dom_experiments.run_directory import launch
+from dom_experiments.storage.run_directory import launch
 from dom_tasks.common.checks import is_integer, require
 
 register_resolvers()

@@ -2,7 +2,7 @@
 
 Prints each difference (a trial in one run only, a column that differs, with its largest difference) and exits 1
 if there is any, 0 if every trial's ``log.npz`` is identical: the check that a change of code or config leaves a
-run's behaviour as it was (:func:`dom_experiments.runner.log_differences`). Writes nothing.
+run's behaviour as it was (:func:`dom_experiments.loop.runner.log_differences`). Writes nothing.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from dom_experiments.runner import log_differences
+from dom_experiments.loop.runner import log_differences
 
 
 def main() -> None:

@@ -1,5 +1,6 @@
 """Where finished trials' ground-truth ROI error lies: off the target surface (the shape shows it) or along it
-(material slid over a smooth surface: no perception from geometry can see it) (:mod:`dom_experiments.surface_replay`).
+(material slid over a smooth surface: no perception from geometry can see it)
+(:mod:`dom_experiments.analysis.surface_replay`).
 
 ``python tools/eval_surface_error.py RUN_DIR [RUN_DIR ...] [--out DIR]``: each RUN_DIR a ``tools/run.py`` run, a
 study cell, or a study (its cells); each finished trial is replayed from its ``log.npz`` on a state-only env (no
@@ -19,8 +20,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from dom_experiments.files import write_json  # noqa: E402
-from dom_experiments.surface_replay import TrialSurface, replay_run  # noqa: E402
+from dom_experiments.analysis.surface_replay import TrialSurface, replay_run  # noqa: E402
+from dom_experiments.storage.files import write_json  # noqa: E402
 
 
 def run_dirs(paths: list[Path]) -> list[Path]:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from dom_experiments.runner import rescore
+from dom_experiments.loop.runner import rescore
 
 
 def main() -> None:

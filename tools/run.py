@@ -3,7 +3,7 @@
 Each run gets a new directory under runs/; ``resume=<run dir>`` finishes an interrupted run (finished trials
 are kept). A resume of a missing directory, or of one holding another experiment, is refused before anything
 is written (the differing keys named). ``hydra.run.dir`` may name a new or empty directory only (or a run's, with
-``resume=``); a directory in use by another launch is refused naming it (:mod:`dom_experiments.run_directory`).
+``resume=``); a directory in use by another launch is refused naming it (:mod:`dom_experiments.storage.run_directory`).
 A launch that fails before its first trial leaves the file system as it found it. Prints the summary table and
 where the figures are.
 """
@@ -23,8 +23,8 @@ import control_plugins
 import perception
 from dom_experiments import run_experiment
 from dom_experiments.config import CONFIG_DIR, EXPERIMENT, compose_experiment, register_resolvers
-from dom_experiments.run_directory import launch
-from dom_experiments.runner import check_resume
+from dom_experiments.loop.runner import check_resume
+from dom_experiments.storage.run_directory import launch
 
 register_resolvers()
 log = logging.getLogger("tools.run")

@@ -27,7 +27,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from dom_experiments.config import CONFIG_DIR, register_resolvers
-from dom_experiments.run_directory import launch
+from dom_experiments.storage.run_directory import launch
 from dom_experiments.study import ExecutionOptions, StudySpec, check_same_study, run_study, write_tables
 
 STUDY = "study"

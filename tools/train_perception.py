@@ -3,7 +3,7 @@
 Configured by ``configs/train_perception.yaml`` (Hydra; ``perception=keygrid|pointnet2|skeleton_merger``,
 ``train.*`` for :class:`perception.common.training.TrainConfig`). Writes ``checkpoint.pt``, ``log.csv`` and the trained
 ``extractor.pt`` into the run directory; rerunning with ``hydra.run.dir=<run directory>`` resumes. ``extractor.pt``
-records its input contract (:func:`dom_experiments.input_contract.training_contract`): the dataset's task, sampling
+records its input contract (:func:`dom_experiments.loop.input_contract.training_contract`): the dataset's task, sampling
 and points per cloud, ``cloud_resamples`` (how the loop is to read it), the family and the encoder's size.
 """
 
@@ -19,8 +19,8 @@ from omegaconf import DictConfig, OmegaConf
 
 import perception
 from dom_experiments.config import CONFIG_DIR, register_resolvers, task_name
-from dom_experiments.input_contract import training_contract
-from dom_experiments.run_directory import launch
+from dom_experiments.loop.input_contract import training_contract
+from dom_experiments.storage.run_directory import launch
 from perception.common.dataset import CloudDataset, file_hash
 from perception.common.learned import LearnedExtractor
 from perception.common.training import TrainConfig, train

@@ -20,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from control_plugins.rl.checkpoint import load_metadata
 from dom_experiments.config import CONFIG_DIR, register_resolvers
 from dom_experiments.rl_training.training import latest_checkpoint, train_policy
-from dom_experiments.run_directory import launch
+from dom_experiments.storage.run_directory import launch
 
 register_resolvers()
 log = logging.getLogger("tools.train_rl")

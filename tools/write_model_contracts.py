@@ -4,8 +4,9 @@
     python tools/write_model_contracts.py --check   # only say which files disagree (exit status 1 if any)
 
 For each task file of each manifest model: the file must hold the manifest's family, record the manifest's task
-(if it records one) and have an encoder of the manifest's size (:func:`dom_experiments.input_contract.encoder_size`);
-then it is written again (:meth:`LearnedExtractor.save <perception.common.learned.LearnedExtractor.save>`, a
+(if it records one) and have an encoder of the manifest's size
+(:func:`dom_experiments.loop.input_contract.encoder_size`); then it is written again
+(:meth:`LearnedExtractor.save <perception.common.learned.LearnedExtractor.save>`, a
 ``dom.learned_extractor.v2`` file) with the manifest's contract, beside it first, and replaces it only once the new
 file has been read back with the same config, dataset hash and weights, bit for bit (else both are left, the new
 one as ``<file>.new``). A file that already records
@@ -20,7 +21,7 @@ from pathlib import Path
 
 import torch
 
-from dom_experiments.input_contract import encoder_size
+from dom_experiments.loop.input_contract import encoder_size
 from perception.common.input_contract import InputContract
 from perception.common.learned import LearnedExtractor
 from perception.common.model_manifest import MANIFEST, load_manifest

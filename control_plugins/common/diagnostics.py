@@ -11,7 +11,7 @@ import numpy as np
 class ControllerDiagnostics:
     """What :meth:`~control_plugins.common.controller.Controller.diagnostics` reports about the last ``act``.
 
-    The runner logs it every step (:func:`dom_experiments.trial.run_trial`: the columns ``bound`` and
+    The runner logs it every step (:func:`dom_experiments.loop.trial.run_trial`: the columns ``bound`` and
     ``violations``, and ``notices``). The defaults say "nothing to report": no bound, no violation, no notice.
 
     Attributes:

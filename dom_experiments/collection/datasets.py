@@ -49,10 +49,10 @@ from mani_skill.envs.sapien_env import BaseEnv
 from tqdm import tqdm
 
 from control_plugins.gdoom.motion_data import MotionSequences
-from dom_experiments.collection.clouds import SAMPLINGS
 from dom_experiments.collection.episodes import EpisodeRecord, record_episode
 from dom_experiments.collection.motions import check_motion
-from dom_experiments.files import read_json, write_text
+from dom_experiments.loop.clouds import SAMPLINGS
+from dom_experiments.storage.files import read_json, write_text
 from dom_tasks.common.checks import is_integer, is_positive, require
 from dom_tasks.common.plain import plain
 from dom_tasks.envs import TASK_IDS
@@ -110,7 +110,7 @@ class CollectionConfig:
         seed: seeds every episode's motion (with the set name and episode index).
         num_points: points per prepared cloud ``N``.
         voxel, radius, min_neighbours: voxel thinning (m) and radius outlier filter (m, count) of
-            :func:`dom_experiments.collection.clouds.prepare_cloud`.
+            :func:`dom_experiments.loop.clouds.prepare_cloud`.
         max_restarts: FEM-failure restarts allowed per episode.
         subsets: extra network inputs ``K`` of each camera cloud (0: none), for a sampling-consistency loss.
         sampling: how the network inputs are made of a camera cloud: ``"farthest_point"`` (voxels, outliers,
@@ -122,7 +122,7 @@ class CollectionConfig:
     (:class:`~dom_tasks.tasks.options.SpongeTaskOptions`) or ManiSkill's (whose values the env checks), ``sets`` a
     non-empty tuple of :class:`SetSpec` of distinct names, ``seed``, ``max_restarts``, ``subsets`` integers
     >= 0, ``num_points``, ``min_neighbours`` positive integers, ``voxel``, ``radius`` positive finite numbers,
-    ``sampling`` one of :data:`~dom_experiments.collection.clouds.SAMPLINGS`.
+    ``sampling`` one of :data:`~dom_experiments.loop.clouds.SAMPLINGS`.
     """
 
     env_id: str

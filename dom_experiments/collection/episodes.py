@@ -12,14 +12,14 @@ from typing import Any
 
 import numpy as np
 
-from dom_experiments.collection.clouds import (
+from dom_experiments.collection.motions import make_motion
+from dom_experiments.loop.clouds import (
     SAMPLINGS,
     pixel_rankings,
     prepare_cloud,
     ranked_pixel_clouds,
     resampled_clouds,
 )
-from dom_experiments.collection.motions import make_motion
 from dom_tasks.common.npz import read_arrays
 
 SUBSET_STREAM = 1  # appended to an attempt's seed for the random starts of its extra cloud subsets
@@ -33,7 +33,7 @@ class EpisodeRecord:
         clouds: ``(T, N, 3)`` float32, m: the prepared sponge cloud after each step (farthest points, or the first
             pixel ranking's points, see :func:`record_episode`'s ``sampling``).
         subsets: ``(T, K, N, 3)`` float32, m: ``K`` more network inputs of the same camera cloud: farthest-point
-            subsets from random starts (:func:`~dom_experiments.collection.clouds.resampled_clouds`) or the next
+            subsets from random starts (:func:`~dom_experiments.loop.clouds.resampled_clouds`) or the next
             ``K`` pixel rankings' points; ``K`` may be 0.
         nodes: ``(T, P, 3)`` float32, m: all FEM node positions after each step.
         q: ``(T + 1, 12)`` rad: joint positions at the start and after each step.
@@ -74,7 +74,7 @@ def record_episode(env, motion: dict[str, Any], steps: int, seed: tuple[int, ...
         motion: config of :func:`dom_experiments.collection.motions.make_motion`.
         steps: control steps ``T``.
         seed: entropy of the episode's motion; the attempt number is appended to it.
-        cloud_options: keyword arguments of :func:`dom_experiments.collection.clouds.prepare_cloud` (fixed
+        cloud_options: keyword arguments of :func:`dom_experiments.loop.clouds.prepare_cloud` (fixed
             pixels use its ``num_points``, ``radius`` and ``min_neighbours``).
         max_restarts: attempts beyond the first before giving up (``RuntimeError``).
         on_step: called after each recorded step (e.g. a progress bar's ``update``), and with ``-k`` when an
@@ -82,7 +82,7 @@ def record_episode(env, motion: dict[str, Any], steps: int, seed: tuple[int, ...
         subsets: extra network inputs ``K`` of each camera cloud (farthest points: their random starts come from a
             stream of their own, so the motion is the same for every ``K``).
         sampling: ``"farthest_point"`` (the paper's preparation) or ``"fixed_pixels"``: the points of the best-ranked
-            pixels in the fixed rankings of :func:`~dom_experiments.collection.clouds.pixel_rankings` (the first
+            pixels in the fixed rankings of :func:`~dom_experiments.loop.clouds.pixel_rankings` (the first
             for ``clouds``, the next ``K`` for ``subsets``), as the loop's ``FeatureReader(sampling="fixed_pixels")``
             reads them.
     """

@@ -2,7 +2,7 @@
 
 :class:`FeatureObservationEnv` wraps a ManiSkill sponge task (one CPU env, as ``gym.make`` returns it) and
 shows it the way the controllers see it: a perception plugin's features through the runner's
-:class:`~dom_experiments.features.FeatureReader`, flattened by
+:class:`~dom_experiments.loop.features.FeatureReader`, flattened by
 :func:`control_plugins.rl.features.policy_observation` into ``[p, p*, q, stage, t]`` (float32, unbatched).
 Actions are ``(12,)`` in ``[-1, 1]`` times the task's joint speed clip (rad/s). The reward is the task's dense
 reward, ``-error_norm`` (m, ground-truth ROI) plus the success bonus; episodes end on success or at the time
@@ -28,7 +28,7 @@ import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
 from control_plugins.common.controller import ControlObservation
 from control_plugins.rl.features import joint_velocities, observation_size, policy_observation
-from dom_experiments.features import FeatureReader
+from dom_experiments.loop.features import FeatureReader
 from dom_experiments.rl_training.failure import failed_solve_reward
 from dom_tasks.common.joints import NUM_JOINTS
 
@@ -93,7 +93,7 @@ class FeatureObservationEnv(gym.Wrapper):
         return self._observation(obs, info), reward, bool(terminated[0]), bool(truncated[0]), plain
 
     def control_observation(self, obs: Any, info: Mapping[str, Any]) -> ControlObservation:
-        """What a controller would receive now (as in :func:`dom_experiments.trial.run_trial`)."""
+        """What a controller would receive now (as in :func:`dom_experiments.loop.trial.run_trial`)."""
         return ControlObservation(t=self._time(info) - self.stage_start, dt=self.task.control_timestep,
                                   q=info["q"][0].numpy(), p=self.reader.features(obs, info),
                                   p_star=self.targets[self.stage], stage=self.stage)

@@ -36,11 +36,11 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 
 from control_plugins.rl import checkpoint as rl_checkpoint
 from control_plugins.rl.checkpoint import ALGORITHMS, PolicyMetadata
-from dom_experiments.files import write_text
 from dom_experiments.rl_training.batched_env import make_batched_policy_env
 from dom_experiments.rl_training.callbacks import SaveCheckpointCallback, save_model_checkpoint
 from dom_experiments.rl_training.curves import best_eval_return, learning_curve_figure, session_dirs
 from dom_experiments.rl_training.env import make_feature_env
+from dom_experiments.storage.files import write_text
 
 log = logging.getLogger(__name__)
 

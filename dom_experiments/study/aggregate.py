@@ -1,6 +1,6 @@
 """A study's results as the paper's Table III: one row per task and method, from the cells' own files.
 
-Each cell's numbers are :func:`~dom_experiments.metrics.summarize` over its trials' ``metrics.json`` (crashed
+Each cell's numbers are :func:`~dom_experiments.loop.metrics.summarize` over its trials' ``metrics.json`` (crashed
 trials, those with an ``error.txt`` only, counted apart): the same numbers as the cell's ``summary.json``. Works
 on a study still running or interrupted (trials not yet run are counted as ``pending``). Writes ``table.md``,
 ``table.csv``, ``table.json`` (and the figure, :mod:`dom_experiments.study.figure`) into the study directory.
@@ -16,9 +16,9 @@ from pathlib import Path
 
 import yaml
 
-from dom_experiments.files import write_json, write_text
-from dom_experiments.metrics import read_metrics, summarize
-from dom_experiments.runner import EXPERIMENT_FILE, crashed_result, trial_dir
+from dom_experiments.loop.metrics import read_metrics, summarize
+from dom_experiments.loop.runner import EXPERIMENT_FILE, crashed_result, trial_dir
+from dom_experiments.storage.files import write_json, write_text
 from dom_experiments.study.grid import Cell, StudySpec, read_study
 from dom_experiments.study.paper import METHOD_NAMES, PAPER_TRIALS, PaperResult, paper_result
 

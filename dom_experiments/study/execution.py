@@ -1,7 +1,7 @@
 """Running a study's trials as Ray tasks: one trial per task, on workers that each hold one env.
 
 Each worker is a Ray actor (a process: ``physx_cpu`` holds one env per process) that keeps its env and extractors
-between trials and runs one trial per call through the runner's own :func:`~dom_experiments.runner.run_one_trial`
+between trials and runs one trial per call through the runner's own :func:`~dom_experiments.loop.runner.run_one_trial`
 (the same code, files and logs as ``tools/run.py``). The driver hands an idle worker a trial of the env it holds
 when one is left (an env is made again only when a worker moves to another task), writes each cell's summary once
 its trials are in, and records a worker that dies mid-trial (killed, out of memory) as that trial's crash in its
@@ -24,8 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from dom_experiments.files import write_text
-from dom_experiments.runner import (
+from dom_experiments.loop.runner import (
     check_settings,
     crashed_result,
     finish_run,
@@ -35,6 +34,7 @@ from dom_experiments.runner import (
     trial_config,
     trial_dir,
 )
+from dom_experiments.storage.files import write_text
 from dom_experiments.study.grid import Cell, StudySpec, record_study
 from dom_tasks.common.checks import is_integer, is_positive, require
 
@@ -157,9 +157,9 @@ class TrialWorker:
         return os.getpid()
 
     def run(self, job: TrialJob) -> dict:
-        """Run one trial (:func:`~dom_experiments.runner.run_one_trial`, progress off); returns its metrics."""
+        """Run one trial (:func:`~dom_experiments.loop.runner.run_one_trial`, progress off); returns its metrics."""
         import perception
-        from dom_experiments.runner import make_env, run_one_trial
+        from dom_experiments.loop.runner import make_env, run_one_trial
 
         if self.env_key != job.env_key:
             if self.env is not None:
@@ -175,7 +175,7 @@ class TrialWorker:
 
 
 def check_study(spec: StudySpec) -> list[dict]:
-    """Compose and check every cell's experiment (:func:`~dom_experiments.runner.check_settings`, each extractor
+    """Compose and check every cell's experiment (:func:`~dom_experiments.loop.runner.check_settings`, each extractor
     once), writing nothing; returns the experiments in the grid's order. Fails naming a bad option or value."""
     experiments = [spec.experiment(cell) for cell in spec.cells()]
     checked = set()
@@ -193,9 +193,10 @@ def check_study(spec: StudySpec) -> list[dict]:
 def open_study(spec: StudySpec, study_dir: Path, experiments: list[dict] | None = None
                ) -> tuple[list[TrialJob], dict[str, list[dict | None]], dict[str, dict]]:
     """Check the grid (``experiments``: :func:`check_study`'s, made here when None), record it in ``study_dir`` (or
-    check a resumed one holds the same) and open each cell's run directory (:func:`~dom_experiments.runner.open_run`:
-    a cell holding another experiment is refused naming the keys). Returns the trials left to run, cell by cell
-    (a trial whose files do not load is set aside and left: :func:`~dom_experiments.runner.finished_trial`), per
+    check a resumed one holds the same) and open each cell's run directory
+    (:func:`~dom_experiments.loop.runner.open_run`: a cell holding another experiment is refused naming the keys).
+    Returns the trials left to run, cell by cell
+    (a trial whose files do not load is set aside and left: :func:`~dom_experiments.loop.runner.finished_trial`), per
     cell the results found (None where a trial is left), and each cell's experiment config as its run records it
     (by cell name)."""
     cells = spec.cells()

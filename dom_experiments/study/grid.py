@@ -21,8 +21,8 @@ from typing import Any
 import yaml
 
 from dom_experiments.config import compose_experiment
-from dom_experiments.files import write_text
-from dom_experiments.runner import config_differences
+from dom_experiments.loop.runner import config_differences
+from dom_experiments.storage.files import write_text
 
 STUDY_FILE = "study.yaml"
 """The grid of a study (:meth:`StudySpec.record`), in its directory: what a resume is checked against."""

@@ -7,7 +7,7 @@ import pytest
 
 import perception
 from dom_experiments.config import group_config
-from dom_experiments.input_contract import encoder_size
+from dom_experiments.loop.input_contract import encoder_size
 from perception.common.learned import LearnedExtractor
 from perception.common.model_manifest import MANIFEST, MODELS_DIR, load_manifest, model_file
 

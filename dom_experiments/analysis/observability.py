@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from control_plugins.common.calibration import CalibrationData
-from dom_experiments.features import FeatureReader
+from dom_experiments.loop.features import FeatureReader
 
 
 @dataclass(frozen=True)
@@ -70,7 +70,7 @@ def observability(data: CalibrationData, num_features: int) -> Observability:
 
 class MaterialAlongside:
     """A :class:`FeatureReader` whose features are followed by the ground-truth ROI material points, for
-    :func:`~dom_experiments.env_calibration.calibrate` to record both (evaluation only: no controller sees it)."""
+    :func:`~dom_experiments.loop.calibration.calibrate` to record both (evaluation only: no controller sees it)."""
 
     def __init__(self, reader: FeatureReader):
         self.reader = reader

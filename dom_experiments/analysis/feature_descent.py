@@ -3,7 +3,7 @@ state: can any controller lower the perceived error there, and does the material
 
 From step ``from_step`` of a trial's logged path (replayed, checked against its joints), each iteration measures
 the features' local Jacobian ``J (3n, 12)`` m/rad by central differences of every joint
-(:func:`~dom_experiments.path_consistency.probe_joints`, each reading the mean of ``probe_resamples``
+(:func:`~dom_experiments.analysis.path_consistency.probe_joints`, each reading the mean of ``probe_resamples``
 farthest-point subsets), then moves the joints by the damped Gauss-Newton step ``-J^+ e`` over ``move_steps``
 control periods (the largest joint at most at the speed limit), and records the perceived error (the same mean
 reading against the trial's target features) and the true ROI error. A perceived error that does not fall under
@@ -21,9 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from control_plugins.common.command import damped_pinv
-from dom_experiments.failures import FemFailure, fem_failure
-from dom_experiments.features import FeatureReader
-from dom_experiments.path_consistency import Frame, LoggedPath, central_jacobian, frame_of, probe_joints
+from dom_experiments.analysis.path_consistency import Frame, LoggedPath, central_jacobian, frame_of, probe_joints
+from dom_experiments.loop.failures import FemFailure, fem_failure
+from dom_experiments.loop.features import FeatureReader
 
 
 @dataclass(frozen=True)

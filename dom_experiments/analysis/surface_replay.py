@@ -20,9 +20,9 @@ import yaml
 from tqdm import tqdm
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
-from dom_experiments.failures import FemFailure, fem_failure
-from dom_experiments.files import read_json
-from dom_experiments.path_consistency import LoggedPath
+from dom_experiments.analysis.path_consistency import LoggedPath
+from dom_experiments.loop.failures import FemFailure, fem_failure
+from dom_experiments.storage.files import read_json
 
 
 @dataclass(frozen=True)

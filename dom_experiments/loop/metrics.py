@@ -6,28 +6,28 @@ from pathlib import Path
 
 import numpy as np
 
-from dom_experiments.files import read_json, require_keys
+from dom_experiments.storage.files import read_json, require_keys
 
 STEADY_WINDOW_S = 2.0
 """s: the steady-state error is the mean error norm over the last this-many seconds of a trial."""
 
 
 def trial_metrics(log: dict[str, np.ndarray], threshold: float) -> dict[str, float | bool | int]:
-    """Metrics of one trial log (see :class:`~dom_experiments.trial.TrialLog`).
+    """Metrics of one trial log (see :class:`~dom_experiments.loop.trial.TrialLog`).
 
     * ``steady_state_error_cm``: mean perceived-feature error norm over the last :data:`STEADY_WINDOW_S`.
     * ``true_steady_state_error_cm``: the same for the ground-truth ROI error (what the env scores).
     * ``convergence_time_s``: the first time after which the error norm stays below ``threshold`` m until
       the end, in the final stage (NaN if it never does).
     * ``success``: the task's success at the end of the trial; ``perceived_success``: the same by the paper's
-      protocol (perceived features, see :class:`~dom_experiments.trial.TrialLog`) on at least half the
+      protocol (perceived features, see :class:`~dom_experiments.loop.trial.TrialLog`) on at least half the
       steps of the last :data:`STEADY_WINDOW_S` (a noisy perceived error crosses the threshold back and forth,
       so one step would be a coin toss); ``bound_violations``: total count.
     * ``controller_notices``: what the controller reported (the log's ``notices``, e.g. widened bounds).
     * with the feature filter's columns (logs since the filter stage; ``p_raw`` the perception's features, ``p``
       what the controller saw): ``raw_steady_state_error_cm``, the steady-state error of ``p_raw`` against the
       targets (with ``filter=none`` the same as ``steady_state_error_cm``), and ``filter_lag_s``, the log's
-      record of the trial filter's lag on a ramp from rest (:func:`~dom_experiments.filters.ramp_lag`; 0 without
+      record of the trial filter's lag on a ramp from rest (:func:`~dom_experiments.loop.filters.ramp_lag`; 0 without
       a filter).
     * ``fem_failures``: failed FEM solves (0 or 1: the env ends the episode on one); ``outcome``:
       ``"failed"`` if there was one (then neither success holds), else ``"success"`` or ``"no_success"``.

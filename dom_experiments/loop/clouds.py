@@ -22,7 +22,7 @@ pixels in fixed random rankings of the camera's pixels (from frame to frame the 
 sponge's silhouette does).
 
 The preparations report their steps to an optional ``phase`` hook (``voxel``, ``outliers``, ``fps``:
-:mod:`dom_experiments.phases`), which is how the loop's callbacks time them.
+:mod:`dom_experiments.loop.phases`), which is how the loop's callbacks time them.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
-from dom_experiments.phases import PhaseHook, no_phase
+from dom_experiments.loop.phases import PhaseHook, no_phase
 from dom_tasks.common.point_ops import farthest_point_sample
 from perception.common.input_contract import SAMPLINGS  # noqa: F401  (the samplings made here: re-exported)
 

@@ -28,12 +28,12 @@ from tqdm import tqdm
 import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
-from dom_experiments.failures import FemFailure
-from dom_experiments.features import FeatureReader
-from dom_experiments.figures import trial_figures
-from dom_experiments.files import read_npz, write_json, write_npz, write_text
-from dom_experiments.input_contract import reading_of
-from dom_experiments.metrics import (
+from dom_experiments.config.plugin_schema import schema_defaults
+from dom_experiments.loop.failures import FemFailure
+from dom_experiments.loop.features import FeatureReader
+from dom_experiments.loop.figures import trial_figures
+from dom_experiments.loop.input_contract import reading_of
+from dom_experiments.loop.metrics import (
     LOG_COLUMNS,
     STEADY_WINDOW_S,
     failed_metrics,
@@ -41,8 +41,8 @@ from dom_experiments.metrics import (
     summarize,
     trial_metrics,
 )
-from dom_experiments.plugin_schema import schema_defaults
-from dom_experiments.trial import TrialConfig, run_trial
+from dom_experiments.loop.trial import TrialConfig, run_trial
+from dom_experiments.storage.files import read_npz, write_json, write_npz, write_text
 from dom_tasks.common.plain import plain
 
 EXPERIMENT_FILE = "experiment.yaml"
@@ -161,7 +161,7 @@ def with_reading(cfg: Mapping[str, Any], extractor: perception.KeypointExtractor
 def make_extractor(cfg: Mapping[str, Any]) -> perception.KeypointExtractor:
     """The experiment's keypoint extractor, refused if it has no trained weights, (unless ``force_task_mismatch``)
     was trained on another task or (unless ``force_contract``) the experiment's cloud settings contradict how its
-    inputs were made (:func:`~dom_experiments.input_contract.reading_of`); logs what it was checked against."""
+    inputs were made (:func:`~dom_experiments.loop.input_contract.reading_of`); logs what it was checked against."""
     extractor = perception.make(cfg["perception"])
     if extractor.untrained:
         raise ValueError(f"perception={cfg['perception']['name']} has no trained weights: pass "

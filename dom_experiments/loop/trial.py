@@ -1,5 +1,5 @@
 """One trial: reset with a seed, calibrate if the controller needs it, run the closed loop, log every step; trial
-callbacks (:mod:`dom_experiments.trial_callbacks`) hear of its steps and phases."""
+callbacks (:mod:`dom_experiments.loop.callbacks`) hear of its steps and phases."""
 
 from __future__ import annotations
 
@@ -10,11 +10,11 @@ import numpy as np
 from tqdm import tqdm
 
 from control_plugins import Controller, ControllerDiagnostics, ControlObservation
-from dom_experiments.env_calibration import calibrate
-from dom_experiments.failures import FemFailure, fem_failure
-from dom_experiments.features import FeatureReader
-from dom_experiments.filters import FilterConfig, ramp_lag, trial_filter
-from dom_experiments.trial_callbacks import CallbackList, TrialCallback
+from dom_experiments.loop.calibration import calibrate
+from dom_experiments.loop.callbacks import CallbackList, TrialCallback
+from dom_experiments.loop.failures import FemFailure, fem_failure
+from dom_experiments.loop.features import FeatureReader
+from dom_experiments.loop.filters import FilterConfig, ramp_lag, trial_filter
 from dom_tasks.common.checks import is_finite, is_integer, require
 from dom_tasks.tasks.options import STAGE_SWITCHES, StageSwitch
 
@@ -30,7 +30,7 @@ class TrialLog:
     """Per-step arrays of a trial (``T`` control steps).
 
     ``t (T,)`` s since the episode start; ``q, q_dot (T, 12)`` rad, rad/s; ``p, p_raw, p_star, e (T, 3n)`` m:
-    ``p`` the features the controller saw (after the feature filter, :mod:`dom_experiments.filters`), ``p_raw``
+    ``p`` the features the controller saw (after the feature filter, :mod:`dom_experiments.loop.filters`), ``p_raw``
     the perception's features before it (``p_raw == p`` with ``filter=none``), ``e = p - p_star``;
     ``error_norm (T,)`` m (``|e|``: the perceived features, as the controller saw them); ``true_error_norm (T,)`` m
     (ground-truth ROI, from the env); ``bound (T, 3n)`` m (the controller's bound, NaN if it has none) and
@@ -43,7 +43,7 @@ class TrialLog:
     the episode). Besides the columns, ``notices (M,)``: what the controller reported on the way
     (its diagnostics' ``notice``, e.g. PPC widening its bounds for a stage that starts outside them), each prefixed
     with its time; ``filter_lag_s ()``: the feature filter's lag, s, on a ramp from rest
-    (:func:`~dom_experiments.filters.ramp_lag`; 0 for ``filter=none``).
+    (:func:`~dom_experiments.loop.filters.ramp_lag`; 0 for ``filter=none``).
     """
 
     columns: dict[str, list] = field(default_factory=lambda: {key: [] for key in LOG_KEYS})
@@ -78,8 +78,9 @@ class TrialConfig:
             feature error is below the task's threshold (the paper's protocol: the trial calls the env's
             ``advance_stage()``), ``"ground_truth"`` leaves it to the env's ground-truth ROI error (the env's
             default).
-        filter: the feature filter between perception and controller (:class:`~dom_experiments.filters.FilterConfig`;
-            the default passes the features through unchanged).
+        filter: the feature filter between perception and controller
+            (:class:`~dom_experiments.loop.filters.FilterConfig`; the default passes the features through
+            unchanged).
     """
 
     seed: int
@@ -125,10 +126,10 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
     The perception is reseeded with the trial's seed first (:meth:`~perception.KeypointExtractor.reseed`: the
     oracle's reading noise). The feature filter (``config.filter``) is built on the start scene after the last reset,
     starts at the first reading and hears of every stage switch. A failed FEM solve (in the calibration
-    or the loop) raises :class:`~dom_experiments.failures.FemFailure` with the log up to it. The episode ends after
+    or the loop) raises :class:`~dom_experiments.loop.failures.FemFailure` with the log up to it. The episode ends after
     ``config.duration_s``, or once the task has succeeded for ``config.hold_s`` in a row with the feature
     error settled (its norm varying by less than :data:`SETTLED_M` over that time). ``callbacks`` are called at
-    the points :mod:`dom_experiments.trial_callbacks` lists, with the phases of :mod:`dom_experiments.phases`;
+    the points :mod:`dom_experiments.loop.callbacks` lists, with the phases of :mod:`dom_experiments.loop.phases`;
     they change nothing of the trial.
     """
     seed, stage_switch = config.seed, config.stage_switch

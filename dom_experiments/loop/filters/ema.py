@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dom_experiments.filters.base import FeatureFilter
+from dom_experiments.loop.filters.base import FeatureFilter
 
 
 class EmaFilter(FeatureFilter):

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from dom_experiments.files import write_npz
+from dom_experiments.storage.files import write_npz
 from dom_tasks.common.npz import read_arrays
 
 STRUCTURE = "__structure__.json"
@@ -42,14 +42,14 @@ def load_tree(path: str | Path, dataclasses: Iterable[type] = ()) -> Any:
     ``FileNotFoundError`` if there is none, ``ValueError`` naming the file if it is not one (not an archive of plain
     arrays, no structure, a dataclass not named, a missing array)."""
     path = Path(path)
-    arrays = read_arrays(path, (STRUCTURE,), f"a {FORMAT} file written by dom_experiments.array_tree.save_tree")
+    arrays = read_arrays(path, (STRUCTURE,), f"a {FORMAT} file written by dom_experiments.storage.array_tree.save_tree")
     try:
         structure = json.loads(str(arrays.pop(STRUCTURE)))
         if structure.get("format") != FORMAT:
             raise ValueError(f"format {structure.get('format')!r}")
         return _decode(structure["tree"], arrays, {cls.__name__: cls for cls in dataclasses})
     except (KeyError, TypeError, ValueError, AttributeError, json.JSONDecodeError) as err:
-        raise ValueError(f"{path}: not a {FORMAT} file written by dom_experiments.array_tree.save_tree "
+        raise ValueError(f"{path}: not a {FORMAT} file written by dom_experiments.storage.array_tree.save_tree "
                          f"({type(err).__name__}: {err})") from None
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dom_experiments.filters.base import FeatureFilter
+from dom_experiments.loop.filters.base import FeatureFilter
 
 
 class ConstantVelocityKalman(FeatureFilter):
@@ -21,7 +21,7 @@ class ConstantVelocityKalman(FeatureFilter):
     deviation) per period. A ramp (constant velocity) is tracked without steady-state lag; white reading noise is
     reduced by a factor set by the tracking index ``accel_std dt^2 / measurement_std`` (smaller: more smoothing,
     slower response to a change of speed). The noise levels are given, not chosen here:
-    :func:`~dom_experiments.filters.trial_filter` measures them for a trial.
+    :func:`~dom_experiments.loop.filters.trial_filter` measures them for a trial.
 
     :meth:`reset` starts at rest on the first reading: ``x = [p0, 0]``, ``P = diag(measurement_std^2,
     initial_speed_std^2)``. At a stage switch the targets jump, so the controller's command, hence the features'

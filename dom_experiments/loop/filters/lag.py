@@ -6,7 +6,7 @@ import copy
 
 import numpy as np
 
-from dom_experiments.filters.base import FeatureFilter
+from dom_experiments.loop.filters.base import FeatureFilter
 
 REST_S = 10.0
 """s: the filter first sees the feature at rest this long (a Kalman filter's covariance settles)."""
@@ -24,10 +24,10 @@ def ramp_lag(feature_filter: FeatureFilter, size: int, dt: float, rest_s: float 
     ``ramp_s``, one reading per control period ``dt`` s. The lag of a coordinate at a step is how far its estimate
     is behind, divided by ``v``; the result is the largest over steps and coordinates. The filters are linear, so
     it does not depend on ``v``: at the arms' speed (``v`` ~ 1 cm/s per coordinate) it is ``v`` times this many
-    metres. :class:`~dom_experiments.filters.PassThrough`: 0; :class:`~dom_experiments.filters.EmaFilter`: its
+    metres. :class:`~dom_experiments.loop.filters.PassThrough`: 0; :class:`~dom_experiments.loop.filters.EmaFilter`: its
     steady-state lag ``(1 - w) / w`` periods, approached from below; a constant-velocity
-    :class:`~dom_experiments.filters.ConstantVelocityKalman`: the peak of its transient, while its velocity estimate
-    catches up (its steady-state lag on a ramp is 0).
+    :class:`~dom_experiments.loop.filters.ConstantVelocityKalman`: the peak of its transient, while its velocity
+    estimate catches up (its steady-state lag on a ramp is 0).
     """
     if size < 1 or not (dt > 0 and rest_s >= 0 and ramp_s > 0):
         raise ValueError(f"ramp_lag needs size >= 1, dt > 0, rest_s >= 0, ramp_s > 0; got {size}, {dt}, {rest_s}, "

@@ -1,6 +1,6 @@
 """Wall time of the closed loop, stage by stage: :class:`LoopTiming`, a trial callback
-(:mod:`dom_experiments.trial_callbacks`) that times :func:`~dom_experiments.trial.run_trial`'s steps from their
-phases (:mod:`dom_experiments.phases`) and the env's own step timings.
+(:mod:`dom_experiments.loop.callbacks`) that times :func:`~dom_experiments.loop.trial.run_trial`'s steps from their
+phases (:mod:`dom_experiments.loop.phases`) and the env's own step timings.
 
 A loop step runs from its ``on_step_start`` to its ``on_step_end`` (reading, filter, controller, env step, the
 log and the trial's checks); the calibration's steps are no loop steps. The stages of a step (:data:`STAGES`):
@@ -9,7 +9,7 @@ log and the trial's checks); the calibration's steps are no loop steps. The stag
   the FEM solve, and the rest of the task's step (the sponge's render mesh, the camera render, the observations);
 * ``cloud``: the sponge's points taken from the camera cloud (phase ``cloud``, ``SpongeTaskEnv.sponge_cloud``);
 * ``voxel``, ``outliers``, ``fps``: the cloud preparation's voxel thinning, radius outlier removal and
-  farthest-point sampling (:mod:`dom_experiments.collection.clouds`, phases of the same names);
+  farthest-point sampling (:mod:`dom_experiments.loop.clouds`, phases of the same names);
 * ``network``: the perception plugin's call (phase ``network``);
 * ``control``: the feature filter and the controller's ``act`` (phases ``filter`` and ``controller``);
 * ``rest``: the step's wall time less all those (gym wrappers, the reading's ROI selection, logging, conversions).
@@ -25,7 +25,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from dom_experiments.trial_callbacks import TrialCallback
+from dom_experiments.loop.callbacks import TrialCallback
 
 STAGES = ("physx", "fem", "render", "cloud", "voxel", "outliers", "fps", "network", "control", "rest")
 

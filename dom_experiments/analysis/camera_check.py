@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from dom_experiments.files import write_json
+from dom_experiments.storage.files import write_json
 from dom_tasks.vulkan import configure_process
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from control_plugins.common.calibration import CalibrationData, collect_calibration
-from dom_experiments.failures import FemFailure, fem_failure
-from dom_experiments.features import FeatureReader
+from dom_experiments.loop.failures import FemFailure, fem_failure
+from dom_experiments.loop.features import FeatureReader
 from dom_tasks.common.joints import NUM_JOINTS
 
 
@@ -17,7 +17,7 @@ def calibrate(env, reader: FeatureReader, num_samples: int = 100, hold_steps: in
     and their finite differences.
 
     Leaves the env wherever the motions ended: reset it before the trial proper.
-    A FEM solve that fails on the way raises :class:`~dom_experiments.failures.FemFailure` (the env has
+    A FEM solve that fails on the way raises :class:`~dom_experiments.loop.failures.FemFailure` (the env has
     ended the episode).
     """
     task = env.unwrapped

@@ -1,7 +1,7 @@
 """From observations to controller features: a perception plugin plus the task's region of interest.
 
 A reading reports its phases (the camera cloud, its preparation, the network; see
-:data:`~dom_experiments.phases.READING_PHASES`) to the ``phase`` hook it is given, by default none."""
+:data:`~dom_experiments.loop.phases.READING_PHASES`) to the ``phase`` hook it is given, by default none."""
 
 from __future__ import annotations
 
@@ -12,15 +12,15 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from dom_experiments.collection.clouds import (
+from dom_experiments.loop.clouds import (
     SAMPLINGS,
     pixel_rankings,
     prepare_cloud,
     ranked_pixel_clouds,
     resampled_clouds,
 )
-from dom_experiments.input_contract import reading_of
-from dom_experiments.phases import PhaseHook, no_phase
+from dom_experiments.loop.input_contract import reading_of
+from dom_experiments.loop.phases import PhaseHook, no_phase
 from perception import KeypointExtractor
 
 
@@ -38,13 +38,13 @@ class FeatureReader:
         num_points: network inputs have this many points (the paper: 2048).
         sampling: ``"farthest_point"``: camera clouds are prepared as the training data were (voxel thinning,
             outlier removal, farthest point sampling from the first point,
-            :func:`~dom_experiments.collection.clouds.prepare_cloud`); ``"fixed_pixels"``: the points of the
+            :func:`~dom_experiments.loop.clouds.prepare_cloud`); ``"fixed_pixels"``: the points of the
             best-ranked pixels in fixed rankings of the top camera's pixels
-            (:func:`~dom_experiments.collection.clouds.ranked_pixel_clouds`; smoother along a motion than farthest
+            (:func:`~dom_experiments.loop.clouds.ranked_pixel_clouds`; smoother along a motion than farthest
             points).
         resamples: with more than 1, the keypoints of a camera cloud are the mean over this many network inputs
             of it, one batch: farthest-point subsets from random starts
-            (:func:`~dom_experiments.collection.clouds.resampled_clouds`), or the first ``resamples`` pixel
+            (:func:`~dom_experiments.loop.clouds.resampled_clouds`), or the first ``resamples`` pixel
             rankings.
         target_resamples: the same for the target clouds, read once per episode: their reading noise is a
             bias that the closed loop cannot average out.
@@ -74,7 +74,7 @@ class FeatureReader:
     def from_config(cls, extractor: KeypointExtractor, env, cfg: Mapping[str, Any], seed: int) -> FeatureReader:
         """The reader of an experiment config (``cloud_sampling``, ``cloud_resamples``: null for the checkpoint's;
         ``target_resamples``), its inputs as ``extractor``'s checkpoint says they were made
-        (:func:`~dom_experiments.input_contract.reading_of`: a setting that contradicts it is refused unless
+        (:func:`~dom_experiments.loop.input_contract.reading_of`: a setting that contradicts it is refused unless
         ``force_contract``)."""
         reading = reading_of(cfg, extractor)
         return cls(extractor, env, num_points=reading.points, resamples=reading.resamples,

@@ -20,7 +20,7 @@ class FemFailure(RuntimeError):
 
     Attributes:
         message: the solver's message and where it happened (``"calibration motion 12: ..."``).
-        log: the trial's per-step arrays up to the failure (:class:`~dom_experiments.trial.TrialLog`), or
+        log: the trial's per-step arrays up to the failure (:class:`~dom_experiments.loop.trial.TrialLog`), or
             None if it failed before the closed loop began (during calibration).
         time_s: time since the episode start of the failed step, s (None during calibration).
     """

@@ -33,7 +33,7 @@ ROI keypoint (``target_mm``) — the loop's own target, read as the trial reads 
     reports = {name: consistency(recording, reader, controller) for name, (reader, controller) in ...}
 
 A recording is kept on disk with :func:`save_recording` / :func:`load_recording`: an ``.npz`` of its arrays with
-the structure and an identity (JSON) inside (:mod:`dom_experiments.array_tree`; no pickle).
+the structure and an identity (JSON) inside (:mod:`dom_experiments.storage.array_tree`; no pickle).
 """
 
 from __future__ import annotations
@@ -48,9 +48,9 @@ from tqdm import tqdm
 
 from control_plugins.common.calibration import CalibrationData, collect_calibration
 from control_plugins.common.estimator_controller import EstimatorController
-from dom_experiments.array_tree import load_tree, save_tree
-from dom_experiments.failures import FemFailure, fem_failure
-from dom_experiments.features import FeatureReader
+from dom_experiments.loop.failures import FemFailure, fem_failure
+from dom_experiments.loop.features import FeatureReader
+from dom_experiments.storage.array_tree import load_tree, save_tree
 from dom_tasks.agents import flat_qpos
 from dom_tasks.common.joints import NUM_JOINTS
 from dom_tasks.tasks.scripted import joint_line_action
@@ -117,7 +117,8 @@ def load_recording(path: str | Path) -> StoredRecording:
     tree = load_tree(path, dataclasses=(PathRecording, Frame, Waypoint, CalibrationData))
     if not (isinstance(tree, dict) and isinstance(tree.get("recording"), PathRecording)
             and isinstance(tree.get("identity"), dict)):
-        raise ValueError(f"{path}: not a path recording (saved by dom_experiments.path_consistency.save_recording)")
+        raise ValueError(f"{path}: not a path recording (saved by "
+                         "dom_experiments.analysis.path_consistency.save_recording)")
     return StoredRecording(tree["identity"], tree["recording"])
 
 

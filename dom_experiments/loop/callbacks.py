@@ -1,5 +1,5 @@
 """Callbacks of a trial (the shape of Stable-Baselines3's ``BaseCallback``): hooks that
-:func:`~dom_experiments.trial.run_trial` calls at defined points, to watch a trial without changing it.
+:func:`~dom_experiments.loop.trial.run_trial` calls at defined points, to watch a trial without changing it.
 
 In one trial the hooks come in this order::
 
@@ -14,8 +14,8 @@ In one trial the hooks come in this order::
         on_step_end(step)
     on_trial_end(log)
 
-The phase names and what each covers are :mod:`dom_experiments.phases`'. A phase's end is reported also when
-its work raises; a trial that raises (e.g. :class:`~dom_experiments.failures.FemFailure`) reports no
+The phase names and what each covers are :mod:`dom_experiments.loop.phases`'. A phase's end is reported also when
+its work raises; a trial that raises (e.g. :class:`~dom_experiments.loop.failures.FemFailure`) reports no
 ``on_step_end`` for its last step and no ``on_trial_end``.
 """
 
@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from dom_experiments.trial import TrialConfig
+    from dom_experiments.loop.trial import TrialConfig
 
 
 class TrialCallback:
@@ -41,8 +41,8 @@ class TrialCallback:
         """A loop step ``step`` (0-based) starts: before its reading."""
 
     def on_phase_start(self, name: str) -> None:
-        """The phase ``name`` starts (:data:`~dom_experiments.phases.TRIAL_PHASES`,
-        :data:`~dom_experiments.phases.READING_PHASES`)."""
+        """The phase ``name`` starts (:data:`~dom_experiments.loop.phases.TRIAL_PHASES`,
+        :data:`~dom_experiments.loop.phases.READING_PHASES`)."""
 
     def on_phase_end(self, name: str) -> None:
         """The phase ``name`` ended (phases nest: the last started ends first)."""
@@ -51,11 +51,11 @@ class TrialCallback:
         """The loop step ``step`` is done: after its env step, the stage switch and the trial's end check."""
 
     def on_trial_end(self, log: Mapping[str, np.ndarray]) -> None:
-        """The trial is done; ``log`` holds its :class:`~dom_experiments.trial.TrialLog` arrays."""
+        """The trial is done; ``log`` holds its :class:`~dom_experiments.loop.trial.TrialLog` arrays."""
 
     @contextmanager
     def phase(self, name: str) -> Iterator[None]:
-        """The :data:`~dom_experiments.phases.PhaseHook` of this callback: ``with callback.phase(name):`` calls
+        """The :data:`~dom_experiments.loop.phases.PhaseHook` of this callback: ``with callback.phase(name):`` calls
         :meth:`on_phase_start` and, also if the block raises, :meth:`on_phase_end`."""
         self.on_phase_start(name)
         try:

@@ -41,7 +41,7 @@ from filelock import FileLock, Timeout
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
-from dom_experiments.files import write_json
+from dom_experiments.storage.files import write_json
 
 LOCK = ".dom.lock"
 """The lock file of a directory in use (``filelock``)."""

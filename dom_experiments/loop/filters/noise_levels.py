@@ -3,7 +3,7 @@
 * **Reading noise** (:func:`static_jitter`): the start scene read several times, before the arms move. Whatever
   differs between those readings is the perception's own jitter: the oracle's reading noise; for a camera
   extractor, which points of the cloud it sees (each reading gets the cloud in a fresh random order, as
-  :func:`~dom_experiments.features.sampling_spread` does: the measured main source of learned-keypoint jitter).
+  :func:`~dom_experiments.loop.features.sampling_spread` does: the measured main source of learned-keypoint jitter).
   Measured at the start rather than estimated online from the innovations: the scene is static there, so the
   spread is jitter alone, while in motion the innovations mix jitter with the model's own error, which the
   process noise is meant to cover, and the two cannot be told apart from one sequence.
@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from control_plugins.common.calibration import CalibrationData
-from dom_experiments.features import FeatureReader
+from dom_experiments.loop.features import FeatureReader
 
 MIN_JITTER_M = 1e-6
 """m: the smallest reading noise used (a perception that reads the static scene identically every time)."""
@@ -62,8 +62,8 @@ class ArmMotion:
         jacobian: ``(3n, 12)`` m/rad, features against joints, fitted to the calibration's states.
         speed_std: ``(3n,)`` m/s, the root-mean-square feature velocity of the motions, per axis.
         accel_std: ``(3n,)`` m/s^2, the standard deviation of the velocity change per control period divided by
-            ``dt`` (the discrete white-noise acceleration of :class:`~dom_experiments.filters.ConstantVelocityKalman`),
-            per axis.
+            ``dt`` (the discrete white-noise acceleration of
+            :class:`~dom_experiments.loop.filters.ConstantVelocityKalman`), per axis.
     """
 
     jacobian: np.ndarray

@@ -1,9 +1,6 @@
-"""Where dom's Hydra configs live, the resolvers they use, and the configs installed packages add.
+"""Where dom's configs live, and the configs installed packages add to its groups.
 
-``configs/`` holds the groups ``task/``, ``perception/`` and ``controller/`` and the top-level
-``experiment.yaml`` that composes one of each.
-
-Installed packages add options to these groups without a file copied into dom (README, Plugins):
+Installed packages add options to dom's groups without a file copied into dom (README, Plugins):
 
 * a package that declares an entry point in the group ``dom.configs`` (``my_pkg = "my_pkg.configs"``, a Python
   package holding group folders: ``my_pkg/configs/controller/my_ctrl.yaml``) has it appended to Hydra's config
@@ -14,14 +11,14 @@ Installed packages add options to these groups without a file copied into dom (R
 
 Both happen in :func:`extend_search_path`, which dom's Hydra SearchPathPlugin
 (``hydra_plugins/dom_searchpath``) calls before every composition whose search path holds dom's ``configs/``:
-``tools/run.py``, the training and collection tools, :func:`compose_experiment` and :func:`group_config` alike.
-A config that two sources ship (an installed package's YAML with the path of one of dom's, or of another
-package's), and a plugin named like one of dom's own options of its group, are refused naming both.
+``tools/run.py``, the training and collection tools, :func:`~dom_experiments.config.compose.compose_experiment`
+and :func:`~dom_experiments.config.compose.group_config` alike. A config that two sources ship (an installed
+package's YAML with the path of one of dom's, or of another package's), and a plugin named like one of dom's own
+options of its group, are refused naming both.
 """
 
 from __future__ import annotations
 
-import secrets
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cache
@@ -31,129 +28,11 @@ from importlib.util import find_spec
 from pathlib import Path
 from typing import Any
 
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
-from omegaconf import DictConfig, OmegaConf
+from dom_experiments.config.plugin_schema import plain_value, plugin_parameters, store_schemas
 
-from dom_experiments.plugin_schema import plain_value, plugin_parameters, store_schemas
-
-CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
-EXPERIMENT = "experiment"
-GROUPS = ("task", "perception", "controller")
-
-
-@cache
-def run_token() -> str:
-    """Six hex digits drawn once per process: makes each run directory name unique."""
-    return secrets.token_hex(3)
-
-
-def run_dir(resume: str | None, new: str) -> str:
-    """The run directory: ``resume`` when resuming a run, else the ``new`` one."""
-    return resume if resume else new
-
-
-def label(preset: str | None, *options: str) -> str:
-    """A run's label (in its directory's name): its ``preset`` when it has one, else its chosen ``options``
-    (perception, controller), ``_``-joined."""
-    return preset if preset else "_".join(options)
-
-
-def launch_subdir(resume: str | None, stamp: str) -> str:
-    """Where Hydra records a launch (``hydra.output_subdir``): ``.hydra`` for a new run; for a resumed one a
-    per-launch ``.hydra/resume_<stamp>_<token>``, so the record of how the run started is never rewritten."""
-    return f".hydra/resume_{stamp}_{run_token()}" if resume else ".hydra"
-
-
-def _run_dir_resolver(resume: str | None, new: str, *, _root_: DictConfig) -> str:
-    """``${dom_run_dir:...}``: :func:`run_dir`, after :func:`refuse_missing_values` on the whole config. Hydra
-    resolves the run directory before it makes it, so a mandatory value left out fails before anything is written."""
-    refuse_missing_values(_root_)
-    return run_dir(resume, new)
-
-
-def model_weights(model: str | None, task: str, default: str | None) -> str | None:
-    """``${dom_model_weights:model,task,default}``, a learned perception config's ``weights``: its own ``default``
-    file where ``model`` is null, else the file of the model so named in ``models/perception/manifest.json`` for
-    ``task`` (:func:`perception.common.model_manifest.model_file`), relative to the checkout as the configs' own."""
-    if model is None:
-        return default
-    from perception.common.model_manifest import model_file  # here: importing perception loads torch
-
-    return str(model_file(model, task).relative_to(CONFIG_DIR.parent))
-
-
-def register_resolvers() -> None:
-    """Register ``${dom_run_token:}``, ``${dom_run_dir:resume,new}``, ``${dom_launch_subdir:resume,stamp}``,
-    ``${dom_label:preset,option,...}`` (:func:`label`) and ``${dom_model_weights:model,task,default}``
-    (:func:`model_weights`) with OmegaConf (idempotent). ``dom_run_dir`` also refuses a config with a mandatory
-    value (``???``) left out (:func:`refuse_missing_values`)."""
-    for name, resolver in (("dom_run_token", run_token), ("dom_run_dir", _run_dir_resolver),
-                           ("dom_launch_subdir", launch_subdir), ("dom_label", label),
-                           ("dom_model_weights", model_weights)):
-        if not OmegaConf.has_resolver(name):
-            OmegaConf.register_new_resolver(name, resolver)
-
-
-def compose_experiment(overrides: Sequence[str]) -> dict:
-    """The experiment config ``tools/run.py`` would run for these command-line ``overrides``, resolved, as a
-    plain dict (Hydra's own ``hydra.*`` overrides and flags are left out). Inside a running Hydra app over dom's
-    ``configs/`` (``tools/study.py``) it composes through that app's Hydra, which cannot be initialised twice."""
-    register_resolvers()
-    kept = [o for o in overrides if not o.startswith(("-", "hydra.", "hydra/", "+hydra", "~hydra"))]
-    return OmegaConf.to_container(_compose(kept), resolve=True)
-
-
-def _compose(overrides: Sequence[str]) -> DictConfig:
-    """The experiment config for ``overrides``: through the running Hydra app's (its config path must be dom's
-    ``configs/``: ``tools/study.py``, ``tools/train_perception.py``), which cannot be initialised twice, or a
-    Hydra of its own."""
-    register_resolvers()
-    if GlobalHydra.instance().is_initialized():
-        return compose(EXPERIMENT, overrides=list(overrides))
-    with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
-        return compose(EXPERIMENT, overrides=list(overrides))
-
-
-def group_config(group: str, option: str, overrides: Sequence[str] = ()) -> dict:
-    """``configs/<group>/<option>.yaml`` composed (its defaults list included), as a plain dict; ``overrides``
-    (e.g. ``["task=square_grab"]``) set the rest of the experiment its interpolations read. ``option`` may also
-    be one an installed package adds (:func:`available_options`)."""
-    if option not in available_options(group):
-        raise ValueError(f"no {group} config {option!r}; choose from {available_options(group)}")
-    return OmegaConf.to_container(_compose([f"{group}={option}", *overrides])[group], resolve=True)
-
-
-def perception_overrides(spec: str) -> list[str]:
-    """The experiment overrides that select perception ``spec``: a ``configs/perception`` option (``oracle``,
-    ``keygrid``: ``["perception=keygrid"]``), or a model of ``models/perception/manifest.json`` by name
-    (``keygrid_fast_fixed_pixels``: its family, its size and the model: ``["perception=keygrid",
-    "perception_sizes@perception=fast", "perception.model=keygrid_fast_fixed_pixels"]``), so that tools can take
-    either as one word. ValueError naming both lists for anything else."""
-    from perception.common.model_manifest import load_manifest
-
-    if spec in available_options("perception"):
-        return [f"perception={spec}"]
-    models = load_manifest()
-    if spec in models:
-        entry = models[spec]
-        return [f"perception={entry.family}", f"perception_sizes@perception={entry.size}", f"perception.model={spec}"]
-    raise ValueError(f"{spec!r} is neither a perception option ({', '.join(available_options('perception'))}) nor a "
-                     f"model of models/perception/manifest.json ({', '.join(sorted(models))})")
-
-
-def perception_config(spec: str, overrides: Sequence[str] = ()) -> dict:
-    """The resolved perception config of :func:`perception_overrides` ``(spec)`` with ``overrides`` (e.g.
-    ``["task=square_grab"]``), as a plain dict."""
-    return OmegaConf.to_container(_compose([*perception_overrides(spec), *overrides])["perception"], resolve=True)
-
-
-def task_name(env_id: str) -> str:
-    """The ``configs/task`` option (e.g. ``"slit_open"``) whose ``env_id`` is ``env_id``; ValueError if none."""
-    for option in group_options("task"):
-        if group_config("task", option)["env_id"] == env_id:
-            return option
-    raise ValueError(f"no configs/task option has env_id {env_id!r}")
+CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"
+"""dom's own ``configs/``: the groups ``task/``, ``perception/``, ``controller/`` ... and the top-level
+``experiment.yaml`` that composes one of each."""
 
 
 def group_options(group: str) -> list[str]:
@@ -284,10 +163,11 @@ def shipped_configs(sources: Sequence[ConfigSource]) -> dict[str, ConfigSource]:
 def signature_config(name: str, factory: Callable[..., Any]) -> tuple[dict, tuple[str, ...]]:
     """The config of plugin ``name`` from ``factory``'s signature, and the arguments it has no default for.
 
-    ``{"name": name}`` plus each keyword argument (:func:`~dom_experiments.plugin_schema.plugin_parameters`: those it
-    forwards through ``**kwargs`` included) with its default; an argument without one is ``???`` (Hydra's mandatory
-    value: a run without it is refused naming the key). An argument whose default a config cannot hold (an object)
-    is left out: the plugin keeps that default, and it cannot be set from the command line (ship a YAML for it)."""
+    ``{"name": name}`` plus each keyword argument (:func:`~dom_experiments.config.plugin_schema.plugin_parameters`:
+    those it forwards through ``**kwargs`` included) with its default; an argument without one is ``???`` (Hydra's
+    mandatory value: a run without it is refused naming the key). An argument whose default a config cannot hold
+    (an object) is left out: the plugin keeps that default, and it cannot be set from the command line (ship a YAML
+    for it)."""
     node: dict[str, Any] = {"name": name}
     required = []
     for param in plugin_parameters(factory):
@@ -362,36 +242,3 @@ def available_options(group: str) -> list[str]:
     _, shipped, made = discover()
     options = {config.removeprefix(f"{group}/") for config in shipped if config.rpartition("/")[0] == group}
     return sorted(options | {plugin.name for plugin in made if plugin.group == group})
-
-
-def _missing_keys(cfg: DictConfig, prefix: str = "") -> Iterator[str]:
-    """Full keys of ``cfg`` whose value is ``???`` (Hydra's own ``hydra`` node aside), resolving nothing (so it can
-    run inside a resolver)."""
-    for key, value in cfg.items_ex(resolve=False):
-        if not prefix and key == "hydra":
-            continue
-        if OmegaConf.is_missing(cfg, key):
-            yield f"{prefix}{key}"
-        elif isinstance(value, DictConfig) and not value._is_none():
-            yield from _missing_keys(value, f"{prefix}{key}.")
-
-
-def refuse_missing_values(cfg: DictConfig) -> None:
-    """``ValueError`` naming each key of ``cfg`` (Hydra's own ``hydra`` node aside) still ``???`` (a mandatory value
-    nobody gave), and for an argument of a plugin's signature config the plugin; nothing when all are set."""
-    missing = list(_missing_keys(cfg))
-    if not missing:
-        return
-    made = {(plugin.group, plugin.name): plugin for plugin in discover()[2]}
-
-    def plugin_of(key: str) -> str:
-        group, _, argument = key.partition(".")
-        name = OmegaConf.select(cfg, f"{group}.name", default=None, throw_on_resolution_failure=False) \
-            if group in PLUGIN_ENTRY_POINTS else None
-        plugin = made.get((group, name))
-        if plugin is None or argument not in plugin.required:
-            return ""
-        return f" (an argument without a default of {group} {name!r}, {plugin.origin})"
-
-    what = "; ".join(key + plugin_of(key) for key in missing)
-    raise ValueError(f"Missing mandatory value: {what}; pass " + " ".join(f"{key}=<value>" for key in missing))

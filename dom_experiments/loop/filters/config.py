@@ -7,12 +7,12 @@ from dataclasses import dataclass, fields
 from typing import Any, Literal
 
 from control_plugins.common.calibration import CalibrationData
-from dom_experiments.features import FeatureReader
-from dom_experiments.filters.base import FeatureFilter
-from dom_experiments.filters.ema import EmaFilter
-from dom_experiments.filters.kalman import ConstantVelocityKalman
-from dom_experiments.filters.noise_levels import arm_motion, static_jitter
-from dom_experiments.filters.passthrough import PassThrough
+from dom_experiments.loop.features import FeatureReader
+from dom_experiments.loop.filters.base import FeatureFilter
+from dom_experiments.loop.filters.ema import EmaFilter
+from dom_experiments.loop.filters.kalman import ConstantVelocityKalman
+from dom_experiments.loop.filters.noise_levels import arm_motion, static_jitter
+from dom_experiments.loop.filters.passthrough import PassThrough
 
 FilterName = Literal["none", "ema", "kalman"]
 FILTERS: tuple[FilterName, ...] = ("none", "ema", "kalman")
@@ -26,8 +26,8 @@ class FilterConfig:
 
     Attributes:
         name: one of :data:`FILTERS`: ``"none"`` (the default: features pass unchanged), ``"ema"``
-            (:class:`~dom_experiments.filters.EmaFilter`), ``"kalman"``
-            (:class:`~dom_experiments.filters.ConstantVelocityKalman`).
+            (:class:`~dom_experiments.loop.filters.EmaFilter`), ``"kalman"``
+            (:class:`~dom_experiments.loop.filters.ConstantVelocityKalman`).
         weight: ``ema``: the weight of each new reading, in (0, 1].
         jitter_readings: ``kalman``: readings of the start scene that measure the perception's jitter (>= 2).
     """
@@ -71,7 +71,7 @@ def trial_filter(config: FilterConfig, reader: FeatureReader, obs: Any, info: Ma
     """The filter of one trial, built at its start (``reader``'s ROI selected on the start observation ``obs``,
     ``info``; ``dt`` the control period, s).
 
-    ``kalman`` measures its noise levels here (:mod:`~dom_experiments.filters.noise_levels`): the reading noise
+    ``kalman`` measures its noise levels here (:mod:`~dom_experiments.loop.filters.noise_levels`): the reading noise
     from ``config.jitter_readings`` readings of the start scene (:func:`static_jitter`, ``seed`` orders the camera
     clouds), the acceleration and the initial speed uncertainty from the ``calibration`` motions, each held
     ``hold_steps`` periods, less the share of that reading noise (:func:`arm_motion`).

@@ -1,9 +1,9 @@
 """The named phases of a trial's work, and the hook that reports them.
 
-A phase is a named stretch of work: :func:`~dom_experiments.trial.run_trial` reports its own to its callbacks
-(:class:`~dom_experiments.trial_callbacks.TrialCallback`), and hands a :data:`PhaseHook` down to the feature
-reading (:meth:`~dom_experiments.features.FeatureReader.features` and the cloud preparation of
-:mod:`dom_experiments.collection.clouds`), which report theirs through it. Inside the env step the env records
+A phase is a named stretch of work: :func:`~dom_experiments.loop.trial.run_trial` reports its own to its callbacks
+(:class:`~dom_experiments.loop.callbacks.TrialCallback`), and hands a :data:`PhaseHook` down to the feature
+reading (:meth:`~dom_experiments.loop.features.FeatureReader.features` and the cloud preparation of
+:mod:`dom_experiments.loop.clouds`), which report theirs through it. Inside the env step the env records
 its own timings (``env.unwrapped.step_timings``: PhysX, FEM, the whole step), which are no phases.
 
 (Not the task's *stages*: those are the targets a task moves through, ``ControlObservation.stage``.)
