@@ -2,29 +2,16 @@
 #   python tools/train_perception.py dataset=data/task_a.npz perception=keygrid train.steps=500
 # Resume an interrupted run by pointing Hydra at its directory: hydra.run.dir=<that run directory>.
 defaults:
+  # Every key, typed and with its default (seed 0, cloud_resamples 1, train.steps, train.lr, train.time_limit_s,
+  # train.consistency_weight, ...): dom_experiments/config/perception_training_schema.py, from
+  # perception.common.training.TrainConfig.
+  - /schema/tool/train_perception@_here_
   - perception: keygrid
   - override hydra/job_logging: dom  # plain on the console, stamped in <run dir>/<tool>.log
   - _self_
 
 perception:
   weights: null  # train from random weights (a checkpoint here fine-tunes it)
-
-dataset: ???  # path to <name>.npz (with <name>.json beside it)
-seed: 0  # seeds the initial weights and the batch order
-cloud_resamples: 1  # how the loop is to read the model (network inputs averaged per camera cloud): recorded in
-                    # extractor.pt's input contract, with the dataset's task, sampling and points per cloud
-train:  # perception.common.training.TrainConfig
-  steps: 2000
-  batch_size: 8
-  optimiser: adam
-  lr: 1.0e-3
-  checkpoint_every: 100
-  log_every: 10
-  device: auto
-  progress: true
-  time_limit_s: null  # stop (checkpoint + extractor.pt) after this many seconds; rerun to continue
-  consistency_weight: 0.0  # sampling-consistency term (needs a dataset collected with subsets > 0)
-  smoothness_weight: 0.0  # temporal-smoothness term over consecutive frames of each episode (any collected set)
 
 hydra:
   callbacks:  # checks and locks the output directory before anything is written (dom_experiments.storage.run_directory)

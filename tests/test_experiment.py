@@ -261,7 +261,7 @@ def test_a_trial_config_refuses_bad_values_naming_them(field, value, message):
 @pytest.mark.parametrize("override, message", [("trials=0", "trials must be an integer from 1 to 100,000"),
                                                ("trials=-1", "trials must be an integer from 1 to 100,000"),
                                                ("duration_s=0", "duration_s must be > 0"),
-                                               ("seed=abc", "seed must be an integer")])
+                                               ("seed=-1", "seed must be >= 0")])
 def test_a_bad_experiment_fails_before_anything_is_built_or_written(tmp_path, override, message):
     register_resolvers()
     with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):

@@ -19,7 +19,9 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from dom_experiments.collection import CollectionConfig, SetSpec, collect
+from dom_experiments.collection.schema import CollectToolSchema
 from dom_experiments.config import CONFIG_DIR, register_resolvers
+from dom_experiments.config.plugin_schema import refuse_unknown_keys
 from dom_experiments.storage.run_directory import launch
 from dom_tasks.common.checks import is_integer, require
 
@@ -35,6 +37,7 @@ def main(cfg: DictConfig) -> None:
 
 def collect_sets(cfg: DictConfig) -> None:
     """Check every option, then collect ``cfg``'s sets into ``cfg.out_dir`` (resuming what is there)."""
+    refuse_unknown_keys(OmegaConf.to_container(cfg), CollectToolSchema, "tools/collect.py's config")
     sets = tuple(SetSpec(name=name, **OmegaConf.to_container(spec)) for name, spec in cfg.sets.items())
     config = CollectionConfig(env_id=cfg.task.env_id, sets=sets, env_kwargs=OmegaConf.to_container(cfg.task.env_kwargs),
                               seed=cfg.seed, num_points=cfg.num_points, max_restarts=cfg.max_restarts,

@@ -27,8 +27,10 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from dom_experiments.config import CONFIG_DIR, register_resolvers
+from dom_experiments.config.plugin_schema import refuse_unknown_keys
 from dom_experiments.storage.run_directory import launch
 from dom_experiments.study import ExecutionOptions, StudySpec, check_same_study, run_study, write_tables
+from dom_experiments.study.schema import StudyToolSchema
 
 STUDY = "study"
 register_resolvers()
@@ -41,6 +43,7 @@ def main(cfg: DictConfig) -> None:
     study_dir = Path(HydraConfig.get().runtime.output_dir)
     with launch(study_dir):
         config = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
+        refuse_unknown_keys(config, StudyToolSchema, "tools/study.py's config")
         config.pop("resume")
         log.info("study:\n" + OmegaConf.to_yaml(cfg.study, resolve=True))
         spec, options = StudySpec.from_mapping(config["study"]), ExecutionOptions.from_mapping(config["study"])

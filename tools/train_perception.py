@@ -19,6 +19,8 @@ from omegaconf import DictConfig, OmegaConf
 
 import perception
 from dom_experiments.config import CONFIG_DIR, register_resolvers, task_name
+from dom_experiments.config.perception_training_schema import TrainPerceptionToolSchema
+from dom_experiments.config.plugin_schema import refuse_unknown_keys
 from dom_experiments.loop.input_contract import training_contract
 from dom_experiments.storage.run_directory import launch
 from perception.common.dataset import CloudDataset, file_hash
@@ -38,6 +40,7 @@ def main(cfg: DictConfig) -> None:
 
 def train_extractor(cfg: DictConfig, run_dir: Path) -> None:
     """Train ``cfg.perception`` on ``cfg.dataset`` into ``run_dir`` (continuing its ``checkpoint.pt``)."""
+    refuse_unknown_keys(OmegaConf.to_container(cfg), TrainPerceptionToolSchema, "tools/train_perception.py's config")
     dataset = CloudDataset.load(cfg.dataset)
     torch.manual_seed(cfg.seed)
     extractor = perception.make(OmegaConf.to_container(cfg.perception, throw_on_missing=True))

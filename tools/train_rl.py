@@ -19,6 +19,8 @@ from omegaconf import DictConfig, OmegaConf
 
 from control_plugins.rl.checkpoint import load_metadata
 from dom_experiments.config import CONFIG_DIR, register_resolvers
+from dom_experiments.config.plugin_schema import refuse_unknown_keys
+from dom_experiments.rl_training.schema import TrainRLToolSchema
 from dom_experiments.rl_training.training import latest_checkpoint, train_policy
 from dom_experiments.storage.run_directory import launch
 
@@ -32,6 +34,7 @@ def main(cfg: DictConfig) -> None:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     with launch(run_dir):
         config = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
+        refuse_unknown_keys(config, TrainRLToolSchema, "tools/train_rl.py's config")
         config.pop("resume")
         torch.set_num_threads(config.pop("torch_threads"))
         log.info("training:\n" + OmegaConf.to_yaml(config))

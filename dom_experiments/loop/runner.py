@@ -28,7 +28,7 @@ from tqdm import tqdm
 import control_plugins
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 import perception
-from dom_experiments.config.plugin_schema import schema_defaults
+from dom_experiments.config.plugin_schema import refuse_unknown_keys, schema_defaults
 from dom_experiments.loop.failures import FemFailure
 from dom_experiments.loop.features import FeatureReader
 from dom_experiments.loop.figures import trial_figures
@@ -41,6 +41,7 @@ from dom_experiments.loop.metrics import (
     summarize,
     trial_metrics,
 )
+from dom_experiments.loop.schema import ExperimentSchema
 from dom_experiments.loop.trial import TrialConfig, run_trial
 from dom_experiments.storage.files import read_npz, write_json, write_npz, write_text
 from dom_tasks.common.plain import plain
@@ -120,10 +121,12 @@ def check_experiment(cfg: Mapping[str, Any]) -> perception.KeypointExtractor:
 
 
 def check_settings(cfg: Mapping[str, Any]) -> None:
-    """Check the trial count, the trial settings (trials differ only by their seed, so the first one's), the task's
-    options and the controller (its arguments, and any checkpoint it reads:
+    """Check the keys (:func:`~dom_experiments.config.plugin_schema.refuse_unknown_keys`), the trial count, the
+    trial settings (trials differ only by their seed, so the first one's), the task's options and the controller
+    (its arguments, and any checkpoint it reads:
     :meth:`~control_plugins.common.controller.Controller.prepare`); raises naming the bad value and what is
     allowed. Builds no env and writes nothing."""
+    refuse_unknown_keys(cfg, ExperimentSchema, "the experiment")
     trial_count(cfg)
     trial_config(cfg, 0)
     task = cfg["task"]

@@ -3,7 +3,8 @@
 Hydra imports every module under the ``hydra_plugins`` namespace package when any Hydra app starts, so this one
 imports nothing of dom until it sees dom's ``configs/`` on an app's search path; then
 :func:`dom_experiments.config.extend_search_path` appends the config folders installed packages declare (entry
-points ``dom.configs``) and stores the configs of YAML-less plugins in the ConfigStore.
+points ``dom.configs``) and stores the configs of YAML-less plugins in the ConfigStore, and
+each room's ``store_schemas`` stores the typed schemas of the experiment and the tools' configs.
 """
 
 from __future__ import annotations
@@ -34,6 +35,19 @@ def _is_dom_app(search_path: ConfigSearchPath) -> bool:
     return False
 
 
+def _schema_stores() -> list:
+    """The typed schemas of dom's configs, each room's ``store_schemas``: the experiment (``tools/run.py``), the
+    study, collection and training tools'."""
+    from dom_experiments.collection import schema as collection
+    from dom_experiments.config import perception_training_schema as train_perception
+    from dom_experiments.loop import schema as loop
+    from dom_experiments.rl_training import schema as rl_training
+    from dom_experiments.study import schema as study
+
+    return [loop.store_schemas, study.store_schemas, collection.store_schemas, train_perception.store_schemas,
+            rl_training.store_schemas]
+
+
 class DomSearchPathPlugin(SearchPathPlugin):
     """Adds installed packages' config folders (and YAML-less plugins' configs) to dom's apps' search path."""
 
@@ -42,3 +56,5 @@ class DomSearchPathPlugin(SearchPathPlugin):
             from dom_experiments.config import extend_search_path
 
             extend_search_path(search_path)
+            for store_schemas in _schema_stores():
+                store_schemas()
