@@ -17,13 +17,13 @@ from dom_experiments.collection import (
     SmoothSinusoids,
     collect,
     datasets,
-    prepare_cloud,
 )
 from dom_experiments.collection.episodes import record_episode
 from dom_experiments.loop.clouds import (
     clean_cloud,
     inlier_mask,
     pixel_rankings,
+    prepare_cloud,
     ranked_pixel_clouds,
     resampled_clouds,
     voxel_thin,

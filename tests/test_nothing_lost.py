@@ -27,10 +27,11 @@ from omegaconf import OmegaConf
 from dom_experiments.config import CONFIG_DIR, register_resolvers
 from dom_experiments.loop.metrics import LOG_COLUMNS
 from dom_experiments.loop.runner import MAX_TRIALS, finished_trial, open_run, rescore, run_experiment, trial_count
-from dom_experiments.storage.files import FILE_MODE, read_json, write_json, write_npz
+from dom_experiments.storage.files import read_json, write_json, write_npz
 from dom_experiments.storage.run_directory import HOLDER, LOCK, LaunchRefused, OutputDirectoryGuard, launch
 from dom_experiments.study import StudySpec, write_tables
 from dom_experiments.study.grid import record_study
+from dom_tasks.common.atomic_files import FILE_MODE
 
 ROOT = Path(__file__).resolve().parents[1]
 TOOLS = {  # each tool that writes a directory, with an override it refuses at the door
@@ -306,8 +307,7 @@ def test_a_run_logs_each_trial_and_every_tool_writes_a_log_file(tmp_path, caplog
 
 REMOVERS = {  # the only places of dom that delete or move anything, and what each touches
     "dom_experiments/storage/run_directory.py": "what the launch wrote (Hydra's record and log, the lock), its dirs",
-    "dom_experiments/storage/files.py": "its own temporary file, when a write fails",
-    "control_plugins/rl/checkpoint.py": "its own temporary file, when a write fails",
+    "dom_tasks/common/atomic_files.py": "its own temporary file: renamed over the target, or removed if a write fails",
     "dom_experiments/collection/datasets.py": "a set's .partial config and episodes, after merging them",
     "dom_experiments/loop/runner.py": "moves a broken or crashed trial's files into set_aside_<time>/",
     "tools/convert_rl_checkpoint.py": "keeps the old policy.json as policy.v0.json; moves its new files in",

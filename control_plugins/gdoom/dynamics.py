@@ -25,6 +25,7 @@ import torch
 from torch import nn
 
 from control_plugins.common.controller import NUM_JOINTS
+from dom_tasks.common.atomic_files import write_atomically
 from dom_tasks.common.torch_files import load_tensors
 
 CHECKPOINT_FORMAT = "dom.graph_dynamics.v1"
@@ -112,7 +113,8 @@ class KeypointGraphDynamics(nn.Module):
 
     def save(self, path: str | Path) -> None:
         """Write the config and the weights (normalisation included) to ``path``."""
-        torch.save({"format": CHECKPOINT_FORMAT, "config": asdict(self.config), "state_dict": self.state_dict()}, path)
+        checkpoint = {"format": CHECKPOINT_FORMAT, "config": asdict(self.config), "state_dict": self.state_dict()}
+        write_atomically(path, lambda file: torch.save(checkpoint, file))
 
     @classmethod
     def load(cls, path: str | Path) -> KeypointGraphDynamics:

@@ -24,6 +24,7 @@ import numpy as np
 
 from control_plugins.common.calibration import StepFn
 from control_plugins.common.controller import NUM_JOINTS
+from dom_tasks.common.atomic_files import npz_path, write_atomically
 from dom_tasks.common.npz import read_arrays
 
 ResetFn = Callable[[], tuple[np.ndarray, np.ndarray]]
@@ -73,7 +74,8 @@ class MotionSequences:
 
     def save(self, path: str | Path) -> None:
         """Write the ``.npz`` file of the module docstring."""
-        np.savez_compressed(path, q=self.q, q_dot=self.q_dot, p=self.p, dt=np.float64(self.dt))
+        arrays = {"q": self.q, "q_dot": self.q_dot, "p": self.p, "dt": np.float64(self.dt)}
+        write_atomically(npz_path(path), lambda file: np.savez_compressed(file, **arrays))
 
     @classmethod
     def load(cls, path: str | Path) -> MotionSequences:

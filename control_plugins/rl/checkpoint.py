@@ -26,9 +26,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
-from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -43,6 +40,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.utils import get_device
 from stable_baselines3.common.vec_env import VecNormalize
 
+from dom_tasks.common.atomic_files import write_atomically
 from dom_tasks.common.joints import NUM_JOINTS
 from dom_tasks.common.npz import read_arrays
 from dom_tasks.common.torch_files import load_tensors
@@ -229,14 +227,15 @@ def save_checkpoint(directory: str | Path, model: BaseAlgorithm, normalization: 
     record = CheckpointRecord(metadata, _policy_kwargs(model, metadata), NormalizationSettings.of(normalization),
                               int(model._n_updates), replay_buffer)
     directory.mkdir(parents=True, exist_ok=True)
-    _write(directory / WEIGHTS, lambda file: torch.save(_model_state(model), file))
+    write_atomically(directory / WEIGHTS, lambda file: torch.save(_model_state(model), file))
     stats = Normalization.of(normalization)
-    _write(directory / NORMALIZATION, lambda file: np.savez(file, **{k: getattr(stats, k) for k in NORMALIZATION_KEYS}))
+    normalization_arrays = {k: getattr(stats, k) for k in NORMALIZATION_KEYS}
+    write_atomically(directory / NORMALIZATION, lambda file: np.savez(file, **normalization_arrays))
     if replay_buffer:
         arrays = ReplayArrays.of(model.replay_buffer)
         saved = {k: v for k, v in _fields(arrays).items() if v is not None}
-        _write(directory / REPLAY_BUFFER, lambda file: np.savez(file, **saved))
-    _write(directory / METADATA, lambda file: file.write(json.dumps(record.to_json(), indent=2).encode()))
+        write_atomically(directory / REPLAY_BUFFER, lambda file: np.savez(file, **saved))
+    write_atomically(directory / METADATA, lambda file: file.write(json.dumps(record.to_json(), indent=2).encode()))
     return directory
 
 
@@ -289,18 +288,6 @@ def _to_cpu(value: Any) -> Any:
     if isinstance(value, list | tuple):
         return type(value)(_to_cpu(v) for v in value)
     return value
-
-
-def _write(path: Path, write: Callable[[Any], Any]) -> None:
-    """Write ``path`` atomically: a temporary file beside it, then ``os.replace``."""
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb") as file:
-            write(file)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
 
 
 # --- reading ------------------------------------------------------------------------------------------------------

@@ -10,7 +10,6 @@ See :mod:`dom_experiments.collection.datasets` for the files written; ``tools/co
 from dom_experiments.collection.datasets import CollectionConfig, SetSpec, collect
 from dom_experiments.collection.episodes import EpisodeRecord, record_episode
 from dom_experiments.collection.motions import MOTIONS, RandomWaypoints, SmoothSinusoids, check_motion, make_motion
-from dom_experiments.loop.clouds import inlier_mask, prepare_cloud
 
 __all__ = ["MOTIONS", "CollectionConfig", "EpisodeRecord", "RandomWaypoints", "SetSpec", "SmoothSinusoids",
-           "check_motion", "collect", "inlier_mask", "make_motion", "prepare_cloud", "record_episode"]
+           "check_motion", "collect", "make_motion", "record_episode"]

@@ -20,6 +20,7 @@ from dom_experiments.loop.clouds import (
     ranked_pixel_clouds,
     resampled_clouds,
 )
+from dom_tasks.common.atomic_files import write_atomically
 from dom_tasks.common.npz import read_arrays
 
 SUBSET_STREAM = 1  # appended to an attempt's seed for the random starts of its extra cloud subsets
@@ -52,9 +53,8 @@ class EpisodeRecord:
 
     def save(self, path: Path) -> None:
         """Write ``path`` (``.npz``) atomically: a killed write leaves no partial file under that name."""
-        temporary = path.with_name(path.stem + ".tmp.npz")
-        np.savez(temporary, **{f.name: getattr(self, f.name) for f in fields(self)})
-        temporary.replace(path)
+        arrays = {f.name: getattr(self, f.name) for f in fields(self)}
+        write_atomically(path, lambda file: np.savez(file, **arrays))
 
     @classmethod
     def load(cls, path: Path) -> EpisodeRecord:

@@ -1,27 +1,20 @@
 """Writing result files so that nothing is half-written, and reading them so that a bad one is named.
 
-Each write goes to a temporary file of its own (a unique name beside the target, so concurrent writers never
-share one), is flushed to disk (``fsync``) and is then renamed over the target with ``os.replace`` (atomic on
-POSIX): a killed run, or a reader at any moment, sees the old file or the new one, never part of one. The
-directory is synced too, so the rename survives a crash of the machine. Readers raise ``ValueError`` naming the
-file and what is wrong with it.
+Each write is atomic (:func:`dom_tasks.common.atomic_files.write_atomically`: a unique temporary file beside the
+target, fsync, renamed over it, the directory synced): a killed run, or a reader at any moment, sees the old file
+or the new one, never part of one. Readers raise ``ValueError`` naming the file and what is wrong with it.
 """
 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 
-_UMASK = os.umask(0o022)
-os.umask(_UMASK)  # read once, at import: the mode a plain open() would give (mkstemp's own is 0600)
-FILE_MODE = 0o666 & ~_UMASK
-"""The permissions of a written file: what ``open()`` would give under this process's umask."""
+from dom_tasks.common.atomic_files import write_atomically
 
 
 def write_text(path: Path, text: str) -> None:
@@ -31,7 +24,7 @@ def write_text(path: Path, text: str) -> None:
 
 def write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically."""
-    _write_atomically(Path(path), lambda file: file.write(data))
+    write_atomically(path, lambda file: file.write(data))
 
 
 def write_json(path: Path, value: Any) -> None:
@@ -41,7 +34,7 @@ def write_json(path: Path, value: Any) -> None:
 
 def write_npz(path: Path, arrays: Mapping[str, np.ndarray]) -> None:
     """Write ``arrays`` compressed to ``path`` (``.npz``) atomically."""
-    _write_atomically(Path(path), lambda file: np.savez_compressed(file, **arrays))
+    write_atomically(path, lambda file: np.savez_compressed(file, **arrays))
 
 
 def read_json(path: Path, required: tuple[str, ...] = ()) -> Any:
@@ -86,33 +79,3 @@ def _describe(value: Any) -> str:
     if isinstance(value, dict):
         return f"the keys {sorted(value)}" if value else "an empty object"
     return f"a JSON {type(value).__name__}"
-
-
-def _write_atomically(path: Path, write: Callable[[IO[bytes]], Any]) -> None:
-    """Write through ``write(file)`` into a unique temporary file beside ``path``, fsync it, rename it over
-    ``path``, fsync the directory; the temporary file is removed if anything fails."""
-    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.fchmod(descriptor, FILE_MODE)
-        with os.fdopen(descriptor, "wb") as file:
-            write(file)
-            file.flush()
-            os.fsync(file.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    _sync_directory(path.parent)
-
-
-def _sync_directory(directory: Path) -> None:
-    try:
-        descriptor = os.open(directory, os.O_RDONLY)
-    except OSError:  # a platform without directory descriptors: the rename is still atomic
-        return
-    try:
-        os.fsync(descriptor)
-    except OSError:
-        pass
-    finally:
-        os.close(descriptor)

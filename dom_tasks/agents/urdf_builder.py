@@ -23,6 +23,8 @@ from xml.etree import ElementTree
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from dom_tasks.common.atomic_files import write_atomically
+
 SHAPE_KINDS = ("box", "cylinder")
 JOINT_KINDS = ("revolute", "fixed")
 
@@ -152,9 +154,7 @@ def cached_urdf_file(robot_name: str, text: str) -> Path:
     path = cache / f"{robot_name}-{digest}.urdf"
     if not path.is_file():
         cache.mkdir(parents=True, exist_ok=True)
-        partial = path.with_suffix(f".{os.getpid()}.part")
-        partial.write_text(text)
-        partial.replace(path)
+        write_atomically(path, lambda file: file.write(text.encode()))
     return path
 
 

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from dom_tasks.common.atomic_files import write_atomically
 from dom_tasks.common.npz import read_arrays
 
 
@@ -78,8 +79,9 @@ class CloudDataset:
             arrays["rest_material_points"] = self.rest_material_points
         if self.subsets is not None:
             arrays["subsets"] = self.subsets
-        np.savez(path, **arrays)
-        path.with_suffix(".json").write_text(json.dumps(self.config, indent=2, sort_keys=True))
+        write_atomically(path, lambda file: np.savez(file, **arrays))
+        config = json.dumps(self.config, indent=2, sort_keys=True).encode()
+        write_atomically(path.with_suffix(".json"), lambda file: file.write(config))
         return path
 
     @classmethod

@@ -25,6 +25,7 @@ from typing import Any, ClassVar, NamedTuple
 import torch
 from torch import nn
 
+from dom_tasks.common.atomic_files import write_atomically
 from dom_tasks.common.plain import plain
 from perception.common.extractor import KeypointExtractor
 from perception.common.input_contract import InputContract
@@ -230,14 +231,15 @@ class LearnedExtractor(KeypointExtractor):
             raise ValueError(f"{path}: a {self.plugin_name} network cannot record the input contract of a "
                              f"{contract.family} one")
         Path(path).parent.mkdir(parents=True, exist_ok=True)
-        torch.save({
+        checkpoint = {
             "format": CHECKPOINT_FORMAT,
             "plugin": self.plugin_name,
             "config": self.config,
             "state_dict": {k: v.detach().cpu() for k, v in self.net.state_dict().items()},
             "dataset_hash": dataset_hash if dataset_hash is not None else self.dataset_hash,
             "contract": contract.as_dict(),
-        }, path)
+        }
+        write_atomically(path, lambda file: torch.save(checkpoint, file))
 
     @classmethod
     def load(cls, path: str | Path, device: str = "cpu") -> LearnedExtractor:

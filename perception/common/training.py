@@ -32,6 +32,7 @@ With ``time_limit_s`` a session stops after that many seconds of training, check
 from __future__ import annotations
 
 import csv
+import io
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -40,6 +41,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from dom_tasks.common.atomic_files import write_atomically
 from dom_tasks.common.torch_files import load_tensors
 from perception.common.input_contract import InputContract
 from perception.common.learned import LearnedExtractor
@@ -234,13 +236,13 @@ def _write_checkpoint(path: Path, identity: dict, extractor: LearnedExtractor, o
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {"identity": identity, "net": extractor.net.state_dict(), "optimiser": optimiser.state_dict(),
              "step": step, "history": history, "elapsed_s": elapsed_s}
-    torch.save(state, path.with_suffix(".tmp"))
-    path.with_suffix(".tmp").replace(path)  # atomic: an interrupted write leaves the previous checkpoint
+    write_atomically(path, lambda file: torch.save(state, file))  # an interrupted write leaves the previous one
     if history:
-        with (path.parent / "log.csv").open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(history[0]))
-            writer.writeheader()
-            writer.writerows(history)
+        table = io.StringIO(newline="")
+        writer = csv.DictWriter(table, fieldnames=list(history[0]))
+        writer.writeheader()
+        writer.writerows(history)
+        write_atomically(path.parent / "log.csv", lambda file: file.write(table.getvalue().encode()))
 
 
 CHECKPOINT_KEYS = ("identity", "net", "optimiser", "step", "history", "elapsed_s")
