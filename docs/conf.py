@@ -1,0 +1,45 @@
+"""Sphinx configuration of dom's documentation: ``make docs`` builds it into ``docs/_build/html``.
+
+Built with warnings as errors (``sphinx-build -W --keep-going``), so a broken reference, a page outside every
+toctree or a docstring that does not parse fails the build. Nothing is fetched at build time (no intersphinx).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+project = "dom"
+author = "dom contributors"
+copyright = "dom contributors, BSD 3-Clause"
+
+extensions = [
+    "myst_parser",
+    "sphinx.ext.autodoc",
+    "sphinx.ext.napoleon",
+    "sphinx.ext.viewcode",
+]
+source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
+root_doc = "index"
+# docs/ also holds the tools' artifacts (studies' table.md, figures); only the pages are documents.
+exclude_patterns = [
+    "_build",
+    "study_*",
+    "perception_equal_fixed_pixels",
+    "rl_ppo_batched",
+    "surface_error",
+    "tasks",
+]
+myst_enable_extensions = ["colon_fence"]
+myst_heading_anchors = 3
+autodoc_member_order = "bysource"
+autodoc_typehints = "description"
+autodoc_default_options = {"show-inheritance": True}  # api.md names :members: where it wants them
+napoleon_google_docstring = True
+napoleon_numpy_docstring = False
+html_theme = "alabaster"
+html_title = "dom"
+html_static_path: list[str] = []
