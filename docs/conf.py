@@ -11,6 +11,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).parent / "_ext"))
 
 project = "dom"
 author = "dom contributors"
@@ -21,12 +22,14 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.napoleon",
     "sphinx.ext.viewcode",
+    "tool_docstrings",  # docs/_ext: the Tools page from the tools' docstrings
 ]
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 root_doc = "index"
 # docs/ also holds the tools' artifacts (studies' table.md, figures); only the pages are documents.
 exclude_patterns = [
     "_build",
+    "_ext",
     "study_*",
     "perception_equal_fixed_pixels",
     "rl_ppo_batched",
