@@ -1,4 +1,4 @@
-"""A plugin from another installed package is selectable by config (README, Plugins; issue 21).
+"""A plugin from another installed package is selectable by config (docs/plugins.md; issue 21).
 
 The packages are built under a temporary folder with a ``*.dist-info/entry_points.txt`` (so importlib.metadata finds
 their entry points) and put on the path of fresh interpreters through ``PYTHONPATH``, as an install would: dom's

@@ -1,4 +1,4 @@
-"""The layer rule (README, Architecture): imports point down only, plugins meet only in their registries.
+"""The layer rule (docs/architecture.md): imports point down only, plugins meet only in their registries.
 
 Layers, bottom first: ``dom_tasks`` (tasks, agents, scene, soft body; ``dom_tasks.common`` the leaf helpers),
 the plugin families ``perception`` and ``control_plugins``, the experiment layer ``dom_experiments``, then
@@ -41,7 +41,7 @@ ROOMS = {
     "rl_training": {"loop", "storage", "config"},
     "study": {"loop", "storage", "config"},
 }
-"""The experiment layer's rooms (its subpackages, README Architecture) and the rooms each may import besides
+"""The experiment layer's rooms (its subpackages, docs/architecture.md) and the rooms each may import besides
 itself: files on disk at the bottom, then Hydra plumbing, the loop, and the four rooms built on the loop, which
 do not import each other."""
 

@@ -1,4 +1,4 @@
-"""Nothing of the user's destroyed, nothing half-written, nothing silent (README, Nothing lost or silent).
+"""Nothing of the user's destroyed, nothing half-written, nothing silent (docs/guarantees.md, Nothing lost or silent).
 
 The output-directory guard (:mod:`dom_experiments.storage.run_directory`) claims a tool's directory before Hydra writes
 into it: a folder of the user's is refused and left as it was, a directory in use is refused naming its holder,
