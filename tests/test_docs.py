@@ -8,12 +8,15 @@ build, marked slow.
 from __future__ import annotations
 
 import importlib.util
+import json
+import os
 import re
 import shlex
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -139,3 +142,56 @@ def test_docs_build():
     done = subprocess.run([sys.executable, "-m", "sphinx", "-E", "-W", "--keep-going", "-q", "-b", "html",
                            str(DOCS), str(out)], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-4000:]
+
+
+def tutorial_files(page: Path) -> dict[str, str]:
+    """The files of a tutorial page: each fenced block whose first line is a comment naming a path
+    (``# my_dom_plugin/ctrl.py``), by that path."""
+    files = {}
+    for block in re.findall(r"^```(?:python|yaml|toml)\n(.*?)^```", page.read_text(), re.S | re.M):
+        first, _, rest = block.partition("\n")
+        name = first.removeprefix("# ").strip()
+        if first.startswith("# ") and re.fullmatch(r"[\w/.-]+\.(py|yaml|toml)", name):
+            files[name] = rest
+    return files
+
+
+def test_plugins_tutorial_package_runs(tmp_path):
+    """docs/plugins.md's package, from the page's own blocks: installed as a wheel would be (its modules and a
+    dist-info with the pyproject's entry points, on the path of a fresh interpreter), then one short trial of
+    ``tools/run.py perception=my_kp controller=my_p``: its extractor reads the camera cloud, its controller is
+    calibrated and drives the arms."""
+    tomllib = pytest.importorskip("tomllib")
+    files = tutorial_files(DOCS / "plugins.md")
+    assert {"my_dom_plugin/ctrl.py", "my_dom_plugin/kp.py", "my_dom_plugin/configs/perception/my_kp.yaml",
+            "pyproject.toml"} <= set(files)
+    site = tmp_path / "site"
+    for name, text in files.items():
+        if name != "pyproject.toml":
+            (site / name).parent.mkdir(parents=True, exist_ok=True)
+            (site / name).write_text(text)
+    for package in ("my_dom_plugin", "my_dom_plugin/configs"):
+        (site / package / "__init__.py").touch()
+    project = tomllib.loads(files["pyproject.toml"])["project"]
+    info = site / "my_dom_plugin-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {project['name']}\nVersion: {project['version']}\n")
+    (info / "entry_points.txt").write_text("".join(
+        f"[{group}]\n" + "".join(f"{name} = {value}\n" for name, value in points.items()) + "\n"
+        for group, points in project["entry-points"].items()))
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), str(ROOT)])}
+    env.pop("HYDRA_FULL_ERROR", None)
+    cwd = tmp_path / "work"
+    cwd.mkdir()
+    done = subprocess.run([sys.executable, str(ROOT / "tools" / "run.py"), "perception=my_kp", "controller=my_p",
+                           "controller.gain=2", "trials=1", "duration_s=1", "calibration.samples=10"],
+                          cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-4000:]
+    line = next(x for x in done.stdout.splitlines() if x.startswith("run directory: "))
+    run_dir = cwd / line.removeprefix("run directory: ")
+    trial = run_dir / "trial_000_seed0"
+    assert not (trial / "error.txt").exists(), (trial / "error.txt").read_text()
+    metrics = json.loads((trial / "metrics.json").read_text())
+    assert metrics["outcome"] in ("success", "no_success"), metrics
+    log = np.load(trial / "log.npz")
+    assert np.abs(log["q_dot"]).max() > 0  # the controller moved the arms
