@@ -195,3 +195,29 @@ def test_plugins_tutorial_package_runs(tmp_path):
     assert metrics["outcome"] in ("success", "no_success"), metrics
     log = np.load(trial / "log.npz")
     assert np.abs(log["q_dot"]).max() > 0  # the controller moved the arms
+
+
+def table_rows(text: str) -> list[list[str]]:
+    """The cells of a Markdown text's table rows (header and rule rows included)."""
+    return [[cell.strip() for cell in line.strip().strip("|").split("|")] for line in text.splitlines()
+            if line.startswith("|")]
+
+
+def task_rows(text: str) -> list[list[str]]:
+    """A results table's rows of tasks (``A (slit_open)``, ...): no header, no rule."""
+    return [row for row in table_rows(text) if re.match(r"[ABC] \(", row[0])]
+
+
+def test_readme_headline_table_is_the_studys_own():
+    """The README's Table III rows are those of the table the study wrote (docs/study_table3_keygrid_fixed_pixels/
+    table.md), cell for cell in the columns the README keeps."""
+    section = README.read_text().split("## Headline results", 1)[1].split("\n## ", 1)[0]
+    assert "python tools/study.py study=table3_keygrid_fixed_pixels" in section.replace("\n", " ")
+    study = {(row[0], row[1]): row for row in task_rows(
+        (DOCS / "study_table3_keygrid_fixed_pixels" / "table.md").read_text()) if len(row) == 14}
+    shown = [row for row in task_rows(section) if (row[0], row[1]) in study]
+    assert len(shown) == 9
+    for row in shown:
+        full = study[(row[0], row[1])]
+        kept = [full[2], full[3], full[5].split(" ")[0], full[6].split(" ")[0], full[11], full[13]]
+        assert row[2:] == kept, f"README row {row[:2]} differs from the study's table: {row[2:]} != {kept}"
