@@ -23,6 +23,7 @@ extensions = [
     "sphinx.ext.napoleon",
     "sphinx.ext.viewcode",
     "tool_docstrings",  # docs/_ext: the Tools page from the tools' docstrings
+    "model_manifest",  # docs/_ext: the Perception page's table of models/perception/manifest.json
 ]
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 root_doc = "index"
