@@ -1,5 +1,5 @@
 # @package _global_
-# The best Key-Grid pipeline (README, Study): keygrid_paper_ppc's perception with PPC conditioned for learned
+# The best Key-Grid pipeline (docs/study.md): keygrid_paper_ppc's perception with PPC conditioned for learned
 # features and its composite step. On seeds never used before (37-39) it succeeded by the ground truth in 8/9 trials.
 #   damping 0.05 m/rad (the paper's 0.001 lets the direction the features barely see lead every command),
 #   kz 1e-4 m^2/s (dom's reading of the unitless Kz = I; with 1 the barrier term saturates every command),

@@ -1,6 +1,6 @@
 # Table III with the committed fast Key-Grid model trained with the sampling-consistency term
-# (perception.model=keygrid_fast_consistency: models/perception/keygrid_fast_consistency_<task>.pt, README: Sampling consistency) and the Kalman feature
-# filter, each calibration velocity held 5 control periods (README, Feature filter: with learned keypoint noise
+# (perception.model=keygrid_fast_consistency: models/perception/keygrid_fast_consistency_<task>.pt, docs/research/2026-12-17-sampling-consistency.md) and the Kalman feature
+# filter, each calibration velocity held 5 control periods (docs/experiments.md, Feature filter: with learned keypoint noise
 # the one-period calibration diverges). study.seeds=5 for a quicker first look.
 name: table3_keygrid
 axes:

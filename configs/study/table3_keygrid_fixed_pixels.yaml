@@ -1,8 +1,8 @@
-# Table III with Key-Grid read through fixed pixels (README, Perception, "Fixed-pixel inputs"), the paper's PPC
+# Table III with Key-Grid read through fixed pixels (docs/research/2026-12-17-fixed-pixels.md), the paper's PPC
 # constants and the two baselines with theirs: a grid over the presets keygrid_paper_ppc, keygrid_gmlc and
 # keygrid_gdoom (configs/experiment/: models/perception/keygrid_fast_fixed_pixels_<task>.pt, one pixel ranking per
 # reading, the Kalman filter, calibration velocities held 5 control periods). study.seeds=5 for a quicker first look;
-# study.seed=10 for the seeds the README had not shown. The method axis first: the PPC cells of all three tasks
+# study.seed=10 for seeds no earlier study had shown. The method axis first: the PPC cells of all three tasks
 # finish first.
 name: table3_keygrid_fixed_pixels
 axes:

@@ -1,5 +1,5 @@
 # The best Key-Grid pipeline, the preset keygrid (PPC conditioned for learned features, with the composite
-# prediction-error step; configs/experiment/keygrid.yaml; README, Study), on the three tasks. study.seed=10 and
+# prediction-error step; configs/experiment/keygrid.yaml; docs/study.md), on the three tasks. study.seed=10 and
 # study.seed=20: held-out seeds.
 name: table3_keygrid_fixed_pixels_composite_conditioned
 axes:

@@ -1,5 +1,5 @@
 # The preset keygrid without its composite step (controller.prediction_step=0): PPC's damping and Kz chosen for
-# learned features alone (README, Perception, "Where the drift goes"). study.seed=10 for the held-out seeds.
+# learned features alone (docs/research/2026-12-17-surface-drift.md). study.seed=10 for the held-out seeds.
 name: table3_keygrid_fixed_pixels_conditioned
 axes:
   experiment: [keygrid]

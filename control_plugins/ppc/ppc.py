@@ -11,7 +11,7 @@ exceeds the speed limit. ``prediction_step > 0`` adds a composite prediction-err
 :meth:`control_plugins.common.rbf_jacobian.RBFJacobian.prediction_update`; the paper has none: 0, the default).
 
 For learned features, two of the constants above are options worth changing (the presets
-``configs/experiment/keygrid*.yaml`` name the combination the best Key-Grid pipeline runs, README, Study):
+``configs/experiment/keygrid*.yaml`` name the combination the best Key-Grid pipeline runs, docs/study.md):
 
 * ``damping`` 0.05 m/rad (default 0.001): the fixed-pixel Key-Grid features' Jacobian has singular values from
   ~0.86 down to ~0.012 m/rad on Task A; a damping below the smallest lets the direction the features barely see

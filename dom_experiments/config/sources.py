@@ -1,6 +1,6 @@
 """Where dom's configs live, and the configs installed packages add to its groups.
 
-Installed packages add options to dom's groups without a file copied into dom (README, Plugins):
+Installed packages add options to dom's groups without a file copied into dom (docs/plugins.md):
 
 * a package that declares an entry point in the group ``dom.configs`` (``my_pkg = "my_pkg.configs"``, a Python
   package holding group folders: ``my_pkg/configs/controller/my_ctrl.yaml``) has it appended to Hydra's config

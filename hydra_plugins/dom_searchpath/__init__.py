@@ -1,4 +1,4 @@
-"""dom's Hydra SearchPathPlugin: installed packages' configs for dom's apps (README, Plugins).
+"""dom's Hydra SearchPathPlugin: installed packages' configs for dom's apps (docs/plugins.md).
 
 Hydra imports every module under the ``hydra_plugins`` namespace package when any Hydra app starts, so this one
 imports nothing of dom until it sees dom's ``configs/`` on an app's search path; then

@@ -16,7 +16,7 @@ The manifest's format (JSON)::
                            "tasks": {"<task>": {"file": "<name>_<task>.pt",
                                                 "held_out": {"data": "data/<task>/eval.npz", "drift_mm": 7.88, ...}}}}}}
 
-``held_out`` (optional) holds ``data`` (the held-out set, a path as the README gives it) and any of
+``held_out`` (optional) holds ``data`` (the held-out set, a path as docs/perception.md gives it) and any of
 :data:`METRICS`: drift and jitter in mm (jitter per frame), PCK at 5/10/20 mm and coverage as fractions in [0, 1].
 Every file and value is checked on loading (``ValueError`` naming the manifest, the model and the key).
 """
