@@ -2,8 +2,9 @@
 
 The env ends the episode on a solve that does not converge (its retries spent): the step is refused as a
 whole, ``info["fem_converged"]`` is False and ``info["fem_message"]`` says why (docs/tasks.md). A trial cannot
-go on from there, so the trial loop and the calibration raise :class:`FemFailure`; the runner records the trial's outcome as ``"failed"`` (never a success), with ``fem_failures`` and the
-message in its metrics, and the summaries count it.
+go on from there, so the trial loop and the calibration raise :class:`FemFailure`; the runner records the
+trial's outcome as ``"failed"`` (never a success), with ``fem_failures`` and the message in its metrics, and the
+summaries count it.
 """
 
 from __future__ import annotations
