@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from dom_tasks.common.checks import is_finite, require
 from dom_tasks.softbody.node_kernels import rotate_wxyz
 
 
@@ -23,8 +24,7 @@ class TablePlane:
     height: float = 0.0
 
     def __post_init__(self):
-        if not np.isfinite(self.height):
-            raise ValueError(f"table height must be finite, got {self.height!r}")
+        require("table height", self.height, is_finite(self.height), "finite")
 
 
 @dataclass(frozen=True)

@@ -11,8 +11,9 @@ state is stress- and energy-free).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+
+from dom_tasks.common.checks import is_finite, is_positive, is_real, require
 
 
 @dataclass(frozen=True)
@@ -30,12 +31,10 @@ class NeoHookeanMaterial:
     density: float = 40.0
 
     def __post_init__(self):
-        if not (self.youngs_modulus > 0 and math.isfinite(self.youngs_modulus)):
-            raise ValueError(f"youngs_modulus must be positive and finite, got {self.youngs_modulus}")
-        if not 0.0 <= self.poisson_ratio < 0.5:
-            raise ValueError(f"poisson_ratio must lie in [0, 0.5), got {self.poisson_ratio}")
-        if not (self.density >= 0 and math.isfinite(self.density)):
-            raise ValueError(f"density must be non-negative and finite, got {self.density}")
+        require("youngs_modulus", self.youngs_modulus, is_positive(self.youngs_modulus), "positive and finite")
+        require("poisson_ratio", self.poisson_ratio, is_real(self.poisson_ratio) and 0 <= self.poisson_ratio < 0.5,
+                "in [0, 0.5)")
+        require("density", self.density, is_finite(self.density) and self.density >= 0, "non-negative and finite")
 
     @property
     def lame_linear(self) -> tuple[float, float]:

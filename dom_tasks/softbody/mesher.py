@@ -10,13 +10,13 @@ bottom face at z = 0. All sizes are metres.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import permutations
 
 import numpy as np
 
+from dom_tasks.common.checks import is_finite, is_positive, require
 from dom_tasks.softbody.mesh import TetMesh
 
 
@@ -32,13 +32,11 @@ class Slit:
     from_side: int = -1
 
     def __post_init__(self):
-        if not _finite(self.x):
-            raise ValueError(f"Slit.x must be a finite number (m), got {self.x!r}")
+        require("Slit.x", self.x, is_finite(self.x), "a finite number (m)")
         _check_lengths(**{"Slit.length": self.length})
         if self.depth is not None:
             _check_lengths(**{"Slit.depth": self.depth})
-        if self.from_side not in (-1, 1):
-            raise ValueError(f"Slit.from_side must be -1 or +1, got {self.from_side!r}")
+        require("Slit.from_side", self.from_side, self.from_side in (-1, 1), "-1 or +1")
 
 
 @dataclass(frozen=True)
@@ -64,8 +62,7 @@ Cut = Slit | RemoveBox
 def square_hole(center_xy: tuple[float, float] = (0.0, 0.0), side: float = 0.05) -> RemoveBox:
     """A square through-hole (through the whole thickness) of ``side`` metres centred at ``center_xy``."""
     _check_lengths(side=side)
-    if len(center_xy) != 2 or not all(_finite(c) for c in center_xy):
-        raise ValueError(f"center_xy must be 2 finite numbers (m), got {center_xy!r}")
+    require("center_xy", center_xy, len(center_xy) == 2 and all(map(is_finite, center_xy)), "2 finite numbers (m)")
     half = side / 2.0
     return RemoveBox((center_xy[0] - half, center_xy[1] - half, -np.inf),
                      (center_xy[0] + half, center_xy[1] + half, np.inf))
@@ -82,8 +79,8 @@ def voxel_sponge(size: Sequence[float] = (0.20, 0.12, 0.04), pitch: float = 0.01
     size = np.asarray(size, dtype=np.float64)
     if size.shape != (3,) or not np.all(np.isfinite(size)) or np.any(size <= 0):
         raise ValueError(f"size must be 3 finite lengths > 0 (m), got {size.tolist()}")
-    if not (_finite(pitch) and 0 < pitch <= size.min()):
-        raise ValueError(f"pitch must be finite and in (0, {size.min():g}] m (the smallest size), got {pitch!r}")
+    require("pitch", pitch, is_finite(pitch) and 0 < pitch <= size.min(),
+            f"finite and in (0, {size.min():g}] m (the smallest size)")
     counts = np.maximum(1, np.rint(size / pitch).astype(int))
     steps = size / counts
     origin = np.array([-size[0] / 2, -size[1] / 2, 0.0])
@@ -139,19 +136,10 @@ def sponge_l(long_arm: float = 0.20, short_arm: float = 0.12, arm_width: float =
     return voxel_sponge((long_arm, short_arm, thickness), pitch, [notch])
 
 
-def _finite(value) -> bool:
-    """Whether ``value`` is a real number (not bool) that is finite."""
-    try:
-        return not isinstance(value, bool) and math.isfinite(value)
-    except TypeError:
-        return False
-
-
 def _check_lengths(**lengths) -> None:
     """ValueError naming the first of ``lengths`` (name: value, metres) that is not finite and > 0."""
     for name, value in lengths.items():
-        if not (_finite(value) and value > 0):
-            raise ValueError(f"{name} must be a finite length > 0 (m), got {value!r}")
+        require(name, value, is_positive(value), "a finite length > 0 (m)")
 
 
 def _snap(value: float, origin: float, step: float) -> float:

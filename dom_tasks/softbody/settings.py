@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import math
-import numbers
 from dataclasses import dataclass
+
+from dom_tasks.common.checks import is_integer, is_positive, is_real, require
 
 
 @dataclass(frozen=True)
@@ -88,36 +88,30 @@ class SolverSettings:
     fail_count: int | None = 1
 
     def __post_init__(self):
-        if not 0 < self.residual_tol < 1:
-            raise ValueError(f"residual_tol must lie in (0, 1), got {self.residual_tol}")
-        if self.max_iterations < 1 or self.max_linear_iterations < 1:
-            raise ValueError("iteration limits must be at least 1")
+        for name in ("residual_tol", "refresh_contraction"):
+            value = getattr(self, name)
+            require(name, value, is_real(value) and 0 < value < 1, "in (0, 1)")
+        for name in ("max_iterations", "max_linear_iterations", "max_substeps"):
+            value = getattr(self, name)
+            require(name, value, is_integer(value) and value >= 1, "an integer of at least 1")
         if not 0 < self.linear_rtol_min <= self.linear_rtol_max < 1 or not 0 < self.predictor_rtol < 1:
             raise ValueError("need 0 < linear_rtol_min <= linear_rtol_max < 1 and 0 < predictor_rtol < 1")
-        if not 0 < self.refresh_contraction < 1:
-            raise ValueError(f"refresh_contraction must lie in (0, 1), got {self.refresh_contraction}")
-        if self.max_substep_motion <= 0 or self.max_substep_rotation <= 0:
-            raise ValueError("sub-step limits must be positive")
-        if not 0 <= self.min_volume_ratio < 1:
-            raise ValueError(f"min_volume_ratio must lie in [0, 1), got {self.min_volume_ratio}")
-        if self.contact_stiffness is not None and not self.contact_stiffness > 0:
-            raise ValueError(f"contact_stiffness must be positive, got {self.contact_stiffness}")
-        if not _is_int(self.max_substeps) or self.max_substeps < 1:
-            raise ValueError(f"max_substeps must be an integer of at least 1, got {self.max_substeps!r}")
-        if self.time_budget is not None and not (self.time_budget > 0 and math.isfinite(self.time_budget)):
-            raise ValueError(f"time_budget must be None or a positive finite number of seconds, "
-                             f"got {self.time_budget!r}")
-        if self.fail_after is not None and not (_is_int(self.fail_after) and self.fail_after >= 0):
-            raise ValueError(f"fail_after must be None or an integer >= 0, got {self.fail_after!r}")
-        if self.fail_count is not None and not (_is_int(self.fail_count) and self.fail_count >= 1):
-            raise ValueError(f"fail_count must be None or an integer >= 1, got {self.fail_count!r}")
+        for name in ("max_substep_motion", "max_substep_rotation"):
+            value = getattr(self, name)
+            require(name, value, is_real(value) and value > 0, "positive")
+        require("min_volume_ratio", self.min_volume_ratio, is_real(self.min_volume_ratio)
+                and 0 <= self.min_volume_ratio < 1, "in [0, 1)")
+        stiffness = self.contact_stiffness
+        require("contact_stiffness", stiffness, stiffness is None or (is_real(stiffness) and stiffness > 0), "positive")
+        require("time_budget", self.time_budget, self.time_budget is None or is_positive(self.time_budget),
+                "None or a positive finite number of seconds")
+        require("fail_after", self.fail_after, self.fail_after is None
+                or (is_integer(self.fail_after) and self.fail_after >= 0), "None or an integer >= 0")
+        require("fail_count", self.fail_count, self.fail_count is None
+                or (is_integer(self.fail_count) and self.fail_count >= 1), "None or an integer >= 1")
 
     def injects_failure(self, solve_number: int) -> bool:
         """Whether the fault injection makes solve number ``solve_number`` (from 1) fail."""
         if self.fail_after is None or solve_number <= self.fail_after:
             return False
         return self.fail_count is None or solve_number <= self.fail_after + self.fail_count
-
-
-def _is_int(value) -> bool:
-    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
