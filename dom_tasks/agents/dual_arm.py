@@ -45,6 +45,7 @@ import torch
 from mani_skill.agents.multi_agent import MultiAgent
 
 from dom_tasks.agents.ur3 import UR3
+from dom_tasks.common.checks import is_real, require
 from dom_tasks.common.joints import ARM_DOF, NUM_JOINTS
 
 ARM_NAMES = ("left", "right")
@@ -62,8 +63,7 @@ class DualArmLayout:
     base_height: float = 0.0
 
     def __post_init__(self):
-        if not self.separation > 0:
-            raise ValueError(f"separation must be positive, got {self.separation}")
+        require("separation", self.separation, is_real(self.separation) and self.separation > 0, "positive")
 
     def base_poses(self) -> list[sapien.Pose]:
         """World poses of the left and right ``base_link``, each facing the other (x towards the centre)."""

@@ -35,6 +35,7 @@ import torch
 import warp as wp
 from scipy.spatial.transform import Rotation
 
+from dom_tasks.common.checks import is_integer, require
 from dom_tasks.scene.occluders import Occluders, ray_shape_entry
 from dom_tasks.softbody.mesh import TetMesh
 
@@ -59,10 +60,12 @@ class PinholeCamera:
     far: float
 
     def __post_init__(self):
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            require(name, value, is_integer(value) and value >= 1, "an integer >= 1 (px)")
         intrinsic, cam2world = np.asarray(self.intrinsic, float), np.asarray(self.cam2world, float)
-        if min(self.width, self.height) < 1 or intrinsic.shape != (3, 3) or cam2world.shape != (4, 4):
-            raise ValueError(f"need width, height >= 1 px, intrinsic (3, 3) and cam2world (4, 4); got "
-                             f"{self.width} x {self.height}, {intrinsic.shape}, {cam2world.shape}")
+        if intrinsic.shape != (3, 3) or cam2world.shape != (4, 4):
+            raise ValueError(f"need intrinsic (3, 3) and cam2world (4, 4); got {intrinsic.shape}, {cam2world.shape}")
         if not 0 < self.near < self.far or not (np.isfinite(intrinsic).all() and np.isfinite(cam2world).all()):
             raise ValueError(f"need 0 < near < far and finite matrices; got near={self.near}, far={self.far}")
         object.__setattr__(self, "intrinsic", intrinsic)
@@ -150,8 +153,7 @@ class RaycastCamera:
 
     def __init__(self, mesh: TetMesh, camera: PinholeCamera, num_envs: int = 1, device: str = "cpu",
                  options: RaycastOptions | None = None):
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        require("num_envs", num_envs, is_integer(num_envs) and num_envs >= 1, "an integer >= 1")
         wp.init()
         self.mesh, self.camera, self.num_envs, self.device = mesh, camera, num_envs, str(wp.get_device(device))
         self.options = options or RaycastOptions()
@@ -241,8 +243,7 @@ def time_raycast(camera: RaycastCamera, positions, occluders: Occluders | None =
                  repeats: int = 5) -> RaycastTiming:
     """Time ``camera.cast(positions, occluders)`` (arguments as there) ``repeats`` times after one warm-up cast
     (which compiles the kernel on first use)."""
-    if repeats < 1:
-        raise ValueError(f"repeats must be >= 1, got {repeats}")
+    require("repeats", repeats, is_integer(repeats) and repeats >= 1, "an integer >= 1")
     camera.cast(positions, occluders).clouds()
     times = []
     for _ in range(repeats):
