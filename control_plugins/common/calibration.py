@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from control_plugins.common.controller import NUM_JOINTS
+from dom_tasks.common.checks import is_finite, is_integer, is_positive, require
 
 StepFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
@@ -90,9 +91,11 @@ def collect_calibration(
         hold_steps: control periods each random velocity is held (longer motions, larger ``dq``).
         seed: seed of the random motions.
     """
-    if num_samples < 1 or hold_steps < 1 or not (dt > 0 and speed > 0 and return_rate >= 0):
-        raise ValueError(f"need num_samples >= 1, hold_steps >= 1, dt > 0, speed > 0, return_rate >= 0; got "
-                         f"{num_samples}, {hold_steps}, {dt}, {speed}, {return_rate}")
+    for name, value in (("num_samples", num_samples), ("hold_steps", hold_steps)):
+        require(name, value, is_integer(value) and value >= 1, "an integer >= 1")
+    for name, value in (("dt", dt), ("speed", speed)):
+        require(name, value, is_positive(value), "a positive finite number")
+    require("return_rate", return_rate, is_finite(return_rate) and return_rate >= 0, "a finite number >= 0")
     rng = np.random.default_rng(seed)
     q_start = np.asarray(q0, dtype=np.float64)
     q, p = q_start, np.asarray(p0, dtype=np.float64)

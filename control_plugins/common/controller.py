@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from control_plugins.common.diagnostics import ControllerDiagnostics
+from dom_tasks.common.checks import is_finite, is_integer, is_positive, require
 from dom_tasks.common.joints import NUM_JOINTS
 
 if TYPE_CHECKING:
@@ -56,14 +57,11 @@ class ControlObservation:
     stage: int = 0
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.t) and self.t >= 0):
-            raise ValueError(f"t must be finite and >= 0 s, got {self.t}")
-        if not (np.isfinite(self.dt) and self.dt > 0):
-            raise ValueError(f"dt must be finite and > 0 s, got {self.dt}")
-        if isinstance(self.stage, bool) or not isinstance(self.stage, int | np.integer) or self.stage < 0:
-            shown = int(self.stage) if isinstance(self.stage, np.integer) else repr(self.stage)
-            raise ValueError(f"stage must be a non-negative int, got {shown}")
-        object.__setattr__(self, "stage", int(self.stage))
+        require("t", self.t, is_finite(self.t) and self.t >= 0, "finite and >= 0 s")
+        require("dt", self.dt, is_positive(self.dt), "finite and > 0 s")
+        stage = int(self.stage) if is_integer(self.stage) else self.stage  # a numpy integer is shown as an int
+        require("stage", stage, is_integer(stage) and stage >= 0, "a non-negative int")
+        object.__setattr__(self, "stage", stage)
         object.__setattr__(self, "q", _vector("q", self.q, NUM_JOINTS))
         p = _vector("p", self.p)
         if p.shape[0] == 0 or p.shape[0] % 3:

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dom_tasks.common.checks import is_integer, require
+
 
 @dataclass(frozen=True)
 class ControllerDiagnostics:
@@ -37,9 +39,8 @@ class ControllerDiagnostics:
             object.__setattr__(self, "bound", bound)
         count = self.bound_violations
         most = 0 if self.bound is None else self.bound.shape[0]
-        if isinstance(count, bool) or not isinstance(count, int | np.integer) or not 0 <= count <= most:
-            raise ValueError(f"bound_violations must be an int in [0, {most}] (the bound's coordinates), "
-                             f"got {count!r}")
+        require("bound_violations", count, is_integer(count) and 0 <= count <= most,
+                f"an int in [0, {most}] (the bound's coordinates)")
         object.__setattr__(self, "bound_violations", int(count))
-        if self.notice is not None and (not isinstance(self.notice, str) or not self.notice):
-            raise ValueError(f"notice must be a non-empty str or None, got {self.notice!r}")
+        require("notice", self.notice, self.notice is None or (isinstance(self.notice, str) and self.notice != ""),
+                "a non-empty str or None")

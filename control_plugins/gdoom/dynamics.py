@@ -25,6 +25,7 @@ import torch
 from torch import nn
 
 from control_plugins.common.controller import NUM_JOINTS
+from dom_tasks.common.checks import is_integer, is_positive, require
 from dom_tasks.common.torch_files import load_tensors
 
 CHECKPOINT_FORMAT = "dom.graph_dynamics.v1"
@@ -47,8 +48,10 @@ class GraphDynamicsConfig:
     layers: int = 2
 
     def __post_init__(self) -> None:
-        if self.num_keypoints < 2 or not self.dt > 0 or self.hidden < 1 or self.layers < 1:
-            raise ValueError(f"need num_keypoints >= 2, dt > 0, hidden >= 1, layers >= 1; got {self}")
+        for name, minimum in (("num_keypoints", 2), ("hidden", 1), ("layers", 1)):
+            value = getattr(self, name)
+            require(name, value, is_integer(value) and value >= minimum, f"an integer >= {minimum}")
+        require("dt", self.dt, is_positive(self.dt), "a positive finite number of seconds")
 
 
 def mlp(inputs: int, hidden: int, layers: int, outputs: int) -> nn.Sequential:

@@ -24,6 +24,7 @@ import numpy as np
 
 from control_plugins.common.calibration import StepFn
 from control_plugins.common.controller import NUM_JOINTS
+from dom_tasks.common.checks import is_integer, is_positive, require
 from dom_tasks.common.npz import read_arrays
 
 ResetFn = Callable[[], tuple[np.ndarray, np.ndarray]]
@@ -53,8 +54,7 @@ class MotionSequences:
                              f"got {self.q.shape}")
         if self.p.shape[:2] != (episodes, steps + 1) or self.p.shape[2] % 3 or self.p.shape[2] == 0:
             raise ValueError(f"p must be ({episodes}, {steps + 1}, 3n), got {self.p.shape}")
-        if not (np.isfinite(self.dt) and self.dt > 0):
-            raise ValueError(f"dt must be finite and > 0 s, got {self.dt}")
+        require("dt", self.dt, is_positive(self.dt), "finite and > 0 s")
         object.__setattr__(self, "dt", float(self.dt))
 
     @property
@@ -104,9 +104,10 @@ def collect_motion_sequences(
         reset_fn: starts an episode and returns ``(q0 (12,) rad, p0 (3n,) m)``.
         step_fn: applies ``q_dot (12,)`` rad/s for one period and returns the measured ``(q, p)``.
     """
-    if num_episodes < 1 or steps < 1 or max_hold < 1 or not (dt > 0 and speed > 0):
-        raise ValueError(f"need num_episodes, steps, max_hold >= 1 and dt, speed > 0; got {num_episodes}, {steps}, "
-                         f"{max_hold}, {dt}, {speed}")
+    for name, value in (("num_episodes", num_episodes), ("steps", steps), ("max_hold", max_hold)):
+        require(name, value, is_integer(value) and value >= 1, "an integer >= 1")
+    for name, value in (("dt", dt), ("speed", speed)):
+        require(name, value, is_positive(value), "a positive finite number")
     rng = np.random.default_rng(seed)
     qs, commands, ps = [], [], []
     for _ in range(num_episodes):

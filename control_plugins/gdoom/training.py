@@ -19,6 +19,7 @@ import torch
 
 from control_plugins.gdoom.dynamics import GraphDynamicsConfig, KeypointGraphDynamics
 from control_plugins.gdoom.motion_data import MotionSequences
+from dom_tasks.common.checks import is_finite, is_integer, is_positive, require
 
 
 @dataclass(frozen=True)
@@ -42,10 +43,12 @@ class TrainingConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.iterations < 1 or self.batch < 1 or not self.learning_rate > 0 or self.rollout_horizon < 1:
-            raise ValueError(f"need iterations, batch, rollout_horizon >= 1 and learning_rate > 0; got {self}")
-        if self.multi_step_weight < 0:
-            raise ValueError(f"multi_step_weight must be >= 0, got {self.multi_step_weight}")
+        for name in ("iterations", "batch", "rollout_horizon"):
+            value = getattr(self, name)
+            require(name, value, is_integer(value) and value >= 1, "an integer >= 1")
+        require("learning_rate", self.learning_rate, is_positive(self.learning_rate), "a positive finite number")
+        require("multi_step_weight", self.multi_step_weight,
+                is_finite(self.multi_step_weight) and self.multi_step_weight >= 0, "a finite number >= 0")
 
 
 @dataclass(frozen=True)
