@@ -22,6 +22,7 @@ from typing import Any
 import yaml
 
 from dom_experiments.config import CONFIG_DIR
+from dom_tasks.common.checks import is_integer, require
 from dom_tasks.common.plain import plain
 from perception import KeypointExtractor
 from perception.common.dataset import CloudDataset
@@ -86,8 +87,7 @@ def reading_of(cfg: Mapping[str, Any], extractor: KeypointExtractor) -> Reading:
     contract = extractor.contract
     source = f"perception.weights={getattr(extractor, 'checkpoint_path', None) or '(in memory)'}"
     force = cfg.get(FORCE_KEY, False)
-    if not isinstance(force, bool):
-        raise ValueError(f"{FORCE_KEY} must be true or false, got {force!r}")
+    require(FORCE_KEY, force, isinstance(force, bool), "true or false")
     values, taken, problems = {}, [], []
     for setting in SETTINGS:
         given = cfg.get(setting.key)
@@ -100,12 +100,11 @@ def reading_of(cfg: Mapping[str, Any], extractor: KeypointExtractor) -> Reading:
         if recorded is not None and given != recorded:
             problems.append(f"{source} {setting.says.format(recorded)}; {setting.key}={given} contradicts it: pass "
                             f"{setting.key}={recorded} (or null: the checkpoint's)")
-    if values["sampling"] not in SAMPLINGS:
-        raise ValueError(f"cloud_sampling must be one of {SAMPLINGS} or null (the checkpoint's), got "
-                         f"{values['sampling']!r}")
+    require("cloud_sampling", values["sampling"], values["sampling"] in SAMPLINGS,
+            f"one of {SAMPLINGS} or null (the checkpoint's)")
     resamples = values["resamples"]
-    if isinstance(resamples, bool) or not isinstance(resamples, int) or resamples < 1:
-        raise ValueError(f"cloud_resamples must be a positive integer or null (the checkpoint's), got {resamples!r}")
+    require("cloud_resamples", resamples, is_integer(resamples) and resamples >= 1,
+            "a positive integer or null (the checkpoint's)")
     if problems and not force:
         raise ValueError("; ".join(problems) + f"; or pass {FORCE_KEY}=true to run it anyway")
     points = DEFAULT_POINTS if contract is None or contract.points is None else contract.points

@@ -43,6 +43,7 @@ from dom_experiments.loop.metrics import (
 )
 from dom_experiments.loop.trial import TrialConfig, run_trial
 from dom_experiments.storage.files import read_npz, write_json, write_npz, write_text
+from dom_tasks.common.checks import is_integer, require
 from dom_tasks.common.plain import plain
 
 EXPERIMENT_FILE = "experiment.yaml"
@@ -102,8 +103,7 @@ def run_experiment(cfg: Mapping[str, Any], run_dir: Path, progress: bool = True)
 def trial_count(cfg: Mapping[str, Any]) -> int:
     """``cfg["trials"]``, checked: an integer in ``[1, MAX_TRIALS]`` (ValueError naming it otherwise)."""
     trials = cfg["trials"]
-    if isinstance(trials, bool) or not isinstance(trials, int) or not 1 <= trials <= MAX_TRIALS:
-        raise ValueError(f"trials must be an integer from 1 to {MAX_TRIALS:,}, got {trials!r}")
+    require("trials", trials, is_integer(trials) and 1 <= trials <= MAX_TRIALS, f"an integer from 1 to {MAX_TRIALS:,}")
     return trials
 
 

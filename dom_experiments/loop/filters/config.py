@@ -13,6 +13,7 @@ from dom_experiments.loop.filters.ema import EmaFilter
 from dom_experiments.loop.filters.kalman import ConstantVelocityKalman
 from dom_experiments.loop.filters.noise_levels import arm_motion, static_jitter
 from dom_experiments.loop.filters.passthrough import PassThrough
+from dom_tasks.common.checks import is_integer, is_real, require
 
 FilterName = Literal["none", "ema", "kalman"]
 FILTERS: tuple[FilterName, ...] = ("none", "ema", "kalman")
@@ -37,13 +38,10 @@ class FilterConfig:
     jitter_readings: int = 16
 
     def __post_init__(self):
-        if self.name not in FILTERS:
-            raise ValueError(f"filter must be one of {FILTERS}, got {self.name!r}")
-        if isinstance(self.weight, bool) or not isinstance(self.weight, int | float) or not 0 < self.weight <= 1:
-            raise ValueError(f"filter.weight must be in (0, 1], got {self.weight!r}")
-        if isinstance(self.jitter_readings, bool) or not isinstance(self.jitter_readings, int) \
-                or self.jitter_readings < 2:
-            raise ValueError(f"filter.jitter_readings must be an integer >= 2, got {self.jitter_readings!r}")
+        require("filter", self.name, self.name in FILTERS, f"one of {FILTERS}")
+        require("filter.weight", self.weight, is_real(self.weight) and 0 < self.weight <= 1, "in (0, 1]")
+        require("filter.jitter_readings", self.jitter_readings,
+                is_integer(self.jitter_readings) and self.jitter_readings >= 2, "an integer >= 2")
 
     @classmethod
     def from_mapping(cls, cfg: Mapping[str, Any] | None) -> FilterConfig:
@@ -52,8 +50,7 @@ class FilterConfig:
         if cfg is None:
             return cls()
         name = cfg.get("name")
-        if name not in FILTERS:
-            raise ValueError(f"filter.name must be one of {FILTERS}, got {name!r}")
+        require("filter.name", name, name in FILTERS, f"one of {FILTERS}")
         unknown = sorted(set(cfg) - {"name", *OPTIONS[name]})
         if unknown:
             raise ValueError(f"filter {name!r} takes {', '.join(OPTIONS[name]) or 'no options'}, not {unknown}")

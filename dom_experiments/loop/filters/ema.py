@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from dom_experiments.loop.filters.base import FeatureFilter
+from dom_tasks.common.checks import is_real, require
 
 
 class EmaFilter(FeatureFilter):
@@ -20,8 +21,7 @@ class EmaFilter(FeatureFilter):
     """
 
     def __init__(self, weight: float = 0.25):
-        if isinstance(weight, bool) or not isinstance(weight, int | float) or not 0 < weight <= 1:
-            raise ValueError(f"ema: weight must be in (0, 1], got {weight!r}")
+        require("weight", weight, is_real(weight) and 0 < weight <= 1, "in (0, 1]", owner="ema")
         self.weight = float(weight)
         self.estimate: np.ndarray | None = None
 
