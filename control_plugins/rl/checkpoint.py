@@ -25,7 +25,6 @@ empty, truncated or of another kind raises ``FileNotFoundError`` / ``ValueError`
 from __future__ import annotations
 
 import json
-import math
 import os
 import tempfile
 from collections.abc import Callable
@@ -43,6 +42,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.utils import get_device
 from stable_baselines3.common.vec_env import VecNormalize
 
+from dom_tasks.common.checks import is_integer, is_positive
 from dom_tasks.common.joints import NUM_JOINTS
 from dom_tasks.common.npz import read_arrays
 from dom_tasks.common.torch_files import load_tensors
@@ -359,10 +359,10 @@ def read_record(directory: str | Path) -> CheckpointRecord:
     if metadata.algo not in ALGORITHMS:
         raise refuse(f"unknown algo {metadata.algo!r} (known: {sorted(ALGORITHMS)})")
     sizes = (metadata.observation_size, metadata.action_size)
-    if not all(isinstance(size, int) and not isinstance(size, bool) and size > 0 for size in sizes):
+    if not all(is_integer(size) and size > 0 for size in sizes):
         raise refuse(f"observation_size {sizes[0]!r}, action_size {sizes[1]!r} (expected positive integers)")
     speed = metadata.speed_limit
-    if not (isinstance(speed, int | float) and not isinstance(speed, bool) and math.isfinite(speed) and speed > 0):
+    if not is_positive(speed):
         raise refuse(f"speed_limit {speed!r} (expected a positive number of rad/s)")
     return record
 

@@ -15,6 +15,8 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
+from dom_tasks.common.checks import is_integer, require
+
 SAMPLINGS = ("farthest_point", "fixed_pixels")
 """How a network input is made of a camera cloud: voxel thinning, outlier removal and farthest points
 (``"farthest_point"``, the paper's), or the points of the best-ranked pixels of fixed pixel rankings
@@ -50,19 +52,18 @@ class InputContract:
     size: str | None = None
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.family, str) and self.family):
-            raise ValueError(f"input contract: family must be a plugin name (a non-empty string), got {self.family!r}")
-        if self.task is not None and not (isinstance(self.task, str) and self.task):
-            raise ValueError(f"input contract: task must be a task name (a non-empty string) or None, got "
-                             f"{self.task!r}")
+        owner = "input contract"
+        require("family", self.family, isinstance(self.family, str) and self.family != "",
+                "a plugin name (a non-empty string)", owner)
+        require("task", self.task, self.task is None or (isinstance(self.task, str) and self.task != ""),
+                "a task name (a non-empty string) or None", owner)
         for name, allowed in (("sampling", SAMPLINGS), ("size", SIZES)):
             value = getattr(self, name)
-            if value is not None and value not in allowed:
-                raise ValueError(f"input contract: {name} must be one of {allowed} or None, got {value!r}")
+            require(name, value, value is None or value in allowed, f"one of {allowed} or None", owner)
         for name in ("points", "resamples"):
             value = getattr(self, name)
-            if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
-                raise ValueError(f"input contract: {name} must be a positive integer or None, got {value!r}")
+            require(name, value, value is None or (is_integer(value) and value >= 1), "a positive integer or None",
+                    owner)
 
     def as_dict(self) -> dict[str, Any]:
         """The contract as plain values (what a checkpoint holds: ``torch.load(weights_only=True)`` reads it)."""

@@ -24,13 +24,13 @@ Every file and value is checked on loading (``ValueError`` naming the manifest, 
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from typing import Any
 
+from dom_tasks.common.checks import is_finite, require
 from perception.common.input_contract import READ_FIELDS, SIZES, InputContract
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models" / "perception"
@@ -152,8 +152,6 @@ def _file(where: str, folder: Path, task: str, spec: Any) -> ModelFile:
     for metric in set(held_out) - {"data"}:
         value = held_out[metric]
         fraction = metric.startswith("pck") or metric == "coverage"
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value < 0 \
-                or (fraction and value > 1):
-            raise ValueError(f"{where}: held_out {metric} must be a number {'in [0, 1]' if fraction else '>= 0'}, "
-                             f"got {value!r}")
+        require(f"held_out {metric}", value, is_finite(value) and value >= 0 and not (fraction and value > 1),
+                f"a number {'in [0, 1]' if fraction else '>= 0'}", where)
     return ModelFile(task=task, path=folder / file, held_out=held_out)

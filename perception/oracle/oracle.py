@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from dom_tasks.common.checks import is_finite, is_integer, require
 from perception.common.extractor import KeypointExtractor
 from perception.registry import register
 
@@ -35,12 +36,9 @@ class OracleExtractor(KeypointExtractor):
     input_key = "material_points"
 
     def __init__(self, num_keypoints: int = 32, noise_mm: float = 0.0, noise_seed: int | None = None):
-        if isinstance(noise_mm, bool) or not isinstance(noise_mm, int | float) or not np.isfinite(noise_mm) \
-                or noise_mm < 0:
-            raise ValueError(f"oracle: noise_mm must be a finite number >= 0 (mm), got {noise_mm!r}")
-        if noise_seed is not None and (isinstance(noise_seed, bool) or not isinstance(noise_seed, int)
-                                       or noise_seed < 0):
-            raise ValueError(f"oracle: noise_seed must be null or an integer >= 0, got {noise_seed!r}")
+        require("noise_mm", noise_mm, is_finite(noise_mm) and noise_mm >= 0, "a finite number >= 0 (mm)", "oracle")
+        require("noise_seed", noise_seed, noise_seed is None or (is_integer(noise_seed) and noise_seed >= 0),
+                "null or an integer >= 0", "oracle")
         self.num_keypoints = num_keypoints
         self.noise_m = float(noise_mm) * 1e-3
         self.noise_seed = noise_seed
