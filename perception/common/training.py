@@ -40,6 +40,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from dom_tasks.common.checks import is_finite, is_integer, is_real, require
 from dom_tasks.common.torch_files import load_tensors
 from perception.common.input_contract import InputContract
 from perception.common.learned import LearnedExtractor
@@ -102,14 +103,15 @@ def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config
     clouds = torch.as_tensor(np.asarray(clouds, dtype=np.float32))
     if clouds.ndim != 3 or clouds.shape[-1] != 3:
         raise ValueError(f"clouds must be (S, N, 3), got {tuple(clouds.shape)}")
-    if config.batch_size < 2:
-        raise ValueError(f"batch_size must be at least 2 (BatchNorm), got {config.batch_size}")
+    require("batch_size", config.batch_size, is_integer(config.batch_size) and config.batch_size >= 2,
+            "at least 2 (BatchNorm)")
     if len(clouds) < config.batch_size:
         raise ValueError(f"{len(clouds)} clouds are fewer than one batch of {config.batch_size}")
-    if config.time_limit_s is not None and config.time_limit_s <= 0:
-        raise ValueError(f"time_limit_s must be positive (or None), got {config.time_limit_s}")
-    if config.consistency_weight < 0:
-        raise ValueError(f"consistency_weight must be >= 0, got {config.consistency_weight}")
+    limit = config.time_limit_s
+    require("time_limit_s", limit, limit is None or (is_real(limit) and limit > 0), "positive (or None)")
+    for name in ("consistency_weight", "smoothness_weight"):
+        weight = getattr(config, name)
+        require(name, weight, is_finite(weight) and weight >= 0, ">= 0")
     views = None
     if config.consistency_weight > 0:
         if subsets is None:
@@ -122,8 +124,6 @@ def train(extractor: LearnedExtractor, clouds: np.ndarray | torch.Tensor, config
                              f"{tuple(subsets.shape)}")
         views = torch.cat([clouds[:, None], subsets], dim=1)
     centres = None
-    if config.smoothness_weight < 0:
-        raise ValueError(f"smoothness_weight must be >= 0, got {config.smoothness_weight}")
     if config.smoothness_weight > 0:
         centres = _triplet_centres(sequence, len(clouds))
     if config.optimiser not in OPTIMISERS:
