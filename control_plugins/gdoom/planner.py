@@ -18,6 +18,7 @@ from collections.abc import Callable
 
 import torch
 
+from dom_tasks.common.checks import is_finite, is_integer, is_positive, require
 from dom_tasks.common.joints import NUM_JOINTS
 
 Predictor = Callable[[torch.Tensor], torch.Tensor]
@@ -50,12 +51,12 @@ class MPPIPlanner:
         iterations: int = 2,
         seed: int = 0,
     ):
-        if num_joints < 1 or horizon < 1 or samples < 3 or iterations < 1:
-            raise ValueError(f"need num_joints, horizon, iterations >= 1 and samples >= 3; got {num_joints}, "
-                             f"{horizon}, {samples}, {iterations}")
-        if not (noise > 0 and temperature > 0 and control_cost >= 0 and speed_limit > 0):
-            raise ValueError(f"need noise, temperature, speed_limit > 0 and control_cost >= 0; got {noise}, "
-                             f"{temperature}, {control_cost}, {speed_limit}")
+        for name, value, minimum in (("num_joints", num_joints, 1), ("horizon", horizon, 1), ("samples", samples, 3),
+                                     ("iterations", iterations, 1)):
+            require(name, value, is_integer(value) and value >= minimum, f"an integer >= {minimum}")
+        for name, value in (("noise", noise), ("temperature", temperature), ("speed_limit", speed_limit)):
+            require(name, value, is_positive(value), "a finite number > 0")
+        require("control_cost", control_cost, is_finite(control_cost) and control_cost >= 0, "a finite number >= 0")
         self.num_joints, self.horizon, self.samples = num_joints, horizon, samples
         self.noise, self.temperature, self.control_cost = float(noise), float(temperature), float(control_cost)
         self.speed_limit, self.iterations = float(speed_limit), iterations

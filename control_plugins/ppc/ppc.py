@@ -65,6 +65,7 @@ from control_plugins.ppc.diagnostics import PPCDiagnostics
 from control_plugins.ppc.performance import AxisBounds, ComponentBounds
 from control_plugins.ppc.transformed_error import clip_into_bounds, eta_gain, transformed_error, transient_variable
 from control_plugins.registry import register
+from dom_tasks.common.checks import is_finite, is_positive, is_real, require
 
 STAT_KEYS = ("steps", "bound_violations", "violation_steps", "clipped", "saturated_steps", "widened_stages",
              "widened_components", "frozen_steps")
@@ -114,15 +115,13 @@ class PPCController(EstimatorController):
         **estimator_options,
     ):
         super().__init__(**estimator_options)
-        if not (k1 > 0 and kz > 0 and k_eta > 0):
-            raise ValueError(f"k1, kz, k_eta must be > 0, got {k1}, {kz}, {k_eta}")
-        if not (0 < clip_eps < 1 and adapt_gain >= 0 and leak >= 0 and 0 <= prediction_step < 2 and min_motion > 0):
-            raise ValueError(
-                f"need 0 < clip_eps < 1, adapt_gain >= 0, leak >= 0, 0 <= prediction_step < 2, min_motion > 0; got "
-                f"{clip_eps}, {adapt_gain}, {leak}, {prediction_step}, {min_motion}"
-            )
-        if start_outside not in START_OUTSIDE:
-            raise ValueError(f"start_outside must be one of {START_OUTSIDE}, got {start_outside!r}")
+        for name, value in (("k1", k1), ("kz", kz), ("k_eta", k_eta), ("min_motion", min_motion)):
+            require(name, value, is_positive(value), "a finite number > 0")
+        for name, value in (("adapt_gain", adapt_gain), ("leak", leak)):
+            require(name, value, is_finite(value) and value >= 0, "a finite number >= 0")
+        require("clip_eps", clip_eps, is_real(clip_eps) and 0 < clip_eps < 1, "in (0, 1)")
+        require("prediction_step", prediction_step, is_real(prediction_step) and 0 <= prediction_step < 2, "in [0, 2)")
+        require("start_outside", start_outside, start_outside in START_OUTSIDE, f"one of {START_OUTSIDE}")
         if not clip_eps < widen_margin < 1:
             raise ValueError(f"widen_margin must be in (clip_eps = {clip_eps}, 1), got {widen_margin}")
         self.bounds = AxisBounds.from_spec(bounds, delta)

@@ -110,7 +110,7 @@ class TrialConfig:
         ``duration_s``, ``hold_s``, ``calibration.samples``, ``calibration.hold_steps``, ``stage_switch``, and
         ``filter``: absent means none)."""
         seed = cfg["seed"]
-        seed = seed + index if isinstance(seed, int) and not isinstance(seed, bool) else seed  # else refused below
+        seed = seed + index if is_integer(seed) else seed  # else refused below
         return cls(seed=seed, duration_s=cfg["duration_s"], hold_s=cfg["hold_s"],
                    calibration_samples=cfg["calibration"]["samples"],
                    calibration_hold_steps=cfg["calibration"]["hold_steps"], stage_switch=cfg["stage_switch"],

@@ -41,6 +41,7 @@ from dom_experiments.rl_training.callbacks import SaveCheckpointCallback, save_m
 from dom_experiments.rl_training.curves import best_eval_return, learning_curve_figure, session_dirs
 from dom_experiments.rl_training.env import make_feature_env
 from dom_experiments.storage.files import write_text
+from dom_tasks.common.checks import is_integer, require
 
 log = logging.getLogger(__name__)
 
@@ -69,13 +70,12 @@ def train_policy(cfg: Mapping[str, Any], run_dir: str | Path) -> Path:
     algo = cfg["algo"]
     if algo not in ALGORITHMS:
         raise ValueError(f"algo must be one of {sorted(ALGORITHMS)}, got {algo!r}")
-    if cfg["env"] not in ENVS:
-        raise ValueError(f"env must be one of {ENVS}, got {cfg['env']!r}")
+    require("env", cfg["env"], cfg["env"] in ENVS, f"one of {ENVS}")
     if cfg["env"] == "batched" and cfg["perception"]["name"] != "oracle":
         raise ValueError(f"env=batched gives the oracle's features; perception={cfg['perception']['name']} needs "
                          "env=maniskill (the camera and the perception plugin in each env's process)")
-    if cfg["n_envs"] < 1 or cfg["total_timesteps"] < 1:
-        raise ValueError(f"n_envs and total_timesteps must be >= 1, got {cfg['n_envs']}, {cfg['total_timesteps']}")
+    for name in ("n_envs", "total_timesteps"):
+        require(name, cfg[name], is_integer(cfg[name]) and cfg[name] >= 1, "an integer >= 1")
     _check_same_run(cfg, run_dir)
     resume = latest_checkpoint(run_dir)
     start = 0 if resume is None else int(STEP_DIR.match(resume.name).group(1))
