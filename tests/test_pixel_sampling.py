@@ -71,7 +71,7 @@ def test_bad_input_is_refused():
         ranked_pixel_clouds(cloud, pixels + 5, 4, rankings)
     with pytest.raises(ValueError, match="fewer than 20"):
         ranked_pixel_clouds(cloud, pixels, 20, rankings)
-    with pytest.raises(ValueError, match="count >= 1"):
+    with pytest.raises(ValueError, match="count must be an integer >= 1, got 0"):
         pixel_rankings(0, 10)
 
 

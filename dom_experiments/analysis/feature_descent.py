@@ -24,6 +24,7 @@ from control_plugins.common.command import damped_pinv
 from dom_experiments.analysis.path_consistency import Frame, LoggedPath, central_jacobian, frame_of, probe_joints
 from dom_experiments.loop.failures import FemFailure, fem_failure
 from dom_experiments.loop.features import FeatureReader
+from dom_tasks.common.checks import is_integer, is_positive, require
 
 
 @dataclass(frozen=True)
@@ -46,9 +47,10 @@ def descend_features(env, reader: FeatureReader, log: Mapping[str, np.ndarray], 
     of ``seed``; ``reader`` reads the features as the trial did. Returns ``iterations + 1`` steps."""
     if not 0 <= from_step < len(log["q"]):
         raise ValueError(f"from_step must be in [0, {len(log['q'])}), got {from_step}")
-    if iterations < 0 or move_steps < 1 or probe_steps < 1 or probe_resamples < 1 or not damping > 0:
-        raise ValueError(f"need iterations >= 0, move_steps, probe_steps, probe_resamples >= 1 and damping > 0; "
-                         f"got {iterations}, {move_steps}, {probe_steps}, {probe_resamples}, {damping}")
+    for name, value, minimum in (("iterations", iterations, 0), ("move_steps", move_steps, 1),
+                                 ("probe_steps", probe_steps, 1), ("probe_resamples", probe_resamples, 1)):
+        require(name, value, is_integer(value) and value >= minimum, f"an integer >= {minimum}")
+    require("damping", damping, is_positive(damping), "a finite number > 0")
     task = env.unwrapped
     obs, reset_info = env.reset(seed=seed)
     reader.select_roi(obs, reset_info)

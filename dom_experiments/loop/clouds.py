@@ -32,6 +32,7 @@ import torch
 from scipy.spatial import cKDTree
 
 from dom_experiments.loop.phases import PhaseHook, no_phase
+from dom_tasks.common.checks import is_integer, is_positive, require
 from dom_tasks.common.point_ops import farthest_point_sample
 from perception.common.input_contract import SAMPLINGS  # noqa: F401  (the samplings made here: re-exported)
 
@@ -62,8 +63,7 @@ def resampled_clouds(cloud: np.ndarray, num_points: int, count: int, rng: np.ran
     sampling that the training clouds have (random subsets would not, and shift the keypoints); they cost
     ~8 ms each here (one batch). Phases ``voxel``, ``outliers``, ``fps``.
     """
-    if count < 1:
-        raise ValueError(f"count must be >= 1, got {count}")
+    require("count", count, is_integer(count) and count >= 1, "an integer >= 1")
     inliers = clean_cloud(cloud, num_points, voxel, radius, min_neighbours, phase=phase)
     starts = torch.from_numpy(rng.choice(len(inliers), count, replace=count > len(inliers)))
     copies = torch.from_numpy(inliers)[None].expand(count, -1, -1).contiguous()
@@ -75,8 +75,8 @@ def resampled_clouds(cloud: np.ndarray, num_points: int, count: int, rng: np.ran
 def pixel_rankings(count: int, num_pixels: int, seed: int = 0) -> np.ndarray:
     """``(count, num_pixels)`` int64: ``count`` fixed random rankings of a camera's pixels (each row the rank of
     every pixel, row-major pixel order), the same for the same ``seed``."""
-    if count < 1 or num_pixels < 1:
-        raise ValueError(f"need count >= 1 and num_pixels >= 1, got {count}, {num_pixels}")
+    for name, value in (("count", count), ("num_pixels", num_pixels)):
+        require(name, value, is_integer(value) and value >= 1, "an integer >= 1")
     rng = np.random.default_rng(seed)
     return np.stack([rng.permutation(num_pixels) for _ in range(count)])
 
@@ -156,8 +156,8 @@ def inlier_mask(cloud: np.ndarray, radius: float = 0.005, min_neighbours: int = 
     the others only (:func:`_neighbour_counts`). The mask is the one of counting every point's neighbours with a
     kd-tree over the whole cloud."""
     cloud = _check_cloud(cloud)
-    if not radius > 0 or min_neighbours < 1:
-        raise ValueError(f"need radius > 0 m and min_neighbours >= 1; got {radius}, {min_neighbours}")
+    require("radius", radius, is_positive(radius), "a finite number > 0 (m)")
+    require("min_neighbours", min_neighbours, is_integer(min_neighbours) and min_neighbours >= 1, "an integer >= 1")
     inliers = _close_in_order(cloud, radius * radius * (1 - 1e-9)) >= min_neighbours
     doubtful = np.flatnonzero(~inliers)
     if len(doubtful):
