@@ -140,7 +140,8 @@ def test_defaults_and_settings_checks():
     assert settings.fail_after is None and not settings.injects_failure(10 ** 9)
     assert settings.max_substeps >= 1 and settings.time_budget > 0 and not settings.signed_rotations
     for bad in (dict(max_substeps=0), dict(max_substeps=2.5), dict(time_budget=0.0), dict(time_budget=np.nan),
-                dict(time_budget=np.inf), dict(fail_after=-1), dict(fail_count=0)):
+                dict(time_budget=np.inf), dict(fail_after=-1), dict(fail_count=0), dict(max_iterations=2.5),
+                dict(max_linear_iterations=0), dict(residual_tol=1.0), dict(max_substep_motion=np.nan)):
         with pytest.raises(ValueError, match=next(iter(bad))):
             SolverSettings(**bad)
     assert dataclasses.replace(settings, time_budget=None).time_budget is None
