@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from dom_tasks.common.checks import is_finite, is_integer, is_positive, is_real, require
+from dom_tasks.common.checks import is_finite, is_integer, is_positive, is_real, require, require_integer
 
 
 def test_booleans_are_not_numbers_and_numpy_scalars_are():
@@ -26,3 +26,11 @@ def test_require_names_the_option_the_value_and_what_is_allowed():
         require("steps", 0, False, "an integer >= 1")
     with pytest.raises(ValueError, match=r"^oracle: noise_mm must be >= 0, got 'x'$"):
         require("noise_mm", "x", False, ">= 0", owner="oracle")
+
+
+def test_require_integer_takes_integers_from_its_minimum():
+    for value in (2, np.int64(5)):
+        require_integer("seeds", value, 2)
+    for value in (1, 2.0, True, "2", None):
+        with pytest.raises(ValueError, match=rf"^study: seeds must be an integer >= 2, got {value!r}$"):
+            require_integer("seeds", value, 2, owner="study")

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from control_plugins.common.controller import NUM_JOINTS
-from dom_tasks.common.checks import is_finite, is_integer, is_positive, require
+from dom_tasks.common.checks import is_finite, is_positive, require, require_integer
 
 StepFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
@@ -92,7 +92,7 @@ def collect_calibration(
         seed: seed of the random motions.
     """
     for name, value in (("num_samples", num_samples), ("hold_steps", hold_steps)):
-        require(name, value, is_integer(value) and value >= 1, "an integer >= 1")
+        require_integer(name, value, 1)
     for name, value in (("dt", dt), ("speed", speed)):
         require(name, value, is_positive(value), "a positive finite number")
     require("return_rate", return_rate, is_finite(return_rate) and return_rate >= 0, "a finite number >= 0")

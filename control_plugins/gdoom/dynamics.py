@@ -25,7 +25,7 @@ import torch
 from torch import nn
 
 from control_plugins.common.controller import NUM_JOINTS
-from dom_tasks.common.checks import is_integer, is_positive, require
+from dom_tasks.common.checks import is_positive, require, require_integer
 from dom_tasks.common.torch_files import load_tensors
 
 CHECKPOINT_FORMAT = "dom.graph_dynamics.v1"
@@ -50,7 +50,7 @@ class GraphDynamicsConfig:
     def __post_init__(self) -> None:
         for name, minimum in (("num_keypoints", 2), ("hidden", 1), ("layers", 1)):
             value = getattr(self, name)
-            require(name, value, is_integer(value) and value >= minimum, f"an integer >= {minimum}")
+            require_integer(name, value, minimum)
         require("dt", self.dt, is_positive(self.dt), "a positive finite number of seconds")
 
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from control_plugins.common.calibration import StepFn
 from control_plugins.common.controller import NUM_JOINTS
-from dom_tasks.common.checks import is_integer, is_positive, require
+from dom_tasks.common.checks import is_positive, require, require_integer
 from dom_tasks.common.npz import read_arrays
 
 ResetFn = Callable[[], tuple[np.ndarray, np.ndarray]]
@@ -105,7 +105,7 @@ def collect_motion_sequences(
         step_fn: applies ``q_dot (12,)`` rad/s for one period and returns the measured ``(q, p)``.
     """
     for name, value in (("num_episodes", num_episodes), ("steps", steps), ("max_hold", max_hold)):
-        require(name, value, is_integer(value) and value >= 1, "an integer >= 1")
+        require_integer(name, value, 1)
     for name, value in (("dt", dt), ("speed", speed)):
         require(name, value, is_positive(value), "a positive finite number")
     rng = np.random.default_rng(seed)

@@ -18,7 +18,7 @@ from collections.abc import Callable
 
 import torch
 
-from dom_tasks.common.checks import is_finite, is_integer, is_positive, require
+from dom_tasks.common.checks import is_finite, is_positive, require, require_integer
 from dom_tasks.common.joints import NUM_JOINTS
 
 Predictor = Callable[[torch.Tensor], torch.Tensor]
@@ -53,9 +53,9 @@ class MPPIPlanner:
     ):
         for name, value, minimum in (("num_joints", num_joints, 1), ("horizon", horizon, 1), ("samples", samples, 3),
                                      ("iterations", iterations, 1)):
-            require(name, value, is_integer(value) and value >= minimum, f"an integer >= {minimum}")
+            require_integer(name, value, minimum)
         for name, value in (("noise", noise), ("temperature", temperature), ("speed_limit", speed_limit)):
-            require(name, value, is_positive(value), "a finite number > 0")
+            require(name, value, is_positive(value), "a positive finite number")
         require("control_cost", control_cost, is_finite(control_cost) and control_cost >= 0, "a finite number >= 0")
         self.num_joints, self.horizon, self.samples = num_joints, horizon, samples
         self.noise, self.temperature, self.control_cost = float(noise), float(temperature), float(control_cost)

@@ -19,7 +19,7 @@ import torch
 
 from control_plugins.gdoom.dynamics import GraphDynamicsConfig, KeypointGraphDynamics
 from control_plugins.gdoom.motion_data import MotionSequences
-from dom_tasks.common.checks import is_finite, is_integer, is_positive, require
+from dom_tasks.common.checks import is_finite, is_positive, require, require_integer
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ class TrainingConfig:
     def __post_init__(self) -> None:
         for name in ("iterations", "batch", "rollout_horizon"):
             value = getattr(self, name)
-            require(name, value, is_integer(value) and value >= 1, "an integer >= 1")
+            require_integer(name, value, 1)
         require("learning_rate", self.learning_rate, is_positive(self.learning_rate), "a positive finite number")
         require("multi_step_weight", self.multi_step_weight,
                 is_finite(self.multi_step_weight) and self.multi_step_weight >= 0, "a finite number >= 0")

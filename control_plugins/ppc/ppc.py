@@ -116,7 +116,7 @@ class PPCController(EstimatorController):
     ):
         super().__init__(**estimator_options)
         for name, value in (("k1", k1), ("kz", kz), ("k_eta", k_eta), ("min_motion", min_motion)):
-            require(name, value, is_positive(value), "a finite number > 0")
+            require(name, value, is_positive(value), "a positive finite number")
         for name, value in (("adapt_gain", adapt_gain), ("leak", leak)):
             require(name, value, is_finite(value) and value >= 0, "a finite number >= 0")
         require("clip_eps", clip_eps, is_real(clip_eps) and 0 < clip_eps < 1, "in (0, 1)")

@@ -24,7 +24,7 @@ from control_plugins.common.command import damped_pinv
 from dom_experiments.analysis.path_consistency import Frame, LoggedPath, central_jacobian, frame_of, probe_joints
 from dom_experiments.loop.failures import FemFailure, fem_failure
 from dom_experiments.loop.features import FeatureReader
-from dom_tasks.common.checks import is_integer, is_positive, require
+from dom_tasks.common.checks import is_positive, require, require_integer
 
 
 @dataclass(frozen=True)
@@ -49,8 +49,8 @@ def descend_features(env, reader: FeatureReader, log: Mapping[str, np.ndarray], 
         raise ValueError(f"from_step must be in [0, {len(log['q'])}), got {from_step}")
     for name, value, minimum in (("iterations", iterations, 0), ("move_steps", move_steps, 1),
                                  ("probe_steps", probe_steps, 1), ("probe_resamples", probe_resamples, 1)):
-        require(name, value, is_integer(value) and value >= minimum, f"an integer >= {minimum}")
-    require("damping", damping, is_positive(damping), "a finite number > 0")
+        require_integer(name, value, minimum)
+    require("damping", damping, is_positive(damping), "a positive finite number")
     task = env.unwrapped
     obs, reset_info = env.reset(seed=seed)
     reader.select_roi(obs, reset_info)

@@ -52,7 +52,7 @@ from dom_experiments.loop.failures import FemFailure, fem_failure
 from dom_experiments.loop.features import FeatureReader
 from dom_experiments.storage.array_tree import load_tree, save_tree
 from dom_tasks.agents import flat_qpos
-from dom_tasks.common.checks import is_integer, require
+from dom_tasks.common.checks import require_integer
 from dom_tasks.common.joints import NUM_JOINTS
 from dom_tasks.tasks.scripted import joint_line_action
 
@@ -177,7 +177,7 @@ def record_path(env, path: ScriptedPath | LoggedPath, seed: int, waypoints: int 
         raise ValueError("record_path drives the stages itself: make the env with stage_switch='perceived'")
     for name, value, minimum in (("waypoints", waypoints, 2), ("probe_steps", probe_steps, 1),
                                  ("end_readings", end_readings, 0)):
-        require(name, value, is_integer(value) and value >= minimum, f"an integer >= {minimum}")
+        require_integer(name, value, minimum)
     bar = tqdm(desc=f"recording a {path.kind} path", unit="step", disable=not progress)
 
     def step(q_dot: np.ndarray) -> Frame:

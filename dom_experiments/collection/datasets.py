@@ -53,7 +53,7 @@ from dom_experiments.collection.episodes import EpisodeRecord, record_episode
 from dom_experiments.collection.motions import check_motion
 from dom_experiments.loop.clouds import SAMPLINGS
 from dom_experiments.storage.files import read_json, write_text
-from dom_tasks.common.checks import is_integer, is_positive, require
+from dom_tasks.common.checks import is_integer, is_positive, require, require_integer
 from dom_tasks.common.plain import plain
 from dom_tasks.envs import TASK_IDS
 from dom_tasks.tasks.options import SpongeTaskOptions
@@ -149,7 +149,7 @@ class CollectionConfig:
                                  "each set needs one of its own (it names the set's files)")
         for name in ("seed", "max_restarts", "subsets"):
             value = getattr(self, name)
-            require(name, value, is_integer(value) and value >= 0, "an integer >= 0")
+            require_integer(name, value, 0)
         for name in ("num_points", "min_neighbours"):
             value = getattr(self, name)
             require(name, value, is_integer(value) and value >= 1, "a positive integer")

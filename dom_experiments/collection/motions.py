@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from dom_tasks.common.checks import is_integer, is_positive, is_real, require
+from dom_tasks.common.checks import is_integer, is_positive, is_real, require, require_integer
 
 Motion = Callable[[int, np.ndarray], np.ndarray]
 
@@ -47,7 +47,7 @@ class RandomWaypoints:
     def __init__(self, rng: np.random.Generator, q0: np.ndarray, dt: float, speed: float, reach: float = 0.15,
                  max_hold: int = 20, time_constant: float = 1.0):
         require("reach", reach, is_positive(reach), "a positive finite number (rad)")
-        require("max_hold", max_hold, is_integer(max_hold) and max_hold >= 2, "an integer >= 2")
+        require_integer("max_hold", max_hold, 2)
         require("time_constant", time_constant, is_positive(time_constant), "a positive finite number (s)")
         require("speed", speed, is_positive(speed), "a positive finite number (rad/s)")
         self.rng, self.q0, self.speed, self.reach = rng, np.asarray(q0, dtype=np.float64), speed, reach

@@ -32,7 +32,7 @@ import torch
 from scipy.spatial import cKDTree
 
 from dom_experiments.loop.phases import PhaseHook, no_phase
-from dom_tasks.common.checks import is_integer, is_positive, require
+from dom_tasks.common.checks import is_positive, require, require_integer
 from dom_tasks.common.point_ops import farthest_point_sample
 from perception.common.input_contract import SAMPLINGS  # noqa: F401  (the samplings made here: re-exported)
 
@@ -63,7 +63,7 @@ def resampled_clouds(cloud: np.ndarray, num_points: int, count: int, rng: np.ran
     sampling that the training clouds have (random subsets would not, and shift the keypoints); they cost
     ~8 ms each here (one batch). Phases ``voxel``, ``outliers``, ``fps``.
     """
-    require("count", count, is_integer(count) and count >= 1, "an integer >= 1")
+    require_integer("count", count, 1)
     inliers = clean_cloud(cloud, num_points, voxel, radius, min_neighbours, phase=phase)
     starts = torch.from_numpy(rng.choice(len(inliers), count, replace=count > len(inliers)))
     copies = torch.from_numpy(inliers)[None].expand(count, -1, -1).contiguous()
@@ -76,7 +76,7 @@ def pixel_rankings(count: int, num_pixels: int, seed: int = 0) -> np.ndarray:
     """``(count, num_pixels)`` int64: ``count`` fixed random rankings of a camera's pixels (each row the rank of
     every pixel, row-major pixel order), the same for the same ``seed``."""
     for name, value in (("count", count), ("num_pixels", num_pixels)):
-        require(name, value, is_integer(value) and value >= 1, "an integer >= 1")
+        require_integer(name, value, 1)
     rng = np.random.default_rng(seed)
     return np.stack([rng.permutation(num_pixels) for _ in range(count)])
 
@@ -156,8 +156,8 @@ def inlier_mask(cloud: np.ndarray, radius: float = 0.005, min_neighbours: int = 
     the others only (:func:`_neighbour_counts`). The mask is the one of counting every point's neighbours with a
     kd-tree over the whole cloud."""
     cloud = _check_cloud(cloud)
-    require("radius", radius, is_positive(radius), "a finite number > 0 (m)")
-    require("min_neighbours", min_neighbours, is_integer(min_neighbours) and min_neighbours >= 1, "an integer >= 1")
+    require("radius", radius, is_positive(radius), "a positive finite number (m)")
+    require_integer("min_neighbours", min_neighbours, 1)
     inliers = _close_in_order(cloud, radius * radius * (1 - 1e-9)) >= min_neighbours
     doubtful = np.flatnonzero(~inliers)
     if len(doubtful):

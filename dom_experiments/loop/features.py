@@ -21,7 +21,7 @@ from dom_experiments.loop.clouds import (
 )
 from dom_experiments.loop.input_contract import reading_of
 from dom_experiments.loop.phases import PhaseHook, no_phase
-from dom_tasks.common.checks import is_integer, require
+from dom_tasks.common.checks import require, require_integer
 from perception import KeypointExtractor
 
 
@@ -55,7 +55,7 @@ class FeatureReader:
     def __init__(self, extractor: KeypointExtractor, env, num_points: int = 2048, resamples: int = 1,
                  target_resamples: int = 1, seed: int = 0, sampling: str = "farthest_point"):
         for name, value in (("resamples", resamples), ("target_resamples", target_resamples)):
-            require(name, value, is_integer(value) and value >= 1, "an integer >= 1")
+            require_integer(name, value, 1)
         require("sampling", sampling, sampling in SAMPLINGS, f"one of {SAMPLINGS}")
         self.extractor = extractor
         self.task = env.unwrapped

@@ -41,7 +41,7 @@ from dom_experiments.rl_training.callbacks import SaveCheckpointCallback, save_m
 from dom_experiments.rl_training.curves import best_eval_return, learning_curve_figure, session_dirs
 from dom_experiments.rl_training.env import make_feature_env
 from dom_experiments.storage.files import write_text
-from dom_tasks.common.checks import is_integer, require
+from dom_tasks.common.checks import require, require_integer
 
 log = logging.getLogger(__name__)
 
@@ -75,7 +75,7 @@ def train_policy(cfg: Mapping[str, Any], run_dir: str | Path) -> Path:
         raise ValueError(f"env=batched gives the oracle's features; perception={cfg['perception']['name']} needs "
                          "env=maniskill (the camera and the perception plugin in each env's process)")
     for name in ("n_envs", "total_timesteps"):
-        require(name, cfg[name], is_integer(cfg[name]) and cfg[name] >= 1, "an integer >= 1")
+        require_integer(name, cfg[name], 1)
     _check_same_run(cfg, run_dir)
     resume = latest_checkpoint(run_dir)
     start = 0 if resume is None else int(STEP_DIR.match(resume.name).group(1))

@@ -36,7 +36,7 @@ from dom_experiments.loop.runner import (
 )
 from dom_experiments.storage.files import write_text
 from dom_experiments.study.grid import Cell, StudySpec, record_study
-from dom_tasks.common.checks import is_integer, is_positive, require
+from dom_tasks.common.checks import is_integer, is_positive, require, require_integer
 
 log = logging.getLogger(__name__)
 
@@ -69,8 +69,7 @@ class ExecutionOptions:
     def __post_init__(self):
         require("study.workers", self.workers, self.workers is None or (is_integer(self.workers) and self.workers >= 1),
                 "an integer >= 1 or null")
-        require("study.threads_per_worker", self.threads_per_worker,
-                is_integer(self.threads_per_worker) and self.threads_per_worker >= 1, "an integer >= 1")
+        require_integer("study.threads_per_worker", self.threads_per_worker, 1)
         require("study.worker_start_timeout_s", self.worker_start_timeout_s, is_positive(self.worker_start_timeout_s),
                 "a positive number of seconds")
 

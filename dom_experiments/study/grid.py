@@ -23,7 +23,7 @@ import yaml
 from dom_experiments.config import compose_experiment
 from dom_experiments.loop.runner import config_differences
 from dom_experiments.storage.files import write_text
-from dom_tasks.common.checks import is_integer, require
+from dom_tasks.common.checks import require_integer
 
 STUDY_FILE = "study.yaml"
 """The grid of a study (:meth:`StudySpec.record`), in its directory: what a resume is checked against."""
@@ -76,7 +76,7 @@ class StudySpec:
             raise ValueError(f"study.name must be letters, digits, '.', '_' or '-', got {self.name!r}")
         for name, minimum in (("seeds", 1), ("seed", 0)):
             value = getattr(self, name)
-            require(f"study.{name}", value, is_integer(value) and value >= minimum, f"an integer >= {minimum}")
+            require_integer(f"study.{name}", value, minimum)
         if not self.axes:
             raise ValueError("study.axes is empty: give at least one axis, e.g. controller: [ppc]")
         for key, values in self.axes:

@@ -16,6 +16,12 @@ def require(name: str, value: Any, valid: bool, allowed: str, owner: str | None 
         raise ValueError(f"{owner + ': ' if owner else ''}{name} must be {allowed}, got {value!r}")
 
 
+def require_integer(name: str, value: Any, minimum: int, owner: str | None = None) -> None:
+    """:func:`require` that ``value`` is an integer >= ``minimum`` (``"{name} must be an integer >= {minimum},
+    got {value!r}"``)."""
+    require(name, value, is_integer(value) and value >= minimum, f"an integer >= {minimum}", owner)
+
+
 def is_real(value: Any) -> bool:
     """Whether ``value`` is a real number (int, float, numpy scalar; not a bool)."""
     return isinstance(value, numbers.Real) and not isinstance(value, bool)

@@ -35,7 +35,7 @@ import torch
 import warp as wp
 from scipy.spatial.transform import Rotation
 
-from dom_tasks.common.checks import is_integer, require
+from dom_tasks.common.checks import require_integer
 from dom_tasks.scene.occluders import Occluders, ray_shape_entry
 from dom_tasks.softbody.mesh import TetMesh
 
@@ -61,8 +61,7 @@ class PinholeCamera:
 
     def __post_init__(self):
         for name in ("width", "height"):
-            value = getattr(self, name)
-            require(name, value, is_integer(value) and value >= 1, "an integer >= 1 (px)")
+            require_integer(name, getattr(self, name), 1)
         intrinsic, cam2world = np.asarray(self.intrinsic, float), np.asarray(self.cam2world, float)
         if intrinsic.shape != (3, 3) or cam2world.shape != (4, 4):
             raise ValueError(f"need intrinsic (3, 3) and cam2world (4, 4); got {intrinsic.shape}, {cam2world.shape}")
@@ -153,7 +152,7 @@ class RaycastCamera:
 
     def __init__(self, mesh: TetMesh, camera: PinholeCamera, num_envs: int = 1, device: str = "cpu",
                  options: RaycastOptions | None = None):
-        require("num_envs", num_envs, is_integer(num_envs) and num_envs >= 1, "an integer >= 1")
+        require_integer("num_envs", num_envs, 1)
         wp.init()
         self.mesh, self.camera, self.num_envs, self.device = mesh, camera, num_envs, str(wp.get_device(device))
         self.options = options or RaycastOptions()
@@ -243,7 +242,7 @@ def time_raycast(camera: RaycastCamera, positions, occluders: Occluders | None =
                  repeats: int = 5) -> RaycastTiming:
     """Time ``camera.cast(positions, occluders)`` (arguments as there) ``repeats`` times after one warm-up cast
     (which compiles the kernel on first use)."""
-    require("repeats", repeats, is_integer(repeats) and repeats >= 1, "an integer >= 1")
+    require_integer("repeats", repeats, 1)
     camera.cast(positions, occluders).clouds()
     times = []
     for _ in range(repeats):

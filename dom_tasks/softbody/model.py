@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from dom_tasks.common.checks import is_integer, require
+from dom_tasks.common.checks import require_integer
 from dom_tasks.softbody.contact import ContactSet, Obstacle
 from dom_tasks.softbody.grasps import GraspSet
 from dom_tasks.softbody.material import NeoHookeanMaterial
@@ -52,7 +52,7 @@ class SoftBodyModel:
     def __init__(self, mesh: TetMesh, material: NeoHookeanMaterial | None = None, device: str = "cpu",
                  num_envs: int = 1, gravity=(0.0, 0.0, -9.81), obstacles: tuple[Obstacle, ...] = (),
                  contact_stiffness: float | None = None):
-        require("num_envs", num_envs, is_integer(num_envs) and num_envs >= 1, "an integer of at least 1")
+        require_integer("num_envs", num_envs, 1)
         wp.init()
         self.mesh = mesh
         self.material = material or NeoHookeanMaterial()

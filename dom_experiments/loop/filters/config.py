@@ -13,7 +13,7 @@ from dom_experiments.loop.filters.ema import EmaFilter
 from dom_experiments.loop.filters.kalman import ConstantVelocityKalman
 from dom_experiments.loop.filters.noise_levels import arm_motion, static_jitter
 from dom_experiments.loop.filters.passthrough import PassThrough
-from dom_tasks.common.checks import is_integer, is_real, require
+from dom_tasks.common.checks import is_real, require, require_integer
 
 FilterName = Literal["none", "ema", "kalman"]
 FILTERS: tuple[FilterName, ...] = ("none", "ema", "kalman")
@@ -40,8 +40,7 @@ class FilterConfig:
     def __post_init__(self):
         require("filter", self.name, self.name in FILTERS, f"one of {FILTERS}")
         require("filter.weight", self.weight, is_real(self.weight) and 0 < self.weight <= 1, "in (0, 1]")
-        require("filter.jitter_readings", self.jitter_readings,
-                is_integer(self.jitter_readings) and self.jitter_readings >= 2, "an integer >= 2")
+        require_integer("filter.jitter_readings", self.jitter_readings, 2)
 
     @classmethod
     def from_mapping(cls, cfg: Mapping[str, Any] | None) -> FilterConfig:

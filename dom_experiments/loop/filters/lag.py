@@ -7,7 +7,7 @@ import copy
 import numpy as np
 
 from dom_experiments.loop.filters.base import FeatureFilter
-from dom_tasks.common.checks import is_finite, is_integer, is_positive, require
+from dom_tasks.common.checks import is_finite, is_positive, require, require_integer
 
 REST_S = 10.0
 """s: the filter first sees the feature at rest this long (a Kalman filter's covariance settles)."""
@@ -30,9 +30,9 @@ def ramp_lag(feature_filter: FeatureFilter, size: int, dt: float, rest_s: float 
     :class:`~dom_experiments.loop.filters.ConstantVelocityKalman`: the peak of its transient, while its velocity
     estimate catches up (its steady-state lag on a ramp is 0).
     """
-    require("size", size, is_integer(size) and size >= 1, "an integer >= 1", "ramp_lag")
+    require_integer("size", size, 1, "ramp_lag")
     for name, value in (("dt", dt), ("ramp_s", ramp_s)):
-        require(name, value, is_positive(value), "a finite number > 0 (s)", "ramp_lag")
+        require(name, value, is_positive(value), "a positive finite number (s)", "ramp_lag")
     require("rest_s", rest_s, is_finite(rest_s) and rest_s >= 0, "a finite number >= 0 (s)", "ramp_lag")
     probe = copy.deepcopy(feature_filter)
     speed = 0.01  # m/s; any value gives the same lag in seconds

@@ -24,7 +24,7 @@ import numpy as np
 
 from control_plugins.common.calibration import CalibrationData
 from dom_experiments.loop.features import FeatureReader
-from dom_tasks.common.checks import is_integer, is_positive, require
+from dom_tasks.common.checks import is_positive, require, require_integer
 
 MIN_JITTER_M = 1e-6
 """m: the smallest reading noise used (a perception that reads the static scene identically every time)."""
@@ -87,8 +87,8 @@ def arm_motion(calibration: CalibrationData, dt: float, hold_steps: int = 1, rea
     leaves nothing keeps its uncorrected value: too little motion to tell from the noise, and the larger value
     errs toward tracking rather than smoothing.
     """
-    require("dt", dt, is_positive(dt), "a finite number > 0 (s)", "arm_motion")
-    require("hold_steps", hold_steps, is_integer(hold_steps) and hold_steps >= 1, "an integer >= 1", "arm_motion")
+    require("dt", dt, is_positive(dt), "a positive finite number (s)", "arm_motion")
+    require_integer("hold_steps", hold_steps, 1, "arm_motion")
     if len(calibration.q) < 3:
         raise ValueError(f"arm_motion needs at least 3 calibration motions, got {len(calibration.q)}")
     q = np.vstack([calibration.q, calibration.q[-1] + calibration.dq[-1]])
