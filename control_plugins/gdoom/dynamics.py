@@ -26,6 +26,7 @@ from torch import nn
 
 from control_plugins.common.controller import NUM_JOINTS
 from dom_tasks.common.atomic_files import write_atomically
+from dom_tasks.common.checks import is_positive, require, require_integer
 from dom_tasks.common.torch_files import load_tensors
 
 CHECKPOINT_FORMAT = "dom.graph_dynamics.v1"
@@ -48,8 +49,10 @@ class GraphDynamicsConfig:
     layers: int = 2
 
     def __post_init__(self) -> None:
-        if self.num_keypoints < 2 or not self.dt > 0 or self.hidden < 1 or self.layers < 1:
-            raise ValueError(f"need num_keypoints >= 2, dt > 0, hidden >= 1, layers >= 1; got {self}")
+        for name, minimum in (("num_keypoints", 2), ("hidden", 1), ("layers", 1)):
+            value = getattr(self, name)
+            require_integer(name, value, minimum)
+        require("dt", self.dt, is_positive(self.dt), "a positive finite number of seconds")
 
 
 def mlp(inputs: int, hidden: int, layers: int, outputs: int) -> nn.Sequential:
