@@ -119,13 +119,9 @@ class BatchedSpongeEnv:
         if task_options.get("fem_device", device) != device:
             raise ValueError(f"fem_device={task_options['fem_device']!r} differs from device={device!r}: the batched "
                              "env runs its FEM on its device")
-        unknown = set(task_options) - set(SpongeTaskOptions.names())
-        if unknown:
-            raise TypeError(f"unknown task option(s) {sorted(unknown)}; task options: "
-                            f"{sorted(SpongeTaskOptions.names())}")
         task_class: type[SpongeTaskEnv] = REGISTERED_ENVS[task].cls
         self.task_id, self.task_spec, self.success_bonus = task, task_class.task_spec, task_class.success_bonus
-        self.task_options = SpongeTaskOptions(**{**task_options, "fem_device": device})
+        self.task_options = SpongeTaskOptions.from_keywords({**task_options, "fem_device": device})
         self.num_envs, self.device = num_envs, torch.device(device)
         self.obs_mode, self.reward_mode = obs_mode, reward_mode
         spec, options = self.task_spec, self.task_options

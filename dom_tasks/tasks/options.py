@@ -1,15 +1,17 @@
 """The sponge tasks' own options: what ``gym.make(task_id, **options)`` takes besides ManiSkill's keywords.
 
 :class:`SpongeTaskOptions` holds them, typed, frozen and validated once; the env keeps it as
-``env.unwrapped.task_options``. :data:`STAGE_SWITCHES` is the one stage-switch vocabulary, shared by the env
-and the experiment layer.
+``env.unwrapped.task_options``; :meth:`SpongeTaskOptions.from_keywords` picks them out of an env's keywords,
+refusing unknown ones (both envs, the ManiSkill one and the batched one, take their options so).
+:data:`STAGE_SWITCHES` is the one stage-switch vocabulary, shared by the env and the experiment layer.
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass, fields
-from typing import Literal, get_args
+from typing import Any, Literal, get_args
 
 from dom_tasks.agents import PAPER_JOINT_SPEED_CLIP, UR3
 from dom_tasks.common.checks import is_finite, is_integer, is_positive, require
@@ -95,6 +97,33 @@ class SpongeTaskOptions:
     def names(cls) -> tuple[str, ...]:
         """The option names, in declaration order."""
         return tuple(field.name for field in fields(cls))
+
+    @classmethod
+    def from_keywords(cls, keywords: Mapping[str, Any], owner: str | None = None,
+                      others: tuple[str, Collection[str]] | None = None) -> SpongeTaskOptions:
+        """The task options among an env's keyword arguments ``keywords``, validated without building anything.
+
+        Args:
+            keywords: the env's keywords: task options, and the names of ``others``.
+            owner: prefixes the TypeError (``"{owner}: "``; the env's class name).
+            others: (who takes them, their names): the keywords besides the task options that the env takes
+                (``("ManiSkill", ...)``); None: task options only.
+
+        Raises:
+            TypeError: for a keyword that is neither, naming it and the valid ones: ``unknown task option(s)
+                [...]; task options: [...]`` without ``others``, ``unknown option(s) [...]; task options: [...];
+                {who} options: [...]`` with them.
+            ValueError: for an invalid value (see the class).
+        """
+        names = cls.names()
+        taken = set(names) | set(others[1] if others else ())
+        unknown = set(keywords) - taken
+        if unknown:
+            what = "option(s)" if others else "task option(s)"
+            beside = f"; {others[0]} options: {sorted(others[1])}" if others else ""
+            raise TypeError(f"{owner + ': ' if owner else ''}unknown {what} {sorted(unknown)}; task options: "
+                            f"{sorted(names)}{beside}")
+        return cls(**{name: keywords[name] for name in names if name in keywords})
 
     @property
     def arm(self) -> type[UR3]:

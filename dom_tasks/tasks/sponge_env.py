@@ -172,16 +172,10 @@ class SpongeTaskEnv(BaseEnv):
     def task_options_of(cls, kwargs: Mapping[str, Any]) -> SpongeTaskOptions:
         """The task options among ``gym.make`` keywords ``kwargs``, validated without building anything (what the
         experiment tools check at the door): ``TypeError`` naming keywords that are neither task nor ManiSkill
-        options, ``ValueError`` naming a bad value (:class:`SpongeTaskOptions`)."""
-        base_options = set(inspect.signature(BaseEnv.__init__).parameters) - {"self", "args", "kwargs"}
-        task_option_names = SpongeTaskOptions.names()
-        unknown = set(kwargs) - set(task_option_names) - base_options - {"num_envs", "robot_uids"}
-        if unknown:
-            raise TypeError(
-                f"{cls.__name__}: unknown option(s) {sorted(unknown)}; task options: "
-                f"{sorted(task_option_names)}; ManiSkill options: {sorted(base_options)}"
-            )
-        return SpongeTaskOptions(**{name: kwargs[name] for name in task_option_names if name in kwargs})
+        options, ``ValueError`` naming a bad value (:meth:`SpongeTaskOptions.from_keywords
+        <dom_tasks.tasks.options.SpongeTaskOptions.from_keywords>`)."""
+        maniskill_options = set(inspect.signature(BaseEnv.__init__).parameters) - {"self", "args", "kwargs"}
+        return SpongeTaskOptions.from_keywords(kwargs, cls.__name__, ("ManiSkill", maniskill_options))
 
     # ------------------------------------------------------------------ ManiSkill configuration
     @property
