@@ -10,12 +10,12 @@ observations. The task is the ManiSkill task's own: its :class:`~dom_tasks.tasks
 (sponge, grasps, stages, ROI, threshold, episode length) placed by
 :func:`~dom_tasks.tasks.placement.place_task_sponge`, targets drawn by
 :func:`~dom_tasks.tasks.targets.draw_stage_target` (:class:`~dom_tasks.batched.targets.TargetSampler`: per
-seed, cached), scored by :mod:`dom_tasks.tasks.evaluation`, with the same
-:class:`~dom_tasks.tasks.options.SpongeTaskOptions`. What it leaves out: rigid-body dynamics of the arms
-(the ManiSkill env's PhysX drives trail the commanded motion by ~1e-4 rad, see
-:mod:`dom_tasks.batched.arms`) and the rendered camera (Task A's marker check; the features alone decide
-success, as in the ManiSkill env with ``render_backend="none"``); ``obs_mode="pointcloud"`` ray-casts the top
-camera's view of the sponges instead (:mod:`dom_tasks.batched.camera`).
+seed, cached), with the same :class:`~dom_tasks.tasks.options.SpongeTaskOptions`, counted, switched, scored and
+rewarded by the same task core (:class:`~dom_tasks.tasks.core.TaskCore`, here of ``num_envs`` envs). What it
+leaves out: rigid-body dynamics of the arms (the ManiSkill env's PhysX drives trail the commanded motion by
+~1e-4 rad, see :mod:`dom_tasks.batched.arms`) and the rendered camera (Task A's marker check; the features
+alone decide success, as in the ManiSkill env with ``render_backend="none"``); ``obs_mode="pointcloud"``
+ray-casts the top camera's view of the sponges instead (:mod:`dom_tasks.batched.camera`).
 
 Per env, as in the ManiSkill env: ``terminated`` = success or a failed FEM solve, ``truncated`` = the task's
 ``max_episode_steps`` reached; nothing resets by itself (``reset(env_ids=...)`` does; the SB3 and
@@ -46,9 +46,10 @@ from dom_tasks.batched.kinematics import DualArmKinematics
 from dom_tasks.batched.observations import OBS_MODES, observation_space, observe, sponge_cloud, sponge_pixels
 from dom_tasks.batched.targets import EpisodeTargets, TargetSampler
 from dom_tasks.softbody import SoftBodySim, SolveStatus, TablePlane
-from dom_tasks.tasks.evaluation import dense_reward, roi_error, switches_stage
+from dom_tasks.tasks.core import TaskCore
 from dom_tasks.tasks.options import SpongeTaskOptions
 from dom_tasks.tasks.placement import place_task_sponge
+from dom_tasks.tasks.spec import SpongeTaskSpec
 from dom_tasks.tasks.sponge_env import START_QPOS, SpongeTaskEnv
 
 REWARD_MODES = ("dense", "normalized_dense")
@@ -87,12 +88,14 @@ class BatchedSpongeEnv:
             envs gets ``num_envs`` times it.
 
     Attributes:
-        task_id, task_spec, task_options, max_episode_steps, geometry (the placed sponge, grasps, material points, ROI),
-        num_envs, device, arms, sim (the E-env FEM), camera (the ray-cast top camera; ``pointcloud`` mode only,
-        else None), targets (per env, its :class:`EpisodeTargets`),
-        stage, elapsed_steps, clipped_actions, joint_limit_hits, fem_failed_at ((E,) int64 each; -1: no
-        failure), fem_messages (per env, the last failed solve's message), fem_status (the last solve's),
-        step_timings (:class:`StepTimings`), single_observation_space, single_action_space.
+        task_id, task_core (the task's options, counters and evaluation: :class:`~dom_tasks.tasks.core.TaskCore`),
+        task_spec and task_options (the core's), max_episode_steps, geometry (the placed sponge, grasps,
+        material points, ROI), num_envs, device, arms, sim (the E-env FEM), camera (the ray-cast top camera;
+        ``pointcloud`` mode only, else None), targets (per env, its :class:`EpisodeTargets`),
+        elapsed_steps, joint_limit_hits ((E,) int64 each), the core's counters stage, clipped_actions,
+        fem_failed_at ((E,) int64 each; -1: no failure) and fem_messages (per env, the failed solve's message),
+        fem_status (the last solve's), step_timings (:class:`StepTimings`), single_observation_space,
+        single_action_space.
 
     A reset costs: the arms and the sponge put back at the start (copies), and the targets of each reset env's
     seed (cached: a look-up; a new seed: one equilibrium solve per stage on a one-env FEM, 0.2-2 s on a CPU
@@ -119,14 +122,14 @@ class BatchedSpongeEnv:
         if task_options.get("fem_device", device) != device:
             raise ValueError(f"fem_device={task_options['fem_device']!r} differs from device={device!r}: the batched "
                              "env runs its FEM on its device")
+        options = SpongeTaskOptions.from_keywords({**task_options, "fem_device": device})
         task_class: type[SpongeTaskEnv] = REGISTERED_ENVS[task].cls
-        self.task_id, self.task_spec, self.success_bonus = task, task_class.task_spec, task_class.success_bonus
-        self.task_options = SpongeTaskOptions.from_keywords({**task_options, "fem_device": device})
+        self.task_id, spec = task, task_class.task_spec
         self.num_envs, self.device = num_envs, torch.device(device)
         self.obs_mode, self.reward_mode = obs_mode, reward_mode
-        spec, options = self.task_spec, self.task_options
         self.max_episode_steps = spec.max_episode_steps if max_episode_steps is None else max_episode_steps
         self.geometry = geometry = place_task_sponge(spec)
+        self.task_core = TaskCore(spec, options, geometry.roi, task_class.success_bonus, num_envs)
         obstacles = (TablePlane(0.0), *(() if spec.obstacles is None else spec.obstacles(geometry.rest_to_world)))
         self.arms = KinematicArms(geometry.layout, num_envs, options.joint_speed_clip, options.control_freq, device)
         # PhysX keeps joint positions in float32: the ManiSkill env's arms start at START_QPOS rounded so
@@ -156,18 +159,44 @@ class BatchedSpongeEnv:
         self._main_rng = np.random.RandomState()
         self.targets: list[EpisodeTargets | None] = [None] * num_envs
         self._target_points = np.zeros((num_envs, len(spec.stages), spec.num_material_points, 3), np.float32)
-        self.stage = torch.zeros(num_envs, dtype=torch.int64)
         self.elapsed_steps = torch.zeros(num_envs, dtype=torch.int64)
-        self.clipped_actions = torch.zeros(num_envs, dtype=torch.int64)
         self.joint_limit_hits = torch.zeros(num_envs, dtype=torch.int64)
-        self.fem_failed_at = torch.full((num_envs,), -1, dtype=torch.int64)
-        self.fem_messages = [""] * num_envs
         self.fem_status: SolveStatus | None = None
         self.step_timings: StepTimings | None = None
         clip = options.joint_speed_clip
         self.single_action_space = gym.spaces.Box(-clip, clip, (12,), np.float32)
         self.single_observation_space = observation_space(obs_mode, spec, options)
         self.camera = task_camera(spec, options, geometry, num_envs, device) if obs_mode == "pointcloud" else None
+
+    @property
+    def task_spec(self) -> SpongeTaskSpec:
+        """The task (the core's)."""
+        return self.task_core.spec
+
+    @property
+    def task_options(self) -> SpongeTaskOptions:
+        """The task options (the core's; ``fem_device`` is :attr:`device`)."""
+        return self.task_core.options
+
+    @property
+    def stage(self) -> torch.Tensor:
+        """(E,) int64, each env's current stage (the core's)."""
+        return self.task_core.stage
+
+    @property
+    def clipped_actions(self) -> torch.Tensor:
+        """(E,) int64, each episode's clipped action components (the core's)."""
+        return self.task_core.clipped_actions
+
+    @property
+    def fem_failed_at(self) -> torch.Tensor:
+        """(E,) int64, the step of the failed solve that ended each env's episode, -1: none (the core's)."""
+        return self.task_core.fem_failed_at
+
+    @property
+    def fem_messages(self) -> list[str]:
+        """Per env, the message of the failed solve that ended its episode, "" while it goes on (the core's)."""
+        return self.task_core.fem_messages
 
     # ------------------------------------------------------------------ episodes
     def reset(self, seed=None, env_ids=None, options: dict | None = None) -> tuple[Any, dict]:
@@ -185,11 +214,9 @@ class BatchedSpongeEnv:
             self._target_points[env] = np.stack([stage.material_points for stage in self.targets[env].stages])
         self.arms.reset(envs.to(self.device), self.start_q)
         self.sim.reset(envs.numpy(), positions=self.start_positions)
-        for counter in (self.stage, self.elapsed_steps, self.clipped_actions, self.joint_limit_hits):
+        self.task_core.start_episodes(envs)
+        for counter in (self.elapsed_steps, self.joint_limit_hits):
             counter[envs] = 0
-        self.fem_failed_at[envs] = -1
-        for env in envs.tolist():
-            self.fem_messages[env] = ""
         reset = torch.zeros(self.num_envs, dtype=torch.bool)
         reset[envs] = True
         info = self._evaluate(torch.zeros(self.num_envs, dtype=torch.bool), self._material_points(),
@@ -204,7 +231,7 @@ class BatchedSpongeEnv:
         (``ResetNeeded``) or ended on a failed solve (RuntimeError). Returns ``obs``, ``reward`` (E,) float32,
         ``terminated``, ``truncated`` (E,) bool and ``info`` (E, ...) tensors."""
         self._require_episodes("step", torch.arange(self.num_envs))
-        failed_before = torch.nonzero(self.fem_failed_at >= 0)[:, 0]
+        failed_before = self.task_core.ended_envs()
         if len(failed_before):
             first = int(failed_before[0])
             raise RuntimeError(f"env(s) {failed_before.tolist()} ended on a failed FEM solve (at step(s) "
@@ -222,25 +249,17 @@ class BatchedSpongeEnv:
         self.arms.q[failed.to(self.device)] = q_before[failed.to(self.device)]  # the sponge kept its state too
         if failed.any():
             poses = self.arms.tcp_poses().cpu()
-        self.clipped_actions += arm_step.clipped
+        self.task_core.count_clipped(arm_step.clipped)
         self.joint_limit_hits += arm_step.at_limit
         self.elapsed_steps += 1
-        self.fem_failed_at[failed] = self.elapsed_steps[failed]
-        for env in torch.nonzero(failed)[:, 0].tolist():
-            self.fem_messages[env] = status.message
+        self.task_core.record_failures(failed, self.elapsed_steps, status.message)
         points = self._material_points()
-        _, norm = roi_error(points, self._stage_targets(), self.geometry.roi)
-        switch = torch.from_numpy(np.asarray(switches_stage(
-            self.task_options.stage_switch, self.stage.numpy(), len(self.task_spec.stages), norm,
-            self.task_spec.success_threshold))) & ~failed
-        self.stage += switch.long()
+        self.task_core.switch_stages(points, self._target_points, ~failed)
         info = self._evaluate(failed, points, poses)
         evaluated = time.perf_counter()
         obs = observe(self, info)
         observed = time.perf_counter()
-        reward = dense_reward(info["error_norm"], info["success"], self.success_bonus)
-        if self.reward_mode == "normalized_dense":
-            reward = reward / self.success_bonus
+        reward = self.task_core.reward(info, normalized=self.reward_mode == "normalized_dense")
         terminated = info["success"] | info["fail"]
         truncated = self.elapsed_steps >= self.max_episode_steps
         end = time.perf_counter()
@@ -254,11 +273,10 @@ class BatchedSpongeEnv:
         was never reset."""
         envs = self._env_ids(env_ids)
         self._require_episodes("advance_stage", envs)
-        last = self.stage[envs] + 1 >= len(self.task_spec.stages)
-        if last.any():
-            raise ValueError(f"advance_stage: env(s) {envs[last].tolist()} already in the last stage "
-                             f"({len(self.task_spec.stages) - 1})")
-        self.stage[envs] += 1
+        last = self.task_core.advance_stage(envs)
+        if len(last):
+            raise ValueError(f"advance_stage: env(s) {last.tolist()} already in the last stage "
+                             f"({self.task_core.num_stages - 1})")
 
     def sponge_cloud(self, obs: dict, env_index: int = 0) -> np.ndarray:
         """Env ``env_index``'s sponge camera points (M, 3) float32 world m from a ``"pointcloud"`` observation
@@ -278,30 +296,16 @@ class BatchedSpongeEnv:
         positions = self.sim.positions_torch()
         return positions[:, self._material_ids].cpu().numpy().astype(np.float32)
 
-    def _stage_targets(self) -> np.ndarray:
-        """(E, M, 3) float32 target material points of each env's current stage."""
-        return self._target_points[np.arange(self.num_envs), self.stage.numpy()]
-
     def _evaluate(self, failed: torch.Tensor, points: np.ndarray, poses: torch.Tensor) -> dict:
-        """The ManiSkill env's ``info`` entries, per env: ``stage``, ``error_norm`` (m), ``axis_error`` (E, 3) m,
-        ``stage_success``, ``success``, ``fail``, ``material_points`` (E, M, 3), ``features`` and
-        ``target_features`` (E, 3 * roi_size), ``q`` (E, 12), ``tcp_poses`` (E, 2, 7), ``clipped_actions``,
-        ``joint_limit_hits``, ``elapsed_steps``, ``fem_converged`` and ``fem_message`` (a list of E str);
-        ``points`` (E, M, 3) float32 are the current material points, ``poses`` (E, 2, 7) the TCP poses."""
-        targets, roi = self._stage_targets(), self.geometry.roi
-        error, norm = roi_error(points, targets, roi)
-        reached = torch.from_numpy(norm < self.task_spec.success_threshold)
-        failed = failed | (self.fem_failed_at >= 0)
-        last_stage = self.stage == len(self.task_spec.stages) - 1
-        return dict(
-            stage=self.stage.clone(), error_norm=torch.from_numpy(norm.astype(np.float64)),
-            axis_error=torch.from_numpy(np.abs(error).max(axis=-2)), stage_success=reached,
-            success=~failed & last_stage & reached, fail=failed, material_points=torch.from_numpy(points),
-            features=torch.from_numpy(points[:, roi].reshape(self.num_envs, -1)),
-            target_features=torch.from_numpy(targets[:, roi].reshape(self.num_envs, -1)),
-            q=self.arms.q.cpu().clone(), tcp_poses=poses,
-            clipped_actions=self.clipped_actions.clone(), joint_limit_hits=self.joint_limit_hits.clone(),
-            elapsed_steps=self.elapsed_steps.clone(), fem_converged=~failed, fem_message=list(self.fem_messages))
+        """The task core's evaluation (:meth:`TaskCore.evaluate <dom_tasks.tasks.core.TaskCore.evaluate>`, the
+        ManiSkill env's ``info`` entries per env) with this env's ``q`` (E, 12) rad and ``tcp_poses`` (E, 2, 7),
+        its ``joint_limit_hits`` and ``elapsed_steps``, and ``fem_message`` a list of E str; ``failed`` (E,) bool
+        are this step's failed solves, ``points`` (E, M, 3) float32 the current material points, ``poses`` the TCP
+        poses."""
+        evaluation = self.task_core.evaluate(points, self._target_points, failed)
+        return evaluation.info(dict(q=self.arms.q.cpu().clone(), tcp_poses=poses),
+                               dict(joint_limit_hits=self.joint_limit_hits.clone(),
+                                    elapsed_steps=self.elapsed_steps.clone()), list(self.fem_messages))
 
     # ------------------------------------------------------------------ helpers
     def _env_ids(self, env_ids) -> torch.Tensor:

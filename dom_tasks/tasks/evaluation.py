@@ -1,7 +1,8 @@
 """How a sponge task scores a state: the ROI error, the ground-truth stage switch and the dense reward.
 
-Plain functions over arrays with any leading batch dimensions, called by the ManiSkill env (one env) and the
-batched env (``num_envs``) alike, so that both score a state the same way.
+Plain functions over arrays with any leading batch dimensions, called by the task core
+(:class:`~dom_tasks.tasks.core.TaskCore`) that both envs own, the ManiSkill env's (one env) and the batched
+env's (``num_envs``), so that both score a state the same way.
 """
 
 from __future__ import annotations

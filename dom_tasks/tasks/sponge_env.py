@@ -30,7 +30,9 @@ it flat, float64, and ``set_state`` / ``set_state_dict`` put it back, so ``Recor
 ManiSkill's ``replay_trajectory`` replays an episode.
 
 Task options (:class:`~dom_tasks.tasks.options.SpongeTaskOptions`, ``gym.make`` keywords) are
-``env.task_options``. One env per process: ``num_envs`` must be 1 (see :data:`ONLY_ENV`).
+``env.task_options``. One env per process: ``num_envs`` must be 1 (see :data:`ONLY_ENV`). The task's contract
+(options, counters, stage switch, evaluation, reward) is its task core's (:attr:`SpongeTaskEnv.task_core`, a
+:class:`~dom_tasks.tasks.core.TaskCore` of one env), the same as the batched env's.
 """
 
 from __future__ import annotations
@@ -66,7 +68,7 @@ from dom_tasks.agents.dual_arm import arms_drive_state, set_arms_drive_state
 from dom_tasks.scene.camera import CAMERA_UID, capture_object_cloud, select_pixels, select_points, top_camera_config
 from dom_tasks.scene.sponge_render import SpongeRenderMesh
 from dom_tasks.softbody import SoftBodySim, SolveStatus, TablePlane
-from dom_tasks.tasks.evaluation import dense_reward, roi_error, switches_stage
+from dom_tasks.tasks.core import TaskCore
 from dom_tasks.tasks.options import SpongeTaskOptions
 from dom_tasks.tasks.placement import place_task_sponge
 from dom_tasks.tasks.spec import SpongeTaskSpec
@@ -87,6 +89,9 @@ START_QPOS = np.concatenate([READY_QPOS, READY_QPOS])
 
 TARGET_STATE_KEYS = ("qpos", "tcp_poses", "material_points", "positions")
 """The entries of a target (:meth:`SpongeTaskEnv._stage_target`) that the env state holds."""
+
+RESTORED_FAILURE = "the restored state's episode had ended on a failed FEM solve"
+"""The failure message of an episode restored (:meth:`SpongeTaskEnv.set_state_dict`) after its failed solve."""
 
 
 def unflatten_state(template: dict, flat: torch.Tensor) -> dict:
@@ -126,7 +131,9 @@ class SpongeTaskEnv(BaseEnv):
     :class:`~dom_tasks.tasks.options.SpongeTaskOptions` (``joint_speed_clip``, ``control_freq``,
     ``camera_width``, ``camera_height``, ``fem_device``, ``youngs_modulus``, ``poisson_ratio``, ``density``,
     ``target_scale``, ``stage_switch``, ``fem_max_substeps``, ``fem_time_budget_s``), validated at construction
-    and kept as :attr:`task_options`. An unknown keyword raises TypeError with the valid ones.
+    and kept as :attr:`task_options`. An unknown keyword raises TypeError with the valid ones. The options, the
+    episode's counters (:attr:`stage`, :attr:`clipped_actions`, :attr:`fem_failure`) and the evaluation are
+    :attr:`task_core`'s.
 
     ManiSkill builds the env in its hooks: :meth:`_load_agent` places the sponge between the clamps (which
     fixes where the arms stand) and loads the arms; :meth:`_load_scene` the table, the task's objects, the FEM
@@ -142,10 +149,10 @@ class SpongeTaskEnv(BaseEnv):
 
     task_options: SpongeTaskOptions
     """This env's task options (frozen)."""
+    task_core: TaskCore
+    """The task's options, counters and evaluation for this one env (built with the sponge, whose ROI it scores)."""
     fem_status: SolveStatus | None = None
     """The last control step's solve (None at reset): converged, message, tries, sub-steps, wall time."""
-    fem_failure: tuple[int, str] | None = None
-    """(step, solver's message) of the failed solve that ended this episode, None while it goes on."""
     sensors_show_scene: bool = False
     """Whether the sensors hold a picture of the scene as it is now (:meth:`capture_sensor_data`, e.g. the last
     observation's): cleared by every step, reset, state restore, ``render`` and every move of the sponge's render
@@ -217,10 +224,12 @@ class SpongeTaskEnv(BaseEnv):
         <dom_tasks.tasks.placement.place_task_sponge>`): :attr:`mesh` (world rest positions, m),
         :attr:`rest_to_world`, :attr:`grasp_ids` (left, right node ids), :attr:`layout` (the arms' bases),
         :attr:`material_ids` (the material points' node ids) and :attr:`roi` (indices into the material
-        points). A function of :attr:`task_spec` only."""
+        points). A function of :attr:`task_spec` only. The :attr:`task_core` that scores this sponge's ROI comes
+        with it."""
         geometry = place_task_sponge(self.task_spec)
         self.mesh, self.rest_to_world, self.grasp_ids = geometry.mesh, geometry.rest_to_world, geometry.grasp_ids
         self.layout, self.material_ids, self.roi = geometry.layout, geometry.material_ids, geometry.roi
+        self.task_core = TaskCore(self.task_spec, self.task_options, geometry.roi, self.success_bonus, num_envs=1)
 
     def _load_scene(self, options: dict):
         builder = self.scene.create_actor_builder()
@@ -281,10 +290,8 @@ class SpongeTaskEnv(BaseEnv):
         sim.reset()
         sim.set_positions(self._start_positions)
         self._update_render()
-        self.stage = 0
-        self.clipped_actions = 0
+        self.task_core.start_episodes(torch.tensor([ONLY_ENV]))
         self.fem_status = None
-        self.fem_failure = None
         self.step_timings: dict[str, float] = {}
 
     @contextmanager
@@ -377,15 +384,15 @@ class SpongeTaskEnv(BaseEnv):
             raise RuntimeError(f"{type(self).__name__}: the episode ended on a failed FEM solve at step {step} "
                                f"({message}); reset the env")
         checked = check_action(self.agent, action)  # refusals come before anything is counted or sent
-        self.clipped_actions += checked.beyond_bounds
+        self.task_core.count_clipped(torch.tensor([checked.beyond_bounds]))
         self.sensors_show_scene = False
         self._arms_before_step = arms_state(self.agent)
         start = time.perf_counter()
         result = super().step(action_dict(self.agent, checked.flat))
         self.step_timings["total"] = time.perf_counter() - start
         status = self.fem_status
-        if not status.all_converged:
-            self.fem_failure = (int(self.elapsed_steps[ONLY_ENV]), status.message)
+        self.task_core.record_failures(torch.tensor([not status.all_converged]), self.elapsed_steps.cpu(),
+                                       status.message)
         return result
 
     def _before_control_step(self):
@@ -404,28 +411,39 @@ class SpongeTaskEnv(BaseEnv):
         self._show_sponge()
         self.step_timings = {"physx": physx_done - self._control_start, "fem": fem_done - physx_done,
                              "render_mesh": time.perf_counter() - fem_done}
-        if switches_stage(self.task_options.stage_switch, self.stage, len(self.targets), self._error()[1],
-                          self.task_spec.success_threshold):
-            self.stage += 1
+        self.task_core.switch_stages(self.material_points()[None], self._target_points(), torch.tensor([True]))
 
     def advance_stage(self) -> None:
         """Move to the next stage now (what ``stage_switch="perceived"`` leaves to the caller); ValueError in
         the last stage. The next step's ``info`` reports the new stage and its errors."""
-        if self.stage + 1 >= len(self.targets):
+        if len(self.task_core.advance_stage(torch.tensor([ONLY_ENV]))):
             raise ValueError(f"advance_stage: already in the last stage ({self.stage} of {len(self.targets)})")
-        self.stage += 1
+
+    # ------------------------------------------------------------------ counters (the task core's)
+    @property
+    def stage(self) -> int:
+        """The current stage (0 first)."""
+        return int(self.task_core.stage[ONLY_ENV])
+
+    @property
+    def clipped_actions(self) -> int:
+        """The episode's clipped action components (``info["clipped_actions"]``)."""
+        return int(self.task_core.clipped_actions[ONLY_ENV])
+
+    @property
+    def fem_failure(self) -> tuple[int, str] | None:
+        """(step, solver's message) of the failed solve that ended this episode, None while it goes on."""
+        failed_at = int(self.task_core.fem_failed_at[ONLY_ENV])
+        return None if failed_at < 0 else (failed_at, self.task_core.fem_messages[ONLY_ENV])
 
     # ------------------------------------------------------------------ evaluation
     def material_points(self) -> np.ndarray:
         """(32, 3) current positions of the material points, m."""
         return self.sponge_sim.positions[ONLY_ENV, self.material_ids].astype(np.float32)
 
-    def _error(self, points: np.ndarray | None = None) -> tuple[np.ndarray, float]:
-        """ROI error (6, 3) m against the current stage's target, and its norm; ``points`` are the current
-        material points if the caller has them."""
-        points = self.material_points() if points is None else points
-        error, norm = roi_error(points, self.targets[self.stage]["material_points"], self.roi)
-        return error, float(norm)
+    def _target_points(self) -> np.ndarray:
+        """(1, stages, 32, 3) float32 m, the episode's target material points (the task core's layout)."""
+        return np.stack([target["material_points"] for target in self.targets])[None]
 
     def surface_split(self) -> SurfaceSplit:
         """The ROI material points' error against the current stage's target, split at the sponge's surface
@@ -436,39 +454,24 @@ class SpongeTaskEnv(BaseEnv):
         return surface_split(self.material_points()[self.roi], target["material_points"][self.roi], surface)
 
     def task_success(self, stage_reached: bool) -> bool:
-        """Hook: the task's own success condition on top of the features (Task A: the marker is seen)."""
+        """Hook: the task's own success condition on top of the features (Task A: the marker is seen); the
+        evaluation asks it only in the last stage with its features reached and no failed solve."""
         return stage_reached
 
     def evaluate(self) -> dict:
-        points = self.material_points()
-        error, norm = self._error(points)
-        stage_reached = norm < self.task_spec.success_threshold
-        last_stage = self.stage == len(self.targets) - 1
+        """The task core's evaluation (:meth:`TaskCore.evaluate <dom_tasks.tasks.core.TaskCore.evaluate>`) of the
+        current state, as ``info`` entries (1, ...), ManiSkill's batch of the one env; ``fem_message`` is the last
+        solve's message (str, "" at reset and after a state restore)."""
         status = self.fem_status
-        # this step's solve failed, or a restored state's episode had ended so: the episode ends
-        failed = (status is not None and not status.all_converged) or self.fem_failure is not None
-        info = dict(  # each entry (1, ...): ManiSkill's batch of the one env
-            stage=torch.tensor([self.stage]),
-            error_norm=torch.tensor([norm]),
-            axis_error=torch.from_numpy(np.abs(error).max(axis=0))[None],
-            stage_success=torch.tensor([stage_reached]),
-            success=torch.tensor([not failed and last_stage and self.task_success(stage_reached)]),
-            fail=torch.tensor([failed]),
-            material_points=torch.from_numpy(points)[None],
-            features=torch.from_numpy(points[self.roi].reshape(-1))[None],
-            target_features=torch.from_numpy(self.targets[self.stage]["material_points"][self.roi].reshape(-1))[None],
-            q=flat_qpos(self.agent),
-            clipped_actions=torch.tensor([self.clipped_actions]),
-            fem_converged=torch.tensor([not failed]),
-            fem_message="" if status is None else status.message,
-        )
-        return info
+        failed = torch.tensor([status is not None and not status.all_converged])  # this step's solve
+        evaluation = self.task_core.evaluate(self.material_points()[None], self._target_points(), failed,
+                                             lambda env: self.task_success(True))
+        return evaluation.info(dict(q=flat_qpos(self.agent)), {}, "" if status is None else status.message)
 
     def get_info(self) -> dict:
         info = super().get_info()
         if int(self.elapsed_steps[ONLY_ENV]) == 0:
-            stacked = np.stack([target["material_points"] for target in self.targets])
-            info["target_material_points"] = torch.from_numpy(stacked)[None]  # (1, stages, 32, 3)
+            info["target_material_points"] = torch.from_numpy(self._target_points())  # (1, stages, 32, 3)
             if all("cloud" in target for target in self.targets):
                 info["target_clouds"] = [target["cloud"] for target in self.targets]  # per stage, (M, 3)
                 info["target_pixels"] = [target["pixels"] for target in self.targets]  # per stage, (M,)
@@ -508,10 +511,9 @@ class SpongeTaskEnv(BaseEnv):
         state = super().get_state_dict()
         state["arm_drives"] = arms_drive_state(self.agent)
         state["sponge"] = {key: torch.from_numpy(value) for key, value in self.sponge_sim.state_dict().items()}
-        failed_at = -1 if self.fem_failure is None else self.fem_failure[0]
         state["task"] = {key: torch.tensor([[value]], dtype=torch.float64) for key, value in dict(
             elapsed_steps=int(self.elapsed_steps[ONLY_ENV]), stage=self.stage, clipped_actions=self.clipped_actions,
-            target_redraws=self.target_redraws, fem_failed_at=failed_at).items()}
+            target_redraws=self.target_redraws, fem_failed_at=int(self.task_core.fem_failed_at[ONLY_ENV])).items()}
         state["targets"] = {key: torch.from_numpy(np.stack([np.asarray(target[key], dtype=np.float64).reshape(-1)
                                                             for target in self.targets]).reshape(1, -1))
                             for key in TARGET_STATE_KEYS}
@@ -553,11 +555,10 @@ class SpongeTaskEnv(BaseEnv):
     def _set_task_state(self, task: dict[str, int]) -> None:
         """The episode's counters from a state's ``task`` entries (ints)."""
         self._elapsed_steps[ONLY_ENV] = task["elapsed_steps"]
-        self.stage, self.clipped_actions = task["stage"], task["clipped_actions"]
         self.target_redraws = task["target_redraws"]
         failed_at = task["fem_failed_at"]
-        self.fem_failure = None if failed_at < 0 else (
-            failed_at, "the restored state's episode had ended on a failed FEM solve")
+        self.task_core.restore_counters(ONLY_ENV, task["stage"], task["clipped_actions"], failed_at,
+                                        RESTORED_FAILURE if failed_at >= 0 else "")
         self.fem_status = None
         self.step_timings = {}
 
@@ -594,8 +595,10 @@ class SpongeTaskEnv(BaseEnv):
 
     # ------------------------------------------------------------------ rewards
     def compute_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
-        """Minus the feature error norm (m), plus :attr:`success_bonus` on success."""
-        return dense_reward(info["error_norm"], info["success"], self.success_bonus)
+        """Minus the feature error norm (m), plus :attr:`success_bonus` on success (:meth:`TaskCore.reward
+        <dom_tasks.tasks.core.TaskCore.reward>`)."""
+        return self.task_core.reward(info)
 
     def compute_normalized_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
-        return self.compute_dense_reward(obs, action, info) / self.success_bonus
+        """The dense reward over :attr:`success_bonus`."""
+        return self.task_core.reward(info, normalized=True)
