@@ -176,14 +176,12 @@ class CollectionConfig:
 
 def _check_task_options(env_kwargs: Mapping[str, Any]) -> None:
     """ValueError ``env_kwargs: ...`` for a keyword that is neither a task option nor ManiSkill's, or an invalid
-    task option (:class:`~dom_tasks.tasks.options.SpongeTaskOptions`)."""
-    names = SpongeTaskOptions.names()
-    unknown = sorted(set(env_kwargs) - set(names) - MANISKILL_OPTIONS)
-    if unknown:
-        raise ValueError(f"env_kwargs: unknown option(s) {unknown}; task options: {sorted(names)}; ManiSkill "
-                         f"options: {sorted(MANISKILL_OPTIONS)}")
+    task option (:meth:`SpongeTaskOptions.from_keywords <dom_tasks.tasks.options.SpongeTaskOptions.from_keywords>`,
+    as the env checks its keywords)."""
     try:
-        SpongeTaskOptions(**{name: env_kwargs[name] for name in names if name in env_kwargs})
+        SpongeTaskOptions.from_keywords(env_kwargs, "env_kwargs", ("ManiSkill", MANISKILL_OPTIONS))
+    except TypeError as err:  # an unknown keyword, already named "env_kwargs: ..."
+        raise ValueError(str(err)) from None
     except ValueError as err:
         raise ValueError(f"env_kwargs: {err}") from None
 
