@@ -16,9 +16,10 @@ import torch
 
 import dom_tasks.envs  # noqa: F401  (registers the tasks)
 from dom_tasks.batched import BatchedSpongeEnv
-from dom_tasks.tasks.core import TaskEvaluation
+from dom_tasks.tasks.core import TaskCore, TaskEvaluation
 from dom_tasks.tasks.options import SpongeTaskOptions
 from dom_tasks.tasks.scripted import joint_line_action
+from dom_tasks.tasks.square_grab import SQUARE_GRAB
 
 STATE = dict(obs_mode="state", sim_backend="physx_cpu", render_backend="none")
 OPTIONS = dict(target_scale=0.5, fem_time_budget_s=None)
@@ -85,6 +86,23 @@ def test_a_failed_solve_is_recorded_alike_in_both_envs(envs):
     assert (step, int(batched.fem_failed_at[0])) == (2, 2)
     assert message.startswith("injected failure") and batched.fem_messages[0].startswith("injected failure")
     assert task.task_core.ended_envs().tolist() == batched.task_core.ended_envs().tolist() == [0]
+
+
+def test_the_threshold_is_compared_exactly_for_the_stage_switch_and_success():
+    """Two envs of Task B (threshold 0.015 m, above float32(0.015)): env 0's ROI error norm is float32(0.015),
+    below the threshold (as the ManiSkill env always judged it), env 1's the next float32 up, not below."""
+    core = TaskCore(SQUARE_GRAB, SpongeTaskOptions(), np.arange(SQUARE_GRAB.roi_size), 1.0, num_envs=2)
+    core.start_episodes(torch.arange(2))
+    just_below = np.float32(SQUARE_GRAB.success_threshold)
+    assert float(just_below) < SQUARE_GRAB.success_threshold
+    points = np.zeros((2, SQUARE_GRAB.num_material_points, 3), np.float32)
+    points[:, 0, 0] = [just_below, np.nextafter(just_below, np.float32(1))]  # ROI point 0 off its target in x
+    targets = np.zeros((2, len(SQUARE_GRAB.stages), *points.shape[1:]), np.float32)
+    assert core.evaluate(points, targets, torch.zeros(2, dtype=torch.bool)).stage_success.tolist() == [True, False]
+    core.switch_stages(points, targets, torch.ones(2, dtype=torch.bool))
+    assert core.stage.tolist() == [1, 0]
+    evaluation = core.evaluate(points, targets, torch.zeros(2, dtype=torch.bool))
+    assert evaluation.success.tolist() == [True, False] and evaluation.error_norm.dtype == torch.float32
 
 
 @pytest.mark.parametrize("option, value", [

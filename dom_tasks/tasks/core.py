@@ -9,7 +9,9 @@ options, how episodes are counted (the stage, the clipped action components, the
 episode), when a stage is over, how a state is scored (success, fail, the ROI errors and features) and rewarded.
 Each env keeps what differs between them: the simulation (PhysX or kinematic arms, the FEM), its targets and
 how it draws them, its step clock (ManiSkill's ``elapsed_steps`` or the batched env's), its observations and the
-wording of its refusals. Counters are (E,) int64 CPU tensors; points are float32 numpy arrays, m.
+wording of its refusals. Counters are (E,) int64 CPU tensors; points are float32 numpy arrays, m. An error norm
+is compared with the task's ``success_threshold`` (a Python float, m) in float64, exactly (NumPy would round the
+threshold to float32 for a float32 norm).
 """
 
 from __future__ import annotations
@@ -145,7 +147,8 @@ class TaskCore:
         (E, stages, M, 3) below the threshold."""
         _, norm = roi_error(points, self.stage_targets(target_points), self.roi)
         switch = torch.from_numpy(np.asarray(switches_stage(self.options.stage_switch, self.stage.numpy(),
-                                                            self.num_stages, norm, self.spec.success_threshold)))
+                                                            self.num_stages, norm.astype(np.float64),
+                                                            self.spec.success_threshold)))
         self.stage += (switch & converged).long()
 
     def advance_stage(self, envs: torch.Tensor) -> torch.Tensor:
@@ -166,7 +169,7 @@ class TaskCore:
         for the envs that succeed on the features (in their last stage, reached, no failed solve)."""
         targets, roi = self.stage_targets(target_points), self.roi
         error, norm = roi_error(points, targets, roi)
-        reached = norm < self.spec.success_threshold
+        reached = norm.astype(np.float64) < self.spec.success_threshold
         failed = failed | (self.fem_failed_at >= 0)
         success = (~failed & (self.stage == self.num_stages - 1)).numpy() & reached
         if task_check is not None:
