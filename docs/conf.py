@@ -44,6 +44,7 @@ autodoc_typehints = "description"
 autodoc_default_options = {"show-inheritance": True}  # api.md names :members: where it wants them
 napoleon_google_docstring = True
 napoleon_numpy_docstring = False
+napoleon_use_ivar = True  # "Attributes:" as fields of the class: a property documented on its own is not described twice
 html_theme = "alabaster"
 html_title = "dom"
 html_static_path: list[str] = []
