@@ -2,7 +2,10 @@
 # Idempotent setup for dom, called by `make run` and `make test`:
 #   1. .venv with the project installed editable (+ dev extras); torch==2.13.0 first if no torch is there;
 #   2. a Vulkan renderer SAPIEN can use: on a machine with no usable GPU renderer, Mesa lavapipe >= 24.3
-#      (mesa-vulkan-drivers, libvulkan1) from Debian bookworm-backports, added as its own sources file.
+#      (mesa-vulkan-drivers, libvulkan1) from Debian bookworm-backports, added as its own sources file;
+#   3. CHOLMOD for the FEM's linear solves: Debian's SuiteSparse and serial OpenBLAS (libsuitesparse-dev,
+#      libopenblas0-serial, as root), then the `cholmod` extra (scikit-sparse, compiled against them). Where
+#      that cannot be installed the FEM solves with SciPy's SuperLU, about twice as slow (docs/softbody.md).
 # A second run finds everything in place and says so. DOM_VENV overrides the venv path.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -60,6 +63,23 @@ else
   apt-get update -qq
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq -t bookworm-backports mesa-vulkan-drivers libvulkan1 >/dev/null
   render_ok
+fi
+cholmod_ok() { "$py" -c "import sksparse.cholmod" >/dev/null 2>&1; }
+apt_install() {
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$@" >/dev/null 2>&1 \
+    || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$@" >/dev/null; }
+}
+if ! cholmod_ok; then
+  if [ ! -f /usr/include/suitesparse/cholmod.h ] && [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null 2>&1; then
+    say "installing SuiteSparse and serial OpenBLAS (libsuitesparse-dev, libopenblas0-serial) for CHOLMOD"
+    apt_install libsuitesparse-dev libopenblas0-serial
+  fi
+  if [ -f /usr/include/suitesparse/cholmod.h ]; then
+    say "installing the cholmod extra (scikit-sparse)"
+    pip_install -e ".[dev,cholmod]"
+  else
+    say "no SuiteSparse headers (libsuitesparse-dev, needs root): the FEM solves with SciPy's SuperLU (slower)"
+  fi
 fi
 echo "$want" > "$stamp"
 say "done in $((SECONDS - start)) s"

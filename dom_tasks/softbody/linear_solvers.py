@@ -6,8 +6,15 @@ device); ``scipy_cg`` is SciPy's CG with the same preconditioner and ``scipy_dir
 factorisation of a Hessian for many Newton steps and control steps (a modified Newton method: the Newton
 loop asks for a new factorisation only when convergence slows, see
 :attr:`~dom_tasks.softbody.settings.SolverSettings.refresh_contraction`), which spares both the Hessian
-assembly and the factorisation on most steps. ``tools/bench_softbody.py`` measures them on the same
-systems; :data:`DEFAULT_CPU_SOLVER` is the fastest there.
+assembly and the factorisation on most steps; ``cholmod_reused`` does the same with CHOLMOD's supernodal
+Cholesky factorisation (``scikit-sparse``, an optional extra: ``pip install dom[cholmod]`` with Debian's
+``libsuitesparse-dev``), its symbolic analysis done once per sparsity pattern. ``tools/bench_softbody.py``
+measures them on the same systems; :func:`default_cpu_solver` is the fastest there that is installed.
+
+Measured on the slit sponge's Hessian (4,185 unknowns, 155,439 non-zeros; one core of the 2-core CPU,
+``tools/bench_softbody.py --solvers scipy_reused_lu cholmod_reused``): SuperLU factorises in 45-50 ms and
+solves in 1.0 ms, CHOLMOD (with an optimised BLAS: Debian's ``libopenblas0-serial``) in 25-30 ms and 0.45 ms
+(with the reference BLAS it factorises in 50 ms).
 """
 
 from __future__ import annotations
@@ -21,9 +28,23 @@ import warp as wp
 import warp.optim.linear as wol
 import warp.sparse as wps
 
-LINEAR_SOLVERS = ("warp_cg", "scipy_cg", "scipy_direct", "scipy_reused_lu")
-DEFAULT_CPU_SOLVER = "scipy_reused_lu"
+LINEAR_SOLVERS = ("warp_cg", "scipy_cg", "scipy_direct", "scipy_reused_lu", "cholmod_reused")
 DEFAULT_CUDA_SOLVER = "warp_cg"
+
+
+def cholmod_available() -> bool:
+    """Whether ``scikit-sparse``'s CHOLMOD can be imported (the ``cholmod`` extra)."""
+    try:
+        import sksparse.cholmod  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def default_cpu_solver() -> str:
+    """The CPU solver of ``linear_solver="auto"``: ``cholmod_reused`` where scikit-sparse is installed, else
+    ``scipy_reused_lu`` (the same method, a factorisation about twice as slow)."""
+    return "cholmod_reused" if cholmod_available() else "scipy_reused_lu"
 
 
 class LinearSolver(Protocol):
@@ -159,11 +180,49 @@ class ScipyReusedLU:
         return 0
 
 
+class CholmodReused:
+    """CHOLMOD's supernodal Cholesky factorisation of the matrix last given to :meth:`factorize`, used for
+    every solve until the next one (as :class:`ScipyReusedLU`). The symbolic analysis (fill-reducing
+    ordering, supernodes) is of the sparsity pattern and done again only when that changes; each
+    :meth:`factorize` is numeric only. The BSR matrix is symmetric, so its CSR arrays are read as CSC, with
+    no conversion. ``factorizations`` counts them."""
+
+    reuses_factorization = True
+
+    def __init__(self):
+        try:
+            from sksparse.cholmod import analyze
+        except ImportError as error:
+            raise ImportError("linear solver 'cholmod_reused' needs scikit-sparse: pip install 'dom[cholmod]' "
+                              "(with Debian's libsuitesparse-dev; tools/setup.sh installs both as root), or "
+                              "use 'scipy_reused_lu'") from error
+        self._analyze = analyze
+        self._factor = None
+        self._pattern: tuple | None = None
+        self.factorizations = 0
+
+    def factorize(self, matrix) -> None:
+        csr = scipy_view(matrix).tocsr()
+        symmetric = sp.csc_matrix((csr.data, csr.indices, csr.indptr), shape=csr.shape)
+        pattern = (csr.shape, csr.indptr.tobytes(), csr.indices.tobytes())
+        if pattern != self._pattern:
+            self._factor = self._analyze(symmetric, mode="supernodal")
+            self._pattern = pattern
+        self._factor.cholesky_inplace(symmetric)
+        self.factorizations += 1
+
+    def solve(self, matrix, rhs, x, rtol):
+        if self._factor is None or self.factorizations == 0:
+            raise RuntimeError("factorize() a matrix before solving with it")
+        write(x, self._factor(rhs.numpy().reshape(-1)))
+        return 0
+
+
 def make_linear_solver(name: str, device, max_iterations: int) -> LinearSolver:
     """Solver ``name`` (one of :data:`LINEAR_SOLVERS`, or ``"auto"``: the default of the device)."""
     is_cuda = wp.get_device(device).is_cuda
     if name == "auto":
-        name = DEFAULT_CUDA_SOLVER if is_cuda else DEFAULT_CPU_SOLVER
+        name = DEFAULT_CUDA_SOLVER if is_cuda else default_cpu_solver()
     if name not in LINEAR_SOLVERS:
         raise ValueError(f"unknown linear solver {name!r}; choose one of {LINEAR_SOLVERS} or 'auto'")
     if is_cuda and name != "warp_cg":
@@ -172,4 +231,6 @@ def make_linear_solver(name: str, device, max_iterations: int) -> LinearSolver:
         return WarpCG(max_iterations)
     if name == "scipy_reused_lu":
         return ScipyReusedLU()
+    if name == "cholmod_reused":
+        return CholmodReused()
     return ScipyCG(max_iterations) if name == "scipy_cg" else ScipyDirect()

@@ -15,9 +15,9 @@ class SolverSettings:
         residual_tol: stop when |free-node force residual| / (|elastic forces| + |gravity forces|) is below
             this (per env, 2-norms over nodes).
         max_iterations: Newton iterations per sub-step before the solve is reported failed.
-        linear_solver: "auto" (``warp_cg`` on CUDA, the fastest measured on the CPU: ``scipy_reused_lu``),
-            "warp_cg", "scipy_cg", "scipy_direct" or "scipy_reused_lu" (see
-            :mod:`dom_tasks.softbody.linear_solvers`).
+        linear_solver: "auto" (``warp_cg`` on CUDA, the fastest measured on the CPU that is installed:
+            ``cholmod_reused``, else ``scipy_reused_lu``), "warp_cg", "scipy_cg", "scipy_direct",
+            "scipy_reused_lu" or "cholmod_reused" (see :mod:`dom_tasks.softbody.linear_solvers`).
         linear_rtol_min, linear_rtol_max: bounds of the CG relative tolerance; each Newton step asks for
             half the residual reduction still needed, clipped to these.
         predictor_rtol: CG relative tolerance of the Newton step that moves the grasps.

@@ -6,7 +6,7 @@ import pytest
 import warp as wp
 import warp.sparse as wps
 
-from dom_tasks.softbody.linear_solvers import LINEAR_SOLVERS, make_linear_solver
+from dom_tasks.softbody.linear_solvers import LINEAR_SOLVERS, cholmod_available, make_linear_solver
 
 wp.init()
 
@@ -31,6 +31,8 @@ def spd_system(blocks=12, scale=1e-4, seed=0):
 @pytest.mark.parametrize("name", LINEAR_SOLVERS)
 @pytest.mark.parametrize("scale", [1e-6, 1.0, 1e3])
 def test_solution_reaches_the_requested_relative_residual(name, scale):
+    if name == "cholmod_reused" and not cholmod_available():
+        pytest.skip("no scikit-sparse")
     matrix, dense, rhs = spd_system(scale=scale)
     solver = make_linear_solver(name, "cpu", max_iterations=500)
     if name == "warp_cg":

@@ -1,10 +1,12 @@
-"""The default CPU solver (one SuperLU factorisation reused over Newton and control steps, warm starts
-extrapolated from the last step) reaches the same equilibria as full Newton with a fresh CG solve of every
+"""The reusing CPU solvers (one SuperLU or CHOLMOD factorisation reused over Newton and control steps, warm
+starts extrapolated from the last steps) reach the same equilibria as full Newton with a fresh CG solve of every
 step, along a control sequence that drags the sponge over the table."""
 
 import numpy as np
+import pytest
 
 from dom_tasks.softbody import SoftBodySim, SolverSettings, TablePlane, voxel_sponge
+from dom_tasks.softbody.linear_solvers import cholmod_available
 
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
 MESH = voxel_sponge((0.16, 0.06, 0.03), 0.01)
@@ -26,8 +28,11 @@ def trajectory(linear_solver):
     return np.array(states), sim.energy().contact[0]
 
 
-def test_reused_factorization_matches_full_newton_along_a_control_sequence():
-    (reused, contact_energy), (full, _) = trajectory("scipy_reused_lu"), trajectory("scipy_cg")
+@pytest.mark.parametrize("linear_solver", [
+    "scipy_reused_lu",
+    pytest.param("cholmod_reused", marks=pytest.mark.skipif(not cholmod_available(), reason="no scikit-sparse"))])
+def test_reused_factorization_matches_full_newton_along_a_control_sequence(linear_solver):
+    (reused, contact_energy), (full, _) = trajectory(linear_solver), trajectory("scipy_cg")
     assert contact_energy > 0  # the sponge was pressed onto the table
     motion = np.abs(full - MESH.vertices).max()
     assert np.abs(reused - full).max() < 1e-4 * motion
