@@ -201,7 +201,7 @@ def test_the_state_holds_the_stage_counters_and_a_failed_solve_ending_the_episod
 
 # ---------------------------------------------------------------------------- the soft body's own state
 def test_a_soft_body_state_dict_makes_the_next_solve_repeat_bit_for_bit_also_in_another_sim():
-    """Positions, grasp poses, the kept LU factorisation's positions and the warm start: loaded (after
+    """Positions, grasp poses, the kept factorisation's positions and the warm start: loaded (after
     other solves, or into a new sim of the same mesh and grasps), the next solve repeats exactly."""
     mesh = voxel_sponge((0.16, 0.06, 0.03), 0.01)
     identity = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
@@ -221,7 +221,8 @@ def test_a_soft_body_state_dict_makes_the_next_solve_repeat_bit_for_bit_also_in_
     for step in range(1, 5):
         sim.solve(poses(step))
     saved = sim.state_dict()
-    assert saved["fresh"][0, 0] == 0.0 and saved["warm_start"][0, 0] == 1.0  # both memories are in use
+    # both memories are in use, the warm start of the last two solves (second order)
+    assert saved["fresh"][0, 0] == 0.0 and saved["warm_start"][0, 0] == 2.0
     sim.solve(poses(5))
     expected = sim.positions
     for step in range(6, 9):

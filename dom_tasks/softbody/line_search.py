@@ -7,7 +7,6 @@ from typing import NamedTuple
 import numpy as np
 import warp as wp
 
-from dom_tasks.softbody import node_kernels as nk
 from dom_tasks.softbody.potential import Potential
 from dom_tasks.softbody.settings import SolverSettings
 
@@ -38,11 +37,7 @@ def line_search(potential: Potential, settings: SolverSettings, x: wp.array, dir
     ``frozen`` (E,) envs do not move. ``trial`` (like ``x``) is work space.
     """
     model = potential.model
-    dev, n, flat = model.device, model.num_nodes, x.shape[0]
-    slope = wp.zeros(model.num_envs, dtype=wp.float64, device=dev)
-    wp.launch(nk.directional_derivative_kernel, flat, inputs=[potential.gradient, direction, model.grasps.fixed, n,
-                                                              slope], device=dev)
-    slope = slope.numpy()
+    slope = potential.slope(direction)
     alpha = np.where(frozen, 0.0, 1.0)
     ok = np.zeros(model.num_envs, dtype=bool)
     trial_energy = energy
@@ -74,7 +69,7 @@ def line_search(potential: Potential, settings: SolverSettings, x: wp.array, dir
         longer_energy, longer_ratio = potential.energy_along(x, direction, longer, trial)
         take = (longer_energy < trial_energy) & (longer_ratio > settings.min_volume_ratio)
         if np.any(take):
-            nk.select_envs(trial, take, n, x)
+            potential.ops.select_envs(trial, take, x)
             trial_energy = np.where(take, longer_energy, trial_energy)
             min_ratio = np.where(take, longer_ratio, min_ratio)
     return LineSearchResult(ok | frozen, trial_energy, min_ratio)

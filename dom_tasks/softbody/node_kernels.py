@@ -1,6 +1,7 @@
 """Per-node Warp kernels of the Newton solver: gravity, grasp targets, Dirichlet rows, residual norms, the
-line-search update and per-env selection (with launchers for the last two). Flat node arrays hold env e's
-node i at ``e * num_nodes + i``; ``fixed`` (N,) int32 is 1 on grasped (kinematic) nodes, shared by all envs.
+line-search update, linear combinations and per-env selection (:class:`NodeOps` launches the last three).
+Flat node arrays hold env e's node i at ``e * num_nodes + i``; ``fixed`` (N,) int32 is 1 on grasped
+(kinematic) nodes, shared by all envs.
 Units: metres, newtons, joules.
 """
 
@@ -8,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 import warp as wp
+
+from dom_tasks.softbody.launcher import HostArray, Launcher
 
 
 @wp.func
@@ -111,6 +114,15 @@ def line_step_kernel(x: wp.array(dtype=wp.vec3d), direction: wp.array(dtype=wp.v
 
 
 @wp.kernel
+def combine_kernel(u: wp.array(dtype=wp.vec3d), alpha: wp.array(dtype=wp.float64), v: wp.array(dtype=wp.vec3d),
+                   beta: wp.array(dtype=wp.float64), num_nodes: int, out: wp.array(dtype=wp.vec3d)):
+    """out = alpha[env] * u + beta[env] * v."""
+    tid = wp.tid()
+    env = tid // num_nodes
+    out[tid] = alpha[env] * u[tid] + beta[env] * v[tid]
+
+
+@wp.kernel
 def select_envs_kernel(source: wp.array(dtype=wp.vec3d), take: wp.array(dtype=wp.int32), num_nodes: int,
                        dest: wp.array(dtype=wp.vec3d)):
     """dest = source on the envs where take[env] == 1."""
@@ -119,13 +131,27 @@ def select_envs_kernel(source: wp.array(dtype=wp.vec3d), take: wp.array(dtype=wp
         dest[tid] = source[tid]
 
 
-def line_step(x: wp.array, direction: wp.array, alpha: np.ndarray, num_nodes: int, out: wp.array) -> None:
-    """``out = x + alpha[env] * direction`` for flat vec3d node arrays, ``alpha`` (num_envs,) float64."""
-    alpha = wp.array(alpha, dtype=wp.float64, device=x.device)
-    wp.launch(line_step_kernel, x.shape[0], inputs=[x, direction, alpha, num_nodes, out], device=x.device)
+class NodeOps:
+    """The launchers of the per-node updates on one model's flat node arrays (num_envs * num_nodes,) vec3d,
+    their per-env factors in :class:`~dom_tasks.softbody.launcher.HostArray` buffers and their launches
+    replayed by ``launch`` (a :class:`~dom_tasks.softbody.launcher.Launcher`)."""
 
+    def __init__(self, num_envs: int, num_nodes: int, launch: Launcher):
+        self.num_envs, self.num_nodes, self.launch = num_envs, num_nodes, launch
+        device = launch.device
+        self._alpha = HostArray(num_envs, wp.float64, device)
+        self._beta = HostArray(num_envs, wp.float64, device)
+        self._take = HostArray(num_envs, wp.int32, device)
 
-def select_envs(source: wp.array, take: np.ndarray, num_nodes: int, dest: wp.array) -> None:
-    """``dest = source`` on the envs where ``take`` (num_envs,) bool is set."""
-    keep = wp.array(take.astype(np.int32), dtype=wp.int32, device=source.device)
-    wp.launch(select_envs_kernel, source.shape[0], inputs=[source, keep, num_nodes, dest], device=source.device)
+    def line_step(self, x: wp.array, direction: wp.array, alpha, out: wp.array) -> None:
+        """``out = x + alpha[env] * direction``, ``alpha`` (num_envs,) float64 (or a scalar for all)."""
+        self.launch(line_step_kernel, x.shape[0], [x, direction, self._alpha.write(alpha), self.num_nodes, out])
+
+    def combine(self, u: wp.array, alpha, v: wp.array, beta, out: wp.array) -> None:
+        """``out = alpha[env] * u + beta[env] * v``, ``alpha`` and ``beta`` (num_envs,) float64."""
+        self.launch(combine_kernel, u.shape[0], [u, self._alpha.write(alpha), v, self._beta.write(beta),
+                                                 self.num_nodes, out])
+
+    def select_envs(self, source: wp.array, take: np.ndarray, dest: wp.array) -> None:
+        """``dest = source`` on the envs where ``take`` (num_envs,) bool is set."""
+        self.launch(select_envs_kernel, source.shape[0], [source, self._take.write(take), self.num_nodes, dest])

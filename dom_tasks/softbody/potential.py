@@ -15,6 +15,7 @@ import warp as wp
 from dom_tasks.softbody import elastic_kernels as ek
 from dom_tasks.softbody import node_kernels as nk
 from dom_tasks.softbody.contact import contact_kernel
+from dom_tasks.softbody.launcher import HostArray, Launcher
 from dom_tasks.softbody.model import SoftBodyModel
 
 
@@ -40,34 +41,51 @@ class Potential:
         elastic_gradient: its elastic part, N.
         lift: after :meth:`evaluate_hessian`, ``-K d`` on the free nodes' rows, with d the prescribed step of
             the grasped nodes (zero elsewhere), N.
+        launch: the :class:`~dom_tasks.softbody.launcher.Launcher` of its kernels (and of the solver's).
+        ops: the :class:`~dom_tasks.softbody.node_kernels.NodeOps` on the model's node arrays.
     """
 
     def __init__(self, model: SoftBodyModel):
         self.model = model
-        size = model.num_envs * model.num_nodes
+        size, envs, dev = model.num_envs * model.num_nodes, model.num_envs, model.device
         self.gradient, self.elastic_gradient, self.lift, self._gravity_gradient = (
-            wp.zeros(size, dtype=wp.vec3d, device=model.device) for _ in range(4))
+            wp.zeros(size, dtype=wp.vec3d, device=dev) for _ in range(4))
+        self.launch = Launcher(dev)
+        self.ops = nk.NodeOps(envs, model.num_nodes, self.launch)
+        self._terms = tuple(HostArray(envs, wp.float64, dev) for _ in range(3))
+        self._min_ratio = HostArray(envs, wp.float64, dev)
+        self._sink = HostArray(envs, wp.float64, dev)
+        self._norms = HostArray((envs, 3), wp.float64, dev)
+        self._slope = HostArray(envs, wp.float64, dev)
 
     def energy(self, x: wp.array) -> tuple[EnergyTerms, np.ndarray]:
         """The energy terms at ``x`` and the smallest tet volume ratio V / V0 per env (num_envs,)."""
-        m, dev = self.model, self.model.device
-        terms = tuple(wp.zeros(m.num_envs, dtype=wp.float64, device=dev) for _ in range(3))
-        min_ratio = wp.full(m.num_envs, 1e30, dtype=wp.float64, device=dev)
-        wp.launch(ek.elastic_energy_kernel, m.num_envs * m.num_tets,
-                  inputs=[x, m.tets, m.dm_inv, m.rest_volume, *m.snh_constants, m.num_tets, m.num_nodes, terms[0],
-                          min_ratio], device=dev)
-        wp.launch(nk.gravity_kernel, x.shape[0], inputs=[x, m.mass, m.gravity, m.num_nodes, self._gravity_gradient,
-                                                         self._gravity_gradient, terms[1]], device=dev)
-        self._contact(x, terms[2], self._gravity_gradient, with_hessian=False)
-        return EnergyTerms(*(t.numpy().copy() for t in terms)), min_ratio.numpy().copy()
+        m = self.model
+        elastic, gravity, contact = (t.write(0.0) for t in self._terms)
+        min_ratio = self._min_ratio.write(1e30)
+        self.launch(ek.elastic_energy_kernel, m.num_envs * m.num_tets,
+                    [x, m.tets, m.dm_inv, m.rest_volume, *m.snh_constants, m.num_tets, m.num_nodes, elastic,
+                     min_ratio])
+        self.launch(nk.gravity_kernel, x.shape[0], [x, m.mass, m.gravity, m.num_nodes, self._gravity_gradient,
+                                                    self._gravity_gradient, gravity])
+        self._contact(x, contact, self._gravity_gradient, with_hessian=False)
+        return EnergyTerms(*(t.read() for t in self._terms)), self._min_ratio.read()
 
-    def energy_along(self, x: wp.array, direction: wp.array, alpha: np.ndarray,
+    def energy_along(self, x: wp.array, direction: wp.array, alpha,
                      out: wp.array) -> tuple[np.ndarray, np.ndarray]:
-        """Set ``out = x + alpha[env] * direction`` (``alpha`` (num_envs,)); return its total energy (J) and
-        smallest tet volume ratio, (num_envs,) each."""
-        nk.line_step(x, direction, alpha, self.model.num_nodes, out)
+        """Set ``out = x + alpha[env] * direction`` (``alpha`` (num_envs,), or a scalar for all); return its
+        total energy (J) and smallest tet volume ratio, (num_envs,) each."""
+        self.ops.line_step(x, direction, alpha, out)
         terms, min_ratio = self.energy(out)
         return terms.total, min_ratio
+
+    def slope(self, direction: wp.array) -> np.ndarray:
+        """(num_envs,) the directional derivative of the potential along ``direction`` over the free nodes, J
+        per unit step, from the last gradient evaluation."""
+        m = self.model
+        self.launch(nk.directional_derivative_kernel, direction.shape[0],
+                    [self.gradient, direction, m.grasps.fixed, m.num_nodes, self._slope.write(0.0)])
+        return self._slope.read()
 
     def evaluate_gradient(self, x: wp.array, gradient: wp.array | None = None) -> None:
         """The gradient at ``x`` into ``gradient`` (default :attr:`gradient`), its elastic part into
@@ -84,11 +102,10 @@ class Potential:
         """(num_envs,) relative force residual of the last gradient evaluation: |free-node gradient| divided
         by |elastic forces| + |gravity forces| (a floor keeps it defined at an unloaded rest state)."""
         m = self.model
-        norms = wp.zeros((m.num_envs, 3), dtype=wp.float64, device=m.device)
-        wp.launch(nk.residual_norms_kernel, self.gradient.shape[0],
-                  inputs=[self.gradient, self.elastic_gradient, m.mass, m.gravity, m.grasps.fixed, m.num_nodes,
-                          norms], device=m.device)
-        sq = norms.numpy()
+        self.launch(nk.residual_norms_kernel, self.gradient.shape[0],
+                    [self.gradient, self.elastic_gradient, m.mass, m.gravity, m.grasps.fixed, m.num_nodes,
+                     self._norms.write(0.0)])
+        sq = self._norms.read()
         floor = 1e-6 * m.material.youngs_modulus * m.min_edge_length ** 2
         return np.sqrt(sq[:, 0]) / (np.sqrt(sq[:, 1]) + np.sqrt(sq[:, 2]) + floor)
 
@@ -102,31 +119,30 @@ class Potential:
             if m.num_grasps else np.zeros((m.num_envs, 0, 3))
 
     def _evaluate(self, x: wp.array, gradient: wp.array, step: wp.array | None) -> None:
-        m, dev, p = self.model, self.model.device, self.model.pattern
+        m, p = self.model, self.model.pattern
         with_hessian = step is not None
         self.elastic_gradient.zero_()
         if with_hessian:
             p.matrix.values.zero_()
             self.lift.zero_()
-        wp.launch(ek.elastic_gradient_hessian_kernel, m.num_envs * m.num_tets,
-                  inputs=[x, m.tets, m.dm_inv, m.rest_volume, *m.snh_constants, m.num_tets, m.num_nodes,
-                          m.grasps.fixed, p.block_index, p.blocks_per_env, int(with_hessian), step,
-                          self.elastic_gradient, p.matrix.values, self.lift], device=dev)
-        sink = wp.zeros(m.num_envs, dtype=wp.float64, device=dev)
-        wp.launch(nk.gravity_kernel, x.shape[0],
-                  inputs=[x, m.mass, m.gravity, m.num_nodes, self.elastic_gradient, gradient, sink], device=dev)
+        self.launch(ek.elastic_gradient_hessian_kernel, m.num_envs * m.num_tets,
+                    [x, m.tets, m.dm_inv, m.rest_volume, *m.snh_constants, m.num_tets, m.num_nodes, m.grasps.fixed,
+                     p.block_index, p.blocks_per_env, int(with_hessian), self.lift if step is None else step,
+                     self.elastic_gradient, p.matrix.values, self.lift])
+        sink = self._sink.array  # the gravity energy, not wanted here
+        self.launch(nk.gravity_kernel, x.shape[0],
+                    [x, m.mass, m.gravity, m.num_nodes, self.elastic_gradient, gradient, sink])
         self._contact(x, sink, gradient, with_hessian)
         if with_hessian:
-            wp.launch(nk.fixed_diagonal_kernel, x.shape[0],
-                      inputs=[m.grasps.fixed, p.diag_index, m.num_nodes, p.blocks_per_env, p.matrix.values],
-                      device=dev)
+            self.launch(nk.fixed_diagonal_kernel, x.shape[0],
+                        [m.grasps.fixed, p.diag_index, m.num_nodes, p.blocks_per_env, p.matrix.values])
 
     def _contact(self, x: wp.array, energy: wp.array, gradient: wp.array, with_hessian: bool) -> None:
         """Adds the contact penalties' energy, gradient and (with the Hessian) free-node diagonal blocks."""
         m, p = self.model, self.model.pattern
         if m.contacts.empty:
             return
-        wp.launch(contact_kernel, m.num_envs * m.surface_nodes.shape[0],
-                  inputs=[x, m.surface_nodes, m.contacts.planes, m.contacts.boxes, wp.float64(m.contact_stiffness),
-                          m.num_nodes, m.grasps.fixed, p.diag_index, p.blocks_per_env, int(with_hessian), energy,
-                          gradient, p.matrix.values], device=m.device)
+        self.launch(contact_kernel, m.num_envs * m.surface_nodes.shape[0],
+                    [x, m.surface_nodes, m.contacts.planes, m.contacts.boxes, wp.float64(m.contact_stiffness),
+                     m.num_nodes, m.grasps.fixed, p.diag_index, p.blocks_per_env, int(with_hessian), energy,
+                     gradient, p.matrix.values])

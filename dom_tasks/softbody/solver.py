@@ -19,6 +19,7 @@ from dom_tasks.softbody import contact
 from dom_tasks.softbody import elastic_kernels as ek
 from dom_tasks.softbody import node_kernels as nk
 from dom_tasks.softbody.control import SoftBodyControl
+from dom_tasks.softbody.launcher import HostArray
 from dom_tasks.softbody.line_search import line_search
 from dom_tasks.softbody.linear_solvers import WarpCG, make_linear_solver, warm_up_warp_cg
 from dom_tasks.softbody.model import SoftBodyModel
@@ -60,7 +61,9 @@ class QuasiStaticSolver:
         self.settings = settings or SolverSettings()
         self.potential = Potential(model)
         self.buffers = NewtonBuffers.zeros(model.num_envs * model.num_nodes, model.device)
-        self.warm_start = WarmStart(model)
+        self.warm_start = WarmStart(model, self.potential.ops)
+        self._max_step = HostArray(model.num_envs, wp.float64, model.device)
+        self._poses: HostArray | None = None  # (num_envs * num_grasps, 7) sub-step targets, made per grasp count
         self._linear = make_linear_solver(self.settings.linear_solver, model.device,
                                           self.settings.max_linear_iterations)
         self._factorized_at = wp.zeros_like(self.buffers.backup)  # where the kept factorisation's Hessian is from
@@ -146,14 +149,14 @@ class QuasiStaticSolver:
             # again from the state before the solve, for the envs that failed, with twice the sub-steps
             substeps = min(2 * substeps, settings.max_substeps)
             retry = ~converged
-            nk.select_envs(b.backup, retry, model.num_nodes, x)
+            self.potential.ops.select_envs(b.backup, retry, x)
             self._needs_factorization = True  # not the matrix of where the failed try ended
             tries.append(self._try(x, np.where(converged[:, None, None], target, start), target, substeps, retry,
                                    deadline))
             converged = converged | tries[-1].converged
             residual = np.where(retry, tries[-1].residual, residual)
         if not converged.all():
-            nk.select_envs(b.backup, ~converged, model.num_nodes, x)
+            self.potential.ops.select_envs(b.backup, ~converged, x)
             self._needs_factorization = True
         state.grasp_poses = np.where(converged[:, None, None], target, start)
         _, min_ratio = self.potential.energy(x)
@@ -181,8 +184,7 @@ class QuasiStaticSolver:
         messages, timed_out = [], False
         for s in range(1, substeps + 1):
             tol = settings.residual_tol if s == substeps else min(1e-2, 100 * settings.residual_tol)
-            poses = wp.array(interpolate_poses(start, target, s / substeps).reshape(-1, 7), dtype=wp.float64,
-                             device=model.device)
+            poses = self._substep_poses(interpolate_poses(start, target, s / substeps))
             result = self._newton(x, poses, tol, active, deadline)
             residual = result.residual
             iterations += result.iterations
@@ -216,7 +218,7 @@ class QuasiStaticSolver:
         makes the next step assemble and factorise the current Hessian; after a second one, every step does
         (to the end of this call), as full Newton does."""
         model, settings, b, potential = self.model, self.settings, self.buffers, self.potential
-        dev, n, grasps = model.device, model.num_nodes, model.grasps
+        n, grasps, launch = model.num_nodes, model.grasps, potential.launch
         terms, min_ratio = potential.energy(x)
         energy = terms.total
         failed = ~active
@@ -227,12 +229,11 @@ class QuasiStaticSolver:
         full_newton, slow_steps = not self._linear.reuses_factorization, 0
         for iteration in range(settings.max_iterations + 1):
             b.step.zero_()
-            max_step = wp.zeros(model.num_envs, dtype=wp.float64, device=dev)
+            max_step = self._max_step.write(0.0)
             if grasps.node.shape[0]:
-                wp.launch(nk.grasp_step_kernel, model.num_envs * grasps.node.shape[0],
-                          inputs=[x, poses, grasps.node, grasps.owner, grasps.local_warp, n, model.num_grasps,
-                                  b.step, max_step], device=dev)
-            moving = max_step.numpy() > _STEP_DONE
+                launch(nk.grasp_step_kernel, model.num_envs * grasps.node.shape[0],
+                       [x, poses, grasps.node, grasps.owner, grasps.local_warp, n, model.num_grasps, b.step, max_step])
+            moving = self._max_step.read() > _STEP_DONE
             done = np.zeros(model.num_envs, dtype=bool)
             if not np.all(moving & ~failed) or iteration == settings.max_iterations:
                 # (while all grasps still move, no residual is needed: their step comes first)
@@ -292,7 +293,7 @@ class QuasiStaticSolver:
         potential.lift.zero_()
         gradient = potential.gradient
         if np.any(moving):
-            nk.line_step(x, b.step, np.ones(self.model.num_envs), self.model.num_nodes, b.trial)
+            potential.ops.line_step(x, b.step, 1.0, b.trial)
             potential.evaluate_gradient(b.trial, gradient=b.moved_gradient)
             gradient = b.moved_gradient
         self._newton_rhs(gradient)
@@ -300,8 +301,15 @@ class QuasiStaticSolver:
     def _newton_rhs(self, gradient: wp.array) -> None:
         """``rhs``: ``lift - gradient`` on the free rows, the grasped nodes' ``step`` on theirs."""
         b, m = self.buffers, self.model
-        wp.launch(nk.newton_rhs_kernel, b.rhs.shape[0],
-                  inputs=[gradient, self.potential.lift, b.step, m.grasps.fixed, m.num_nodes, b.rhs], device=m.device)
+        self.potential.launch(nk.newton_rhs_kernel, b.rhs.shape[0],
+                              [gradient, self.potential.lift, b.step, m.grasps.fixed, m.num_nodes, b.rhs])
+
+    def _substep_poses(self, poses: np.ndarray) -> wp.array:
+        """The (num_envs * num_grasps, 7) float64 Warp buffer of a sub-step's grasp ``poses`` (E, G, 7)."""
+        shape = (poses.shape[0] * poses.shape[1], 7)
+        if self._poses is None or self._poses.array.shape != shape:
+            self._poses = HostArray(shape, wp.float64, self.model.device)
+        return self._poses.write(poses.reshape(shape))
 
 
 def load_kernels(device, linear_solver) -> None:
