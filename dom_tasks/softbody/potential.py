@@ -31,6 +31,14 @@ class EnergyTerms(NamedTuple):
         return self.elastic + self.gravity + self.contact
 
 
+class EnergyAt(NamedTuple):
+    """The total potential of a state and its smallest tet volume ratio V / V0, (num_envs,) float64 each
+    (joules, unitless)."""
+
+    energy: np.ndarray
+    min_volume_ratio: np.ndarray
+
+
 class Potential:
     """Evaluates the total potential of ``model``'s states on its device.
 
@@ -71,13 +79,12 @@ class Potential:
         self._contact(x, contact, self._gravity_gradient, with_hessian=False)
         return EnergyTerms(*(t.read() for t in self._terms)), self._min_ratio.read()
 
-    def energy_along(self, x: wp.array, direction: wp.array, alpha,
-                     out: wp.array) -> tuple[np.ndarray, np.ndarray]:
+    def energy_along(self, x: wp.array, direction: wp.array, alpha, out: wp.array) -> EnergyAt:
         """Set ``out = x + alpha[env] * direction`` (``alpha`` (num_envs,), or a scalar for all); return its
-        total energy (J) and smallest tet volume ratio, (num_envs,) each."""
+        total energy and smallest tet volume ratio."""
         self.ops.line_step(x, direction, alpha, out)
         terms, min_ratio = self.energy(out)
-        return terms.total, min_ratio
+        return EnergyAt(terms.total, min_ratio)
 
     def slope(self, direction: wp.array) -> np.ndarray:
         """(num_envs,) the directional derivative of the potential along ``direction`` over the free nodes, J

@@ -24,7 +24,7 @@ from dom_tasks.softbody.line_search import line_search
 from dom_tasks.softbody.linear_solvers import WarpCG, make_linear_solver, warm_up_warp_cg
 from dom_tasks.softbody.model import SoftBodyModel
 from dom_tasks.softbody.poses import check_turns, interpolate_poses, validate_poses
-from dom_tasks.softbody.potential import Potential
+from dom_tasks.softbody.potential import EnergyAt, Potential
 from dom_tasks.softbody.settings import SolverSettings
 from dom_tasks.softbody.state import SoftBodyState
 from dom_tasks.softbody.status import SolveStatus
@@ -138,12 +138,12 @@ class QuasiStaticSolver:
         if self._num_grasps != model.num_grasps:
             self.forget()
         deadline = math.inf if settings.time_budget is None else start_time + settings.time_budget
-        substeps = count_substeps(model, settings, start, target)
+        before, after = model.grasps.node_positions(start), model.grasps.node_positions(target)  # (E, K, 3)
+        substeps = count_substeps(model, settings, start, target, before, after)
         wp.copy(b.backup, x)
-        motion = model.grasps.node_positions(target) - model.grasps.node_positions(start)  # (E, K, 3)
-        if substeps == 1:
-            self.warm_start.apply(self.potential, x, motion, b.trial)
-        tries = [self._try(x, start, target, substeps, np.ones(model.num_envs, dtype=bool), deadline)]
+        motion = after - before
+        guess = self.warm_start.apply(self.potential, x, motion, b.trial) if substeps == 1 else None
+        tries = [self._try(x, start, target, substeps, np.ones(model.num_envs, dtype=bool), deadline, guess)]
         converged, residual = tries[0].converged, tries[0].residual
         while not converged.all() and not tries[-1].timed_out and substeps < settings.max_substeps:
             # again from the state before the solve, for the envs that failed, with twice the sub-steps
@@ -159,7 +159,10 @@ class QuasiStaticSolver:
             self.potential.ops.select_envs(b.backup, ~converged, x)
             self._needs_factorization = True
         state.grasp_poses = np.where(converged[:, None, None], target, start)
-        _, min_ratio = self.potential.energy(x)
+        if converged.all() and len(tries) == 1:
+            min_ratio = tries[0].min_volume_ratio  # of x as it is: the Newton iterations end where they evaluated
+        else:
+            _, min_ratio = self.potential.energy(x)
         self.warm_start.remember(x, b.backup, np.where(converged[:, None, None], motion, 0.0), min_ratio)
         if converged.all():
             message = ""
@@ -173,10 +176,11 @@ class QuasiStaticSolver:
                            wall_time=time.perf_counter() - start_time, message=message, tries=len(tries))
 
     def _try(self, x: wp.array, start: np.ndarray, target: np.ndarray, substeps: int, envs: np.ndarray,
-             deadline: float) -> TryResult:
+             deadline: float, initial: EnergyAt | None = None) -> TryResult:
         """One try of a solve: the grasps of the ``envs`` (E,) bool moved from ``start`` to ``target`` (E, G, 7)
         in ``substeps`` sub-steps, Newton iterations on ``x`` (in place) after each; an env stops at the first
-        sub-step it fails (its ``x`` is then left there: the caller restores it)."""
+        sub-step it fails (its ``x`` is then left there: the caller restores it). ``initial``: the energy at
+        ``x`` where known (the first sub-step's iterations then do not evaluate it again)."""
         model, settings = self.model, self.settings
         active = envs.copy()
         residual = np.zeros(model.num_envs)
@@ -185,7 +189,7 @@ class QuasiStaticSolver:
         for s in range(1, substeps + 1):
             tol = settings.residual_tol if s == substeps else min(1e-2, 100 * settings.residual_tol)
             poses = self._substep_poses(interpolate_poses(start, target, s / substeps))
-            result = self._newton(x, poses, tol, active, deadline)
+            result = self._newton(x, poses, tol, active, deadline, initial if s == 1 else None)
             residual = result.residual
             iterations += result.iterations
             linear_iterations += result.linear_iterations
@@ -195,7 +199,8 @@ class QuasiStaticSolver:
             timed_out = result.timed_out
             if not active.any():
                 break
-        return TryResult(active, residual, iterations, linear_iterations, substeps, "; ".join(messages), timed_out)
+        return TryResult(active, residual, iterations, linear_iterations, substeps, "; ".join(messages), timed_out,
+                         result.min_volume_ratio)
 
     def _injected_failure(self, state: SoftBodyState, start_time: float) -> SolveStatus:
         """The status of a solve that :attr:`SolverSettings.fail_after` makes fail: nothing changed."""
@@ -207,7 +212,8 @@ class QuasiStaticSolver:
                            min_volume_ratio=min_ratio, iterations=0, linear_iterations=0, substeps=0,
                            wall_time=time.perf_counter() - start_time, message=message, tries=0)
 
-    def _newton(self, x: wp.array, poses: wp.array, tol: float, active: np.ndarray, deadline: float) -> NewtonResult:
+    def _newton(self, x: wp.array, poses: wp.array, tol: float, active: np.ndarray, deadline: float,
+                initial: EnergyAt | None = None) -> NewtonResult:
         """Newton iterations on ``x`` (in place) towards the equilibrium with the grasps at ``poses``
         (E * G, 7), for the ``active`` (E,) envs, until ``time.perf_counter()`` passes ``deadline`` (checked
         before every step: the envs not done then fail).
@@ -219,8 +225,11 @@ class QuasiStaticSolver:
         (to the end of this call), as full Newton does."""
         model, settings, b, potential = self.model, self.settings, self.buffers, self.potential
         n, grasps, launch = model.num_nodes, model.grasps, potential.launch
-        terms, min_ratio = potential.energy(x)
-        energy = terms.total
+        if initial is None:
+            terms, min_ratio = potential.energy(x)
+            energy = terms.total
+        else:
+            energy, min_ratio = initial
         failed = ~active
         residual = np.full(model.num_envs, np.nan)
         linear_iterations = 0
@@ -283,7 +292,7 @@ class QuasiStaticSolver:
                 message = "line search failed (no admissible step)"
                 failed |= stuck
             previous, old_matrix_step = residual, not fresh and not np.any(moving)
-        return NewtonResult(done & ~failed, residual, iteration, linear_iterations, message, timed_out)
+        return NewtonResult(done & ~failed, residual, iteration, linear_iterations, message, timed_out, min_ratio)
 
     def _old_matrix_rhs(self, x: wp.array, moving: np.ndarray) -> None:
         """Right-hand side of a Newton step with the reused factorisation, whose matrix has no columns of the
@@ -339,6 +348,7 @@ class NewtonResult(NamedTuple):
         linear_iterations: CG iterations, summed over the Newton steps (0 for a direct solver).
         message: empty, or why some env failed.
         timed_out: the time budget ended the iterations.
+        min_volume_ratio: (num_envs,) float64 smallest tet V / V0 of ``x`` as the iterations left it.
     """
 
     converged: np.ndarray
@@ -347,6 +357,7 @@ class NewtonResult(NamedTuple):
     linear_iterations: int
     message: str
     timed_out: bool
+    min_volume_ratio: np.ndarray
 
 
 class TryResult(NamedTuple):
@@ -360,6 +371,7 @@ class TryResult(NamedTuple):
     substeps: int
     message: str
     timed_out: bool
+    min_volume_ratio: np.ndarray
 
 
 @dataclass

@@ -10,15 +10,17 @@ from dom_tasks.softbody.poses import rotation_angle
 from dom_tasks.softbody.settings import SolverSettings
 
 
-def count_substeps(model: SoftBodyModel, settings: SolverSettings, start: np.ndarray, target: np.ndarray) -> int:
-    """Sub-steps for the grasp motion ``start`` -> ``target`` (E, G, 7): the motion of the grasped nodes is
+def count_substeps(model: SoftBodyModel, settings: SolverSettings, start: np.ndarray, target: np.ndarray,
+                   before: np.ndarray, after: np.ndarray) -> int:
+    """Sub-steps for the grasp motion ``start`` -> ``target`` (E, G, 7), which moves the grasped nodes from
+    ``before`` to ``after`` (E, K, 3, m; :meth:`GraspSet.node_positions
+    <dom_tasks.softbody.grasps.GraspSet.node_positions>` of the two): the motion of the grasped nodes is
     split into its best-fit rigid part (free for the linearised predictor except for its rotation) and the
     rest, which deforms the body; each sub-step keeps both small (``settings.max_substep_motion`` of the
     shortest edge, ``settings.max_substep_rotation``). With obstacles the whole motion counts, so that no
     sub-step moves a node through an obstacle."""
     if model.num_grasps == 0:
         return 1
-    before, after = model.grasps.node_positions(start), model.grasps.node_positions(target)
     rotation, deforming = best_fit_rotation(before, after)
     if not model.contacts.empty:  # rigid motion too, or the predictor could tunnel through obstacles
         deforming = float(np.linalg.norm(after - before, axis=-1).max())

@@ -18,7 +18,7 @@ import warp as wp
 
 from dom_tasks.softbody.model import SoftBodyModel
 from dom_tasks.softbody.node_kernels import NodeOps
-from dom_tasks.softbody.potential import Potential
+from dom_tasks.softbody.potential import EnergyAt, Potential
 
 COLLINEAR = 0.05  # a motion is along the line of another when it is off that line by at most this fraction of it
 
@@ -92,17 +92,18 @@ class WarmStart:
         self.previous_motion = self.motion
         self.motion, self.min_volume_ratio = motion, min_ratio
 
-    def apply(self, potential: Potential, x: wp.array, motion: np.ndarray, trial: wp.array) -> None:
+    def apply(self, potential: Potential, x: wp.array, motion: np.ndarray, trial: wp.array) -> EnergyAt | None:
         """Initial guess in ``x`` (in place) for grasped nodes about to move by ``motion`` (E, K, 3): where the
         last solve moved them along a similar direction, add the extrapolated displacement of the whole body
         (the module's rule, with ``s`` the projection of the new motion on the old, at most 2), unless that
         would more than halve the smallest tet volume ratio. The Newton iterations then only correct the
-        error of the guess (only the residual decides). ``trial`` (like ``x``) is work space."""
+        error of the guess (only the residual decides). ``trial`` (like ``x``) is work space. Returns the energy
+        at the new ``x`` where every env took the guess (the Newton iterations start from it), else None."""
         if self.motion is None:
-            return
+            return None
         scale = np.clip(_projection(motion, self.motion), 0.0, 2.0)
         if not np.any(scale > 0):
-            return
+            return None
         curvature = np.zeros(self.num_envs)
         if self.previous_motion is not None:
             ratio = _projection(self.motion, self.previous_motion)
@@ -113,9 +114,10 @@ class WarmStart:
             ratio = np.zeros(self.num_envs)
         self._ops.combine(self.displacement, scale + curvature, self.previous_displacement, -curvature * ratio,
                           self._direction)
-        _, volume_ratio = potential.energy_along(x, self._direction, 1.0, trial)
-        take = (scale > 0) & (volume_ratio > 0.5 * self.min_volume_ratio)
+        guess = potential.energy_along(x, self._direction, 1.0, trial)
+        take = (scale > 0) & (guess.min_volume_ratio > 0.5 * self.min_volume_ratio)
         self._ops.select_envs(trial, take, x)
+        return guess if take.all() else None
 
 
 def _projection(motion: np.ndarray, onto: np.ndarray) -> np.ndarray:

@@ -1,0 +1,137 @@
+"""The soft-body benchmark's motions and measurement, runnable against another revision of dom.
+
+:func:`measure_solves` grasps a task sponge at two ends, settles it under gravity and moves one grasp
+1.5 mm per control step along a fixed oblique line (a typical step), timing every ``solve``. It uses only
+the public API that dom's solver has had since its first version (``SoftBodySim``, ``SolverSettings``, the
+sponge presets, ``add_grasp``, ``solve``), so that this file, loaded with an older revision's ``dom_tasks``
+first on the path, measures that revision's solver on the same motions. :func:`run_in_tree` does that in a
+subprocess, and ``tools/bench_softbody.py --baseline REV`` compares a ``git archive`` of REV's ``dom_tasks``
+with this checkout so (the ratios of issue 34). Times are wall and thread-CPU seconds per solve (the thread
+time is less hit by other load on a shared machine), on one core (the worker's BLAS has one thread).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from typing import NamedTuple
+
+import numpy as np
+
+IDENTITY = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+STEP = 0.0015  # m per control step
+DIRECTION = np.array([0.8, 0.0, 0.6])  # the moving grasp's direction (unit)
+PRESET_NAMES = ("slit", "square_hole", "L")
+
+
+class SolveTimes(NamedTuple):
+    """One run of :func:`measure_solves`, per control step (steps,) each.
+
+    Attributes:
+        wall_s: wall seconds of each solve.
+        thread_s: CPU seconds of the solving thread.
+        iterations: Newton iterations.
+        converged: every env converged.
+        positions: (steps, num_envs, N, 3) node positions after each solve, m.
+        num_nodes, num_tets: the mesh's size.
+        source: the ``dom_tasks`` package the solver came from (its directory).
+    """
+
+    wall_s: np.ndarray
+    thread_s: np.ndarray
+    iterations: np.ndarray
+    converged: np.ndarray
+    positions: np.ndarray
+    num_nodes: int
+    num_tets: int
+    source: str
+
+    def save(self, path: str) -> None:
+        np.savez(path, **self._asdict())
+
+    @classmethod
+    def load(cls, path: str) -> SolveTimes:
+        with np.load(path) as data:
+            return cls(**{name: (data[name] if data[name].ndim else data[name].item()) for name in cls._fields})
+
+
+def make_sponge(preset: str, pitch: float):
+    """The tet mesh of task sponge ``preset`` (one of :data:`PRESET_NAMES`) at voxel ``pitch`` m."""
+    from dom_tasks.softbody import sponge_l, sponge_slit, sponge_square_hole
+
+    makers = {"slit": sponge_slit, "square_hole": sponge_square_hole, "L": sponge_l}
+    if preset not in makers:
+        raise ValueError(f"unknown sponge preset {preset!r}; choose one of {PRESET_NAMES}")
+    return makers[preset](pitch=pitch)
+
+
+def grasp_regions(preset: str, mesh) -> tuple[np.ndarray, np.ndarray]:
+    """The node ids of the two grasps: the far ends of the L's arms, else both ends along x (1.5 cm wide)."""
+    if preset == "L":
+        return mesh.end_nodes(axis=0, side=+1, width=0.015), mesh.end_nodes(axis=1, side=+1, width=0.015)
+    return mesh.end_nodes(axis=0, side=-1, width=0.015), mesh.end_nodes(axis=0, side=+1, width=0.015)
+
+
+def grasp_targets(num_envs: int, steps: int) -> np.ndarray:
+    """(steps, num_envs, 2, 7): grasp 1 moves :data:`STEP` per step along :data:`DIRECTION`, grasp 0 rests."""
+    targets = np.tile(np.stack([IDENTITY, IDENTITY]), (steps, num_envs, 1, 1))
+    targets[:, :, 1, :3] += (np.arange(1, steps + 1) * STEP)[:, None, None] * DIRECTION
+    return targets
+
+
+def measure_solves(preset: str, pitch: float = 0.01, steps: int = 30, num_envs: int = 1,
+                   linear_solver: str = "auto", device: str = "cpu") -> SolveTimes:
+    """Settle ``preset``'s sponge (``num_envs`` copies) under gravity, then time ``steps`` control-step solves
+    (:func:`grasp_targets`) with the default settings but no time budget (a measurement)."""
+    import warp as wp
+
+    import dom_tasks
+    from dom_tasks.softbody import SoftBodySim, SolverSettings
+
+    wp.config.quiet = True
+    wp.init()
+    mesh = make_sponge(preset, pitch)
+    sim = SoftBodySim(mesh, device=device, num_envs=num_envs,
+                      settings=SolverSettings(linear_solver=linear_solver, time_budget=None))
+    for nodes in grasp_regions(preset, mesh):
+        sim.add_grasp(nodes, IDENTITY)
+    sim.solve(np.tile(np.stack([IDENTITY, IDENTITY]), (num_envs, 1, 1)))  # settle under gravity
+    rows, positions = [], []
+    for target in grasp_targets(num_envs, steps):
+        thread_start = time.thread_time()
+        status = sim.solve(target)
+        rows.append((status.wall_time, time.thread_time() - thread_start, status.iterations,
+                     bool(np.all(status.converged))))
+        positions.append(sim.positions)
+    wall, thread, iterations, converged = (np.array(column) for column in zip(*rows, strict=True))
+    return SolveTimes(wall, thread, iterations, converged, np.array(positions), int(mesh.vertices.shape[0]),
+                      int(mesh.tets.shape[0]), str(dom_tasks.__path__[0]))
+
+
+def run_in_tree(tree: str, out: str, preset: str, pitch: float = 0.01, steps: int = 30, num_envs: int = 1,
+                linear_solver: str = "auto") -> SolveTimes:
+    """:func:`measure_solves` in a fresh one-core process whose ``dom_tasks`` is the one in directory ``tree``
+    (this file is loaded by path, so an older tree needs no copy of it); the result is saved to ``out``
+    (.npz) and returned. RuntimeError with the worker's output if it fails or imported another dom_tasks."""
+    code = ("import importlib.util, sys; spec = importlib.util.spec_from_file_location('dom_softbody_benchmark', "
+            "sys.argv[1]); module = importlib.util.module_from_spec(spec); spec.loader.exec_module(module); "
+            "module.main(sys.argv[2:])")
+    one_core = {name: "1" for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    env = {**os.environ, **one_core, "PYTHONPATH": os.path.abspath(tree)}
+    done = subprocess.run([sys.executable, "-c", code, os.path.abspath(__file__), preset, str(pitch), str(steps),
+                           str(num_envs), linear_solver, os.path.abspath(out)], cwd=tree, env=env,
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"the benchmark of {tree} failed (exit {done.returncode}):\n{done.stderr[-4000:]}")
+    result = SolveTimes.load(out)
+    if os.path.realpath(result.source) != os.path.realpath(os.path.join(tree, "dom_tasks")):
+        raise RuntimeError(f"the benchmark of {tree} imported dom_tasks from {result.source}")
+    return result
+
+
+def main(argv: list[str]) -> None:
+    """The worker of :func:`run_in_tree`: ``preset pitch steps num_envs linear_solver out.npz``."""
+    preset, pitch, steps, envs, solver, out = argv
+    measure_solves(preset, float(pitch), int(steps), int(envs), solver).save(out)

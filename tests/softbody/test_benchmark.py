@@ -1,0 +1,27 @@
+"""The soft-body benchmark measures the solver of the tree it is pointed at, in its own process."""
+
+import numpy as np
+import pytest
+
+from dom_tasks.softbody.benchmark import grasp_targets, run_in_tree
+
+
+def test_a_run_in_this_tree_measures_this_solver_on_the_bench_motion(tmp_path):
+    result = run_in_tree(".", str(tmp_path / "slit.npz"), "slit", pitch=0.02, steps=3)
+    assert result.source.endswith("dom_tasks") and result.converged.all()
+    assert result.wall_s.shape == (3,) and np.all(result.wall_s > 0) and np.all(result.thread_s > 0)
+    assert result.positions.shape == (3, 1, result.num_nodes, 3)
+    moved = result.positions[-1, 0] - result.positions[0, 0]
+    assert 0.002 < np.abs(moved).max() < 0.004  # m: the free grasp moved 2 x 1.5 mm between the first and last
+
+
+def test_a_tree_without_dom_is_refused_not_measured_with_the_installed_dom(tmp_path):
+    with pytest.raises(RuntimeError, match="imported dom_tasks from"):
+        run_in_tree(str(tmp_path), str(tmp_path / "x.npz"), "slit", pitch=0.02, steps=1)
+
+
+def test_the_bench_motion_moves_one_grasp_one_step_at_a_time():
+    targets = grasp_targets(2, 4)
+    assert targets.shape == (4, 2, 2, 7)
+    np.testing.assert_allclose(np.linalg.norm(np.diff(targets[:, :, 1, :3], axis=0), axis=-1), 0.0015)
+    np.testing.assert_array_equal(targets[:, :, 0], np.broadcast_to(targets[0, 0, 0], (4, 2, 7)))
