@@ -1,16 +1,21 @@
-"""Benchmark the quasi-static soft-body solver on the three task sponges (and Newton's VBD beside it).
+"""Benchmark the quasi-static soft-body solver: against an older revision, across linear solvers, and its
+retries of failed solves.
 
-For each preset at its default resolution: the sponge is grasped at two ends and settled under gravity,
-then driven through a sequence of control steps that move one grasp 1.5 mm each (a typical step). Reported
-per step: median and mean wall ms per ``solve`` (the mean includes the occasional Hessian factorisation of
-``scipy_reused_lu``) and the same in CPU ms of the solving thread (less sensitive to other load on a shared
-machine), Newton and CG iterations, final residual, and the max node distance
-(mm) to a tightly converged equilibrium. On the CPU each linear solver is measured on the same steps. With
-``newton`` installed, SolverVBD (dynamic, 10 iterations per substep) runs the same step from the same state
-and reports the wall time it needs to come as close to the tight equilibrium as our default solve did (or
-what it reached within a time cap). Prints a table and writes JSON.
+By default it measures issue 34's ratios: each task sponge at its default pitch (and the slit sponge at
+0.02 m) is solved along the bench motion of :mod:`dom_tasks.softbody.benchmark` (one grasp moved 1.5 mm a
+control step) by the solver of ``--baseline`` (a ``git archive`` of that revision's ``dom_tasks``) and by
+this checkout's, each in its own one-core process, one after the other. It prints per sponge the median and
+mean wall ms per solve of both, the speedup, the mean Newton iterations and the largest node distance
+between the two equilibria, then the cost of the coarse sponge against the default one, and writes JSON.
 
-    .venv/bin/python tools/bench_softbody.py [--device cpu|cuda:0] [--num-envs 1 64] [--json out.json]
+    .venv/bin/python tools/bench_softbody.py [--baseline 931a410] [--steps 30] [--json out.json]
+
+``--solvers`` measures instead the linear solvers on the same steps, in this process (median and mean wall
+and thread ms per ``solve``, Newton and CG iterations, final residual, the max node distance (mm) to a
+tightly converged equilibrium) and, with ``newton`` installed, SolverVBD (dynamic, 10 iterations per
+substep) from the same state: the wall time it needs to come as close to the tight equilibrium.
+
+    .venv/bin/python tools/bench_softbody.py --solvers [all | names...] [--device cpu|cuda:0] [--num-envs 1 64]
 
 ``--fast-motion`` measures instead the retry of failed solves (``SolverSettings.max_substeps`` and
 ``time_budget``) on grasp motions far faster than a control step's: each solve moves each grasp by 2-5 cm
@@ -27,28 +32,35 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import platform
+import subprocess
+import tempfile
 import time
 
 import numpy as np
 import warp as wp
 from transforms3d.quaternions import qmult  # wxyz, as dom's poses
 
-from dom_tasks.softbody import SoftBodySim, SolverSettings, sponge_l, sponge_slit, sponge_square_hole
+from dom_tasks.softbody import SoftBodySim, SolverSettings
+from dom_tasks.softbody.benchmark import (
+    IDENTITY,
+    PRESET_NAMES,
+    compare,
+    extract_revision,
+    grasp_regions,
+    grasp_targets,
+    make_sponge,
+)
 from dom_tasks.softbody.linear_solvers import LINEAR_SOLVERS
 
-IDENTITY = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
-STEP = 0.0015  # m per control step
-PRESETS = {"slit": sponge_slit, "square_hole": sponge_square_hole, "L": sponge_l}
-
-
-def grasp_regions(name, mesh):
-    if name == "L":  # the far ends of the two arms
-        return mesh.end_nodes(axis=0, side=+1, width=0.015), mesh.end_nodes(axis=1, side=+1, width=0.015)
-    return mesh.end_nodes(axis=0, side=-1, width=0.015), mesh.end_nodes(axis=0, side=+1, width=0.015)
+PRESETS = PRESET_NAMES
+BASELINE = "931a410"  # the solver before issue 34
+SPONGES = [("slit", 0.01), ("square_hole", 0.01), ("L", 0.01), ("slit", 0.02)]
 
 
 def make_sim(name, device, num_envs, settings):
-    mesh = PRESETS[name]()
+    mesh = make_sponge(name, 0.01)
     sim = SoftBodySim(mesh, device=device, num_envs=num_envs, settings=settings)
     for nodes in grasp_regions(name, mesh):
         sim.add_grasp(nodes, IDENTITY)
@@ -56,11 +68,34 @@ def make_sim(name, device, num_envs, settings):
 
 
 def step_targets(num_envs, steps):
-    """(steps, num_envs, 2, 7): grasp 1 moves 1.5 mm per step along a fixed oblique direction."""
-    direction = np.array([0.8, 0.0, 0.6])
-    targets = np.tile(np.stack([IDENTITY, IDENTITY]), (steps, num_envs, 1, 1))
-    targets[:, :, 1, :3] += (np.arange(1, steps + 1) * STEP)[:, None, None] * direction
-    return targets
+    return grasp_targets(num_envs, steps)
+
+
+def bench_against(baseline, steps, json_path):
+    """Issue 34's ratios against revision ``baseline``: prints the table, writes ``json_path``."""
+    with tempfile.TemporaryDirectory(prefix="dom-bench-") as work:
+        tree = extract_revision(baseline, os.path.join(work, "baseline"))
+        comparisons = compare(tree, work, SPONGES, steps)
+    rows = [c.row() for c in comparisons]
+    print(f"{'sponge':12s} {'pitch':>6s} {'nodes':>6s} {'base med':>9s} {'med ms':>7s} {'speedup':>7s} "
+          f"{'base mean':>9s} {'mean ms':>7s} {'base it':>7s} {'it':>5s} {'max diff mm':>11s}")
+    for r in rows:
+        print(f"{r['preset']:12s} {r['pitch']:6.2f} {r['nodes']:6d} {r['baseline_median_ms']:9.2f} "
+              f"{r['median_ms']:7.2f} {r['speedup']:6.2f}x {r['baseline_mean_ms']:9.2f} {r['mean_ms']:7.2f} "
+              f"{r['baseline_iterations']:7.2f} {r['iterations']:5.2f} {r['max_difference_mm']:11.1e}")
+    default = next(r for r in rows if r["preset"] == "slit" and r["pitch"] == 0.01)
+    coarse = next(r for r in rows if r["preset"] == "slit" and r["pitch"] == 0.02)
+    cost = coarse["median_ms"] / default["median_ms"]
+    print(f"coarse slit sponge (pitch 0.02, {coarse['nodes']} nodes) / default ({default['nodes']} nodes): "
+          f"median solve {cost:.2f} of the default's (baseline: "
+          f"{coarse['baseline_median_ms'] / default['baseline_median_ms']:.2f})")
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    report = dict(baseline=baseline, commit=commit, machine=f"{platform.node()} {platform.processor()}",
+                  cores=os.cpu_count(), steps=steps, coarse_cost=cost, rows=rows)
+    if json_path:
+        with open(json_path, "x") as f:  # never overwrite a result
+            json.dump(report, f, indent=2)
+        print(f"wrote {json_path}")
 
 
 def run_steps(sim, targets):
@@ -111,7 +146,7 @@ def bench_vbd(name, start_positions, target, reference, accuracy_mm, time_cap_s=
     wall seconds until its max node error to ``reference`` is at most ``accuracy_mm`` (or the cap)."""
     import newton
 
-    mesh = PRESETS[name]()
+    mesh = make_sponge(name, 0.01)
     sim = make_sim(name, "cpu", 1, None)
     mu, lam = sim.material.lame_linear
     builder = newton.ModelBuilder(up_axis=newton.Axis.Z, gravity=(0.0, 0.0, -9.81))
@@ -220,11 +255,13 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--num-envs", type=int, nargs="+", default=[1])
-    parser.add_argument("--steps", type=int, default=15)
+    parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--presets", nargs="+", default=list(PRESETS))
     parser.add_argument("--no-vbd", action="store_true")
-    parser.add_argument("--solvers", nargs="+", default=None, help="linear solvers (default: all on CPU)")
-    parser.add_argument("--json", default="bench_softbody.json")
+    parser.add_argument("--solvers", nargs="+", default=None,
+                        help="measure these linear solvers ('all': every one the device has) instead")
+    parser.add_argument("--baseline", default=BASELINE, help="the revision to compare with (default: %(default)s)")
+    parser.add_argument("--json", default=None, help="write the results here (refused if it exists)")
     parser.add_argument("--fast-motion", action="store_true", help="measure the retry of failed solves instead")
     parser.add_argument("--seed", type=int, default=0, help="--fast-motion: seed of the targets")
     parser.add_argument("--time-budget", type=float, default=None,
@@ -234,12 +271,16 @@ def main():
     wp.init()
     if args.fast_motion:
         table = bench_fast_motion(args.presets, args.device, args.steps, args.seed, args.time_budget)
-        with open(args.json, "w") as f:
-            json.dump(table, f, indent=2)
-        print(f"wrote {args.json}")
+        if args.json:
+            with open(args.json, "x") as f:
+                json.dump(table, f, indent=2)
+            print(f"wrote {args.json}")
+        return
+    if args.solvers is None:
+        bench_against(args.baseline, args.steps, args.json)
         return
     is_cpu = wp.get_device(args.device).is_cpu
-    solvers = args.solvers or (list(LINEAR_SOLVERS) if is_cpu else ["warp_cg"])
+    solvers = args.solvers if args.solvers != ["all"] else (list(LINEAR_SOLVERS) if is_cpu else ["warp_cg"])
     table = []
     for name in args.presets:
         for num_envs in args.num_envs:
@@ -266,9 +307,10 @@ def main():
               f"{r['median_cpu_ms']:8.1f} {r['mean_cpu_ms']:8.1f} "
               f"{r['newton_iterations']:6.2f} {r['cg_iterations']:6.0f} {r['residual']:8.1e} {r['max_error_mm']:8.4f} "
               f"{vbd_ms} {vbd_mm}")
-    with open(args.json, "w") as f:
-        json.dump(table, f, indent=2)
-    print(f"wrote {args.json}")
+    if args.json:
+        with open(args.json, "x") as f:
+            json.dump(table, f, indent=2)
+        print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":

@@ -135,3 +135,66 @@ def main(argv: list[str]) -> None:
     """The worker of :func:`run_in_tree`: ``preset pitch steps num_envs linear_solver out.npz``."""
     preset, pitch, steps, envs, solver, out = argv
     measure_solves(preset, float(pitch), int(steps), int(envs), solver).save(out)
+
+
+class Comparison(NamedTuple):
+    """A sponge's solves at a baseline revision and in this checkout, on the same bench motion.
+
+    Attributes:
+        preset, pitch: the sponge (:data:`PRESET_NAMES`) and its voxel pitch, m.
+        num_nodes: its mesh's nodes.
+        baseline, current: the two :class:`SolveTimes`.
+    """
+
+    preset: str
+    pitch: float
+    num_nodes: int
+    baseline: SolveTimes
+    current: SolveTimes
+
+    @property
+    def speedup(self) -> float:
+        """Baseline median wall time over this checkout's."""
+        return float(np.median(self.baseline.wall_s) / np.median(self.current.wall_s))
+
+    @property
+    def max_difference_mm(self) -> float:
+        """The largest distance of a node between the two runs' equilibria, over all steps, mm."""
+        return float(np.abs(self.current.positions - self.baseline.positions).max() * 1e3)
+
+    def row(self) -> dict:
+        """The comparison as a JSON-able row (times in ms)."""
+        b, c = self.baseline, self.current
+        return dict(preset=self.preset, pitch=self.pitch, nodes=self.num_nodes,
+                    baseline_median_ms=1e3 * float(np.median(b.wall_s)), median_ms=1e3 * float(np.median(c.wall_s)),
+                    baseline_mean_ms=1e3 * float(b.wall_s.mean()), mean_ms=1e3 * float(c.wall_s.mean()),
+                    baseline_thread_median_ms=1e3 * float(np.median(b.thread_s)),
+                    thread_median_ms=1e3 * float(np.median(c.thread_s)), speedup=self.speedup,
+                    baseline_iterations=float(b.iterations.mean()), iterations=float(c.iterations.mean()),
+                    max_difference_mm=self.max_difference_mm,
+                    all_converged=bool(b.converged.all() and c.converged.all()))
+
+
+def extract_revision(revision: str, directory: str, repository: str = ".") -> str:
+    """``git archive`` of ``revision``'s ``dom_tasks`` into ``directory`` (made if needed); returns it.
+    RuntimeError naming git's complaint when the revision is unknown."""
+    os.makedirs(directory, exist_ok=True)
+    archive = subprocess.run(["git", "-C", repository, "archive", revision, "dom_tasks"], capture_output=True)
+    if archive.returncode != 0:
+        raise RuntimeError(f"git archive {revision} failed: {archive.stderr.decode().strip()}")
+    subprocess.run(["tar", "-x", "-C", directory], input=archive.stdout, check=True)
+    return directory
+
+
+def compare(baseline_tree: str, work_dir: str, sponges: list[tuple[str, float]], steps: int = 30,
+            progress=print) -> list[Comparison]:
+    """For each (preset, pitch) of ``sponges``, :func:`run_in_tree` of ``baseline_tree`` and of this checkout,
+    one after the other (so that both see the same load), results saved under ``work_dir``."""
+    here = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    comparisons = []
+    for preset, pitch in sponges:
+        progress(f"{preset} at pitch {pitch:g} m: baseline, then this checkout ({steps} solves each)")
+        runs = [run_in_tree(tree, os.path.join(work_dir, f"{label}-{preset}-{pitch:g}.npz"), preset, pitch, steps)
+                for label, tree in (("baseline", baseline_tree), ("current", here))]
+        comparisons.append(Comparison(preset, pitch, runs[1].num_nodes, *runs))
+    return comparisons
