@@ -3,13 +3,16 @@
 #   1. .venv with the project installed editable (+ dev extras); torch==2.13.0 first if no torch is there;
 #   2. a Vulkan renderer SAPIEN can use: on a machine with no usable GPU renderer, Mesa lavapipe >= 24.3
 #      (mesa-vulkan-drivers, libvulkan1) from Debian bookworm-backports, added as its own sources file.
+# Opt-in: DOM_REAL=1 also installs the real bridge's extra (dom[real]: ur-rtde, pyrealsense2) and Debian's
+# libusb-1.0-0 under pyrealsense2 (docs/real.md); the default setup installs neither.
 # A second run finds everything in place and says so. DOM_VENV overrides the venv path.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 venv=${DOM_VENV:-.venv}
 py="$venv/bin/python"
 stamp="$venv/.dom-setup"
-want=$(cat pyproject.toml tools/setup.sh | sha256sum | cut -c1-16)
+real=${DOM_REAL:-0}
+want=$( (cat pyproject.toml tools/setup.sh; [ "$real" != 1 ] || echo "real extra") | sha256sum | cut -c1-16)
 say() { echo "dom setup: $*"; }
 
 # pip, minus the noise of this machine's local index ("WARNING: Location ... is ignored"); keeps pip's status.
@@ -32,6 +35,17 @@ if ! "$py" -c "import torch" >/dev/null 2>&1; then
 fi
 say "installing dom (editable, dev extras)"
 pip_install -e ".[dev]"
+if [ "$real" = 1 ]; then
+  say "installing the real bridge's extra (dom[real]: ur-rtde, pyrealsense2)"
+  pip_install -e ".[dev,real]"
+  if ! "$py" -c "import pyrealsense2" >/dev/null 2>&1; then
+    if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null 2>&1; then
+      say "installing libusb-1.0-0 (pyrealsense2 imports only with it)"
+      DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0 >/dev/null
+    fi
+    "$py" -c "import pyrealsense2" || { say "pyrealsense2 does not import: as root, apt-get install libusb-1.0-0" >&2; exit 1; }
+  fi
+fi
 
 mesa_ok() {
   local v
