@@ -36,9 +36,10 @@ def import_real(module: str) -> ModuleType:
                                f"not import{libusb}: {err}. Install the extra: {INSTALL_HINT}") from err
 
 
-def real_extra_missing() -> str | None:
-    """Why the extra does not import (the first module that fails, with what to install), or None when it does."""
-    for module in REAL_MODULES:
+def real_extra_missing(modules: tuple[str, ...] = tuple(REAL_MODULES)) -> str | None:
+    """Why ``modules`` of the extra (default: all of it) do not import (the first that fails, with what to
+    install), or None when they do."""
+    for module in modules:
         try:
             import_real(module)
         except MissingRealExtra as err:
