@@ -11,6 +11,7 @@ defaults:
   - filter: none  # feature filter between perception and controller: none | ema | kalman (configs/filter/)
   - _self_
   - experiment: null  # a preset of configs/experiment/ (after _self_: it sets the keys below too)
+  - env: null  # null: the task's sim env; real: two UR3s and a RealSense, or their dry run (configs/env/real.yaml)
   - override hydra/job_logging: dom  # plain on the console, stamped in <run dir>/<tool>.log
 
 hydra:

@@ -163,7 +163,7 @@ def loaded_by(module: str) -> dict:
 
 
 @pytest.mark.parametrize("module", ["dom_tasks", "dom_tasks.common.registry", "dom_tasks.common.point_ops",
-                                    "perception", "control_plugins"])
+                                    "dom_tasks.real", "perception", "control_plugins"])
 def test_the_lower_packages_load_no_simulator_and_configure_nothing(module):
     loaded = loaded_by(module)
     heavy = [m for m in loaded["modules"] if m.split(".")[0] in HEAVY]

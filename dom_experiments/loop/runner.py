@@ -46,6 +46,7 @@ from dom_experiments.loop.trial import TrialConfig, run_trial
 from dom_experiments.storage.files import read_npz, write_json, write_npz, write_text
 from dom_tasks.common.checks import is_integer, require
 from dom_tasks.common.plain import plain
+from dom_tasks.real.options import RealEnvOptions
 
 EXPERIMENT_FILE = "experiment.yaml"
 """The resolved config of a run, in its directory: what a resume is checked against."""
@@ -134,6 +135,8 @@ def check_settings(cfg: Mapping[str, Any]) -> None:
         raise ValueError(f"task.env_id={task['env_id']!r} is not a registered env; dom's tasks: "
                          f"{sorted(e for e in REGISTERED_ENVS if e.startswith('DOM-'))}")
     REGISTERED_ENVS[task["env_id"]].cls.task_options_of({**task["env_kwargs"], "stage_switch": cfg["stage_switch"]})
+    if cfg.get("real") is not None:
+        RealEnvOptions.from_mapping(cfg["real"])
     control_plugins.make(cfg["controller"]).prepare()
 
 
@@ -176,8 +179,14 @@ def make_extractor(cfg: Mapping[str, Any]) -> perception.KeypointExtractor:
 
 
 def make_env(cfg: Mapping[str, Any]) -> gym.Env:
-    """The experiment's env (one per process: ``physx_cpu`` holds one), made with its ``stage_switch``."""
+    """The experiment's env (one per process: ``physx_cpu`` holds one), made with its ``stage_switch``: the task's
+    sim env, or with ``real`` (``env=real``) the real env (:func:`dom_tasks.real.env.make_real_env`)."""
     task_cfg = cfg["task"]
+    if cfg.get("real") is not None:  # env=real: the arms and camera, or their dry run (dom_tasks.real)
+        from dom_tasks.real.env import make_real_env
+
+        return make_real_env(task_cfg["env_id"], task_cfg["env_kwargs"], RealEnvOptions.from_mapping(cfg["real"]),
+                             cfg["stage_switch"])
     return gym.make(task_cfg["env_id"], **task_cfg["env_kwargs"], stage_switch=cfg["stage_switch"])
 
 
@@ -413,7 +422,7 @@ def check_resume(cfg: Mapping[str, Any], run_dir: Path) -> None:
                          f"{listed}. Resume with the same overrides, or start a new run.")
 
 
-KEYS_ADDED_SINCE = {"filter": {"name": "none"}, "preset": None, "force_contract": False}
+KEYS_ADDED_SINCE = {"filter": {"name": "none"}, "preset": None, "force_contract": False, "real": None}
 """Experiment keys added after runs were first recorded, with the value such a run ran at."""
 
 

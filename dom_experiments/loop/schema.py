@@ -83,6 +83,8 @@ class ExperimentSchema:
         resume: a run directory to resume: finished trials are kept, the others run.
         threads: torch CPU threads of ``tools/run.py``: with more, any other job on the machine stalls the loop
             (``tools/bench_loop.py``).
+        real: None for the task's sim env; the real env's options (``env=real``: two UR3s and a RealSense, or
+            their dry run), checked at the door by :meth:`dom_tasks.real.options.RealEnvOptions.from_mapping`.
     """
 
     task: TaskSchema = field(default_factory=TaskSchema)
@@ -103,6 +105,7 @@ class ExperimentSchema:
     stage_switch: str = "perceived"
     resume: Optional[str] = None  # noqa: UP045
     threads: int = 1
+    real: Optional[Any] = None  # noqa: UP045
 
 
 def _filter_schema(name: str) -> type:
