@@ -72,6 +72,8 @@ class RealSpongeEnv(gym.Env):
 
     # ------------------------------------------------------------------ episodes
     def reset(self, seed: int | None = None, options=None):
+        """End the last episode (arms stopped, its log written), record the targets, check the start (refused off
+        pose), open the stream; returns ``(obs, info)`` (see the module)."""
         self._end_episode("episode end (reset)")
         self.episode += 1
         self.stage = 0
@@ -99,6 +101,8 @@ class RealSpongeEnv(gym.Env):
                     for stage in range(len(self.task_spec.stages))]
 
     def step(self, action):
+        """Command ``action (12,)`` rad/s for one control period; returns ``(obs, 0.0, terminated, False, info)``.
+        Any exception (Ctrl-C included) stops the arms first, then propagates."""
         try:
             self.arms.stream.command(np.asarray(action, dtype=np.float64).reshape(-1))
             if self.sim_cell is not None:
@@ -175,6 +179,7 @@ class RealSpongeEnv(gym.Env):
             self.arms.log = BridgeLog()  # each episode's file holds that episode only
 
     def close(self) -> None:
+        """End the episode, stop and disconnect the arms, close the camera (and the sim)."""
         self._end_episode("episode end (close)")
         self.arms.close()
         self.camera.close()
