@@ -52,6 +52,7 @@ def test_the_dry_run_sees_the_sims_sponge_and_moves_its_arms(dry_env):
     sent = env.arms.log.arrays()["command_sent"]
     assert len(sent) == 2 * 3 * 13 and np.abs(sent).max() <= 0.02 + 1e-12
     obs, info = env.reset(seed=0)  # the episode's end stops the arms and writes its log
+    np.testing.assert_allclose(info["q"][0].numpy(), q0, atol=1e-6)  # back at the start, at rest (no drift)
     with np.load(log_dir / "bridge_episode_000.npz") as saved:
         assert any(text.startswith("speedStop: episode end") for text in saved["event_text"])
         assert len(saved["command_t"]) == 2 * 3 * 13  # that episode's commands only

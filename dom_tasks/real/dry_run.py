@@ -62,14 +62,18 @@ class SimCell:
     def reset(self, seed: int | None) -> dict[str, Any]:
         """Reset the sim (its targets drawn from ``seed``); the stand-ins take its joints; returns its info."""
         _, self.info = self.env.reset(seed=seed)
-        self._sync_arms()
+        self._sync_arms(at_rest=True)
         return self.info
 
-    def _sync_arms(self) -> None:
+    def _sync_arms(self, at_rest: bool = False) -> None:
+        """The stand-ins take the sim arms' joints (and, ``at_rest`` after a reset, their rest: no velocity left
+        over from the last episode's stop ramp)."""
         q = flat_qpos(self.sim.agent)[0].numpy().astype(np.float64)
         for i, arm in enumerate(self.arms):
             arm.advance()
             arm.q = q[6 * i: 6 * i + 6].copy()
+            if at_rest:
+                arm.qd, arm.target_qd = np.zeros(6), np.zeros(6)
         self._q_before = q
 
     def after_period(self, period_s: float) -> dict[str, Any]:
