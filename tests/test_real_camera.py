@@ -1,8 +1,7 @@
 """The real bridge's camera path through the real pyrealsense2 (a software device fed with frames of dom's Warp
 ray-cast camera: no camera here), against the sim cloud of the same scene; and the calibration file and check.
 
-Skipped when the extra is not installed (the default setup does not install it: ``DOM_REAL=1 bash
-tools/setup.sh``)."""
+Skipped when pyrealsense2 does not import (the setup installs the extra, and libusb as root: ``tools/setup.sh``)."""
 
 from __future__ import annotations
 

@@ -6,16 +6,17 @@
 #   3. CHOLMOD for the FEM's linear solves: Debian's SuiteSparse and serial OpenBLAS (libsuitesparse-dev,
 #      libopenblas0-serial, as root), then the `cholmod` extra (scikit-sparse, compiled against them). Where
 #      that cannot be installed the FEM solves with SciPy's SuperLU, about twice as slow (docs/softbody.md).
-# Opt-in: DOM_REAL=1 also installs the real bridge's extra (dom[real]: ur-rtde, pyrealsense2) and Debian's
-# libusb-1.0-0 under pyrealsense2 (docs/real.md); the default setup installs neither.
+#   4. the real bridge's extra (dom[real]: ur-rtde, pyrealsense2) and Debian's libusb-1.0-0 under pyrealsense2
+#      (as root), so that the tests run its camera path through the real library (docs/real.md). Where
+#      pyrealsense2 cannot import those tests skip; DOM_REAL=1 makes that an error, DOM_REAL=0 skips the extra.
 # A second run finds everything in place and says so. DOM_VENV overrides the venv path.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 venv=${DOM_VENV:-.venv}
 py="$venv/bin/python"
 stamp="$venv/.dom-setup"
-real=${DOM_REAL:-0}
-want=$( (cat pyproject.toml tools/setup.sh; [ "$real" != 1 ] || echo "real extra") | sha256sum | cut -c1-16)
+real=${DOM_REAL:-auto}
+want=$( (cat pyproject.toml tools/setup.sh; echo "real: $real") | sha256sum | cut -c1-16)
 say() { echo "dom setup: $*"; }
 
 # pip, minus the noise of this machine's local index ("WARNING: Location ... is ignored"); keeps pip's status.
@@ -38,7 +39,7 @@ if ! "$py" -c "import torch" >/dev/null 2>&1; then
 fi
 say "installing dom (editable, dev extras)"
 pip_install -e ".[dev]"
-if [ "$real" = 1 ]; then
+if [ "$real" != 0 ]; then
   say "installing the real bridge's extra (dom[real]: ur-rtde, pyrealsense2)"
   pip_install -e ".[dev,real]"
   if ! "$py" -c "import pyrealsense2" >/dev/null 2>&1; then
@@ -46,7 +47,10 @@ if [ "$real" = 1 ]; then
       say "installing libusb-1.0-0 (pyrealsense2 imports only with it)"
       DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0 >/dev/null
     fi
-    "$py" -c "import pyrealsense2" || { say "pyrealsense2 does not import: as root, apt-get install libusb-1.0-0" >&2; exit 1; }
+    if ! "$py" -c "import pyrealsense2" >/dev/null 2>&1; then
+      say "pyrealsense2 does not import (as root: apt-get install libusb-1.0-0): its tests skip" >&2
+      [ "$real" != 1 ] || exit 1
+    fi
   fi
 fi
 
