@@ -99,11 +99,13 @@ def box_penetration(p: wp.vec3d, boxes: wp.array2d(dtype=wp.float64), b: int):
 def contact_kernel(x: wp.array(dtype=wp.vec3d), surface_nodes: wp.array(dtype=wp.int32),
                    planes: wp.array(dtype=wp.float64), boxes: wp.array2d(dtype=wp.float64),
                    stiffness: wp.float64, num_nodes: int, fixed: wp.array(dtype=wp.int32),
-                   diag_index: wp.array(dtype=wp.int32), blocks_per_env: int, with_hessian: int,
+                   diag_index: wp.array(dtype=wp.int32), blocks_per_env: int,
+                   hessian_envs: wp.array(dtype=wp.int32),
                    energy: wp.array(dtype=wp.float64), gradient: wp.array(dtype=wp.vec3d),
                    values: wp.array(dtype=wp.mat33d)):
     """Thread e * S + s handles surface node s of env e: adds the penalty energy to ``energy`` (num_envs,),
-    its gradient to ``gradient`` and (if ``with_hessian``, free nodes only) k n n^T to the diagonal block."""
+    its gradient to ``gradient`` and (in the envs where ``hessian_envs`` (num_envs,) is 1, free nodes only)
+    k n n^T to the diagonal block."""
     tid = wp.tid()
     num_surface = surface_nodes.shape[0]
     env = tid // num_surface
@@ -129,5 +131,5 @@ def contact_kernel(x: wp.array(dtype=wp.vec3d), surface_nodes: wp.array(dtype=wp
     if e > wp.float64(0.0):
         wp.atomic_add(energy, env, e)
         wp.atomic_add(gradient, node, g)
-        if with_hessian == 1 and fixed[i] == 0:
+        if hessian_envs[env] == 1 and fixed[i] == 0:
             wp.atomic_add(values, diag_index[i] + env * blocks_per_env, h)

@@ -167,7 +167,7 @@ def elastic_gradient_hessian_kernel(x: wp.array(dtype=wp.vec3d), tets: wp.array(
                                     rest_volume: wp.array(dtype=wp.float64), mu: wp.float64,
                                     lam: wp.float64, alpha: wp.float64, num_tets: int, num_nodes: int,
                                     fixed: wp.array(dtype=wp.int32), block_index: wp.array2d(dtype=wp.int32),
-                                    blocks_per_env: int, with_hessian: int,
+                                    blocks_per_env: int, hessian_envs: wp.array(dtype=wp.int32),
                                     prescribed_step: wp.array(dtype=wp.vec3d),
                                     gradient: wp.array(dtype=wp.vec3d), values: wp.array(dtype=wp.mat33d),
                                     lift: wp.array(dtype=wp.vec3d)):
@@ -175,7 +175,7 @@ def elastic_gradient_hessian_kernel(x: wp.array(dtype=wp.vec3d), tets: wp.array(
     between free nodes into the BSR ``values`` (block of tet t's nodes (a, b) at
     ``block_index[t, 4a + b] + env * blocks_per_env``) and, for free nodes a, ``-sum_b K_ab d_b`` into
     ``lift``, where ``prescribed_step`` d is the motion of the fixed nodes (zero on free nodes). With
-    ``with_hessian == 0`` only the gradient is computed."""
+    ``hessian_envs`` (num_envs,) 0 for env e, only the gradient is computed there."""
     tid = wp.tid()
     env = tid // num_tets
     t = tid - env * num_tets
@@ -188,7 +188,7 @@ def elastic_gradient_hessian_kernel(x: wp.array(dtype=wp.vec3d), tets: wp.array(
     wp.atomic_add(gradient, base + tet[1], p * r1)
     wp.atomic_add(gradient, base + tet[2], p * r2)
     wp.atomic_add(gradient, base + tet[3], p * r3)
-    if with_hessian == 0:
+    if hessian_envs[env] == 0:
         return
     b0, b1, b2, b3 = snh_hessian_factors(f, dm_inv[t], rest_volume[t], mu, lam, alpha)
     # -K d = -sum_b B_a^T (B_b d_b): the weighted mode amplitudes of the prescribed step first

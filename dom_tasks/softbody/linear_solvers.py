@@ -50,8 +50,9 @@ def default_cpu_solver() -> str:
 class LinearSolver(Protocol):
     reuses_factorization: bool  # True: solve() uses the matrix of the last factorize(), not its argument
 
-    def factorize(self, matrix: wps.BsrMatrix) -> None:
-        """Prepare for solves with ``matrix`` (only solvers that reuse a factorisation keep anything)."""
+    def factorize(self, matrix: wps.BsrMatrix, envs: np.ndarray | None = None) -> None:
+        """Prepare for solves with ``matrix``'s blocks of the ``envs`` (num_envs,) bool, None: all (only solvers
+        that reuse a factorisation keep anything)."""
 
     def solve(self, matrix: wps.BsrMatrix, rhs: wp.array, x: wp.array, rtol: float) -> int:
         """Overwrite ``x`` (also the initial guess) with the solution to relative residual ``rtol``;
@@ -63,7 +64,7 @@ class FreshMatrixSolver:
 
     reuses_factorization = False
 
-    def factorize(self, matrix) -> None:
+    def factorize(self, matrix, envs=None) -> None:
         pass
 
 
@@ -157,69 +158,98 @@ class ScipyDirect(FreshMatrixSolver):
         return 0
 
 
-class ScipyReusedLU:
-    """SuperLU factorisation of the matrix last given to :meth:`factorize` (symmetric mode: minimum-degree
-    ordering of A^T + A, diagonal pivots, as suits the symmetric positive definite Hessian), used for every
-    solve until the next :meth:`factorize`. ``factorizations`` counts them."""
+class ReusedFactorization:
+    """A factorisation of each env's block of the matrix last given to :meth:`factorize` for it, used for every
+    solve until the next (a modified Newton method). The Hessian is block diagonal by env (each env's rows and
+    columns are one contiguous block), so each env is factorised on its own and only where the Newton
+    iterations ask for it: one env whose convergence slowed does not refactorise the others.
+    ``factorizations`` counts the env factorisations."""
 
     reuses_factorization = True
 
-    def __init__(self):
-        self._lu = None
+    def __init__(self, num_envs: int = 1):
+        self.num_envs = num_envs
+        self._factors: list = [None] * num_envs
         self.factorizations = 0
 
-    def factorize(self, matrix) -> None:
-        self._lu = spla.splu(scipy_view(matrix).tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                             options={"SymmetricMode": True})
-        self.factorizations += 1
+    def factorize(self, matrix, envs: np.ndarray | None = None) -> None:
+        """Factorise the blocks of the ``envs`` (num_envs,) bool (None: all) of ``matrix``."""
+        for env in range(self.num_envs) if envs is None else np.flatnonzero(envs):
+            self._factors[env] = self._factorize_block(env_block(matrix, env, self.num_envs), self._factors[env])
+            self.factorizations += 1
 
     def solve(self, matrix, rhs, x, rtol):
-        if self._lu is None:
+        if any(factor is None for factor in self._factors):
             raise RuntimeError("factorize() a matrix before solving with it")
-        write(x, self._lu.solve(rhs.numpy().reshape(-1)))
+        b = rhs.numpy().reshape(self.num_envs, -1)
+        write(x, np.concatenate([self._solve_block(factor, part) for factor, part in zip(self._factors, b,
+                                                                                          strict=True)]))
         return 0
 
+    def _factorize_block(self, block: sp.csr_matrix, previous):
+        raise NotImplementedError
 
-class CholmodReused:
-    """CHOLMOD's supernodal Cholesky factorisation of the matrix last given to :meth:`factorize`, used for
-    every solve until the next one (as :class:`ScipyReusedLU`). The symbolic analysis (fill-reducing
-    ordering, supernodes) is of the sparsity pattern and done again only when that changes; each
-    :meth:`factorize` is numeric only. The BSR matrix is symmetric, so its CSR arrays are read as CSC, with
-    no conversion. ``factorizations`` counts them."""
+    def _solve_block(self, factor, rhs: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
 
-    reuses_factorization = True
 
-    def __init__(self):
+def env_block(matrix: wps.BsrMatrix, env: int, num_envs: int) -> sp.csr_matrix:
+    """Env ``env``'s diagonal block of a CPU BSR matrix of ``num_envs`` equal blocks, as CSR (a copy)."""
+    rows = matrix.nrow // num_envs
+    offsets = matrix.offsets.numpy()[env * rows:(env + 1) * rows + 1]
+    first, last = int(offsets[0]), int(offsets[-1])
+    data = matrix.values.numpy()[first:last].reshape(-1, 3, 3)
+    columns = matrix.columns.numpy()[first:last] - env * rows
+    return sp.bsr_matrix((data, columns, offsets - first), shape=(3 * rows, 3 * rows)).tocsr()
+
+
+class ScipyReusedLU(ReusedFactorization):
+    """SuperLU factorisations (symmetric mode: minimum-degree ordering of A^T + A, diagonal pivots, as suits
+    the symmetric positive definite Hessian), as :class:`ReusedFactorization`."""
+
+    def _factorize_block(self, block, previous):
+        return spla.splu(block.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                         options={"SymmetricMode": True})
+
+    def _solve_block(self, factor, rhs):
+        return factor.solve(rhs)
+
+
+class CholmodReused(ReusedFactorization):
+    """CHOLMOD's supernodal Cholesky factorisations, as :class:`ReusedFactorization`. The symbolic analysis
+    (fill-reducing ordering, supernodes) is of the sparsity pattern, the same for every env, and done again
+    only when that changes; each factorisation is numeric only. The blocks are symmetric, so their CSR arrays
+    are read as CSC, with no conversion."""
+
+    def __init__(self, num_envs: int = 1):
         try:
             from sksparse.cholmod import analyze
         except ImportError as error:
             raise ImportError("linear solver 'cholmod_reused' needs scikit-sparse: pip install 'dom[cholmod]' "
                               "(with Debian's libsuitesparse-dev; tools/setup.sh installs both as root), or "
                               "use 'scipy_reused_lu'") from error
+        super().__init__(num_envs)
         self._analyze = analyze
-        self._factor = None
+        self._analysis = None
         self._pattern: tuple | None = None
-        self.factorizations = 0
 
-    def factorize(self, matrix) -> None:
-        csr = scipy_view(matrix).tocsr()
-        symmetric = sp.csc_matrix((csr.data, csr.indices, csr.indptr), shape=csr.shape)
-        pattern = (csr.shape, csr.indptr.tobytes(), csr.indices.tobytes())
+    def _factorize_block(self, block, previous):
+        symmetric = sp.csc_matrix((block.data, block.indices, block.indptr), shape=block.shape)
+        pattern = (block.shape, block.indptr.tobytes(), block.indices.tobytes())
         if pattern != self._pattern:
-            self._factor = self._analyze(symmetric, mode="supernodal")
-            self._pattern = pattern
-        self._factor.cholesky_inplace(symmetric)
-        self.factorizations += 1
+            self._analysis, self._pattern = self._analyze(symmetric, mode="supernodal"), pattern
+            previous = None
+        factor = previous if previous is not None else self._analysis.copy()
+        factor.cholesky_inplace(symmetric)
+        return factor
 
-    def solve(self, matrix, rhs, x, rtol):
-        if self._factor is None or self.factorizations == 0:
-            raise RuntimeError("factorize() a matrix before solving with it")
-        write(x, self._factor(rhs.numpy().reshape(-1)))
-        return 0
+    def _solve_block(self, factor, rhs):
+        return factor(rhs)
 
 
-def make_linear_solver(name: str, device, max_iterations: int) -> LinearSolver:
-    """Solver ``name`` (one of :data:`LINEAR_SOLVERS`, or ``"auto"``: the default of the device)."""
+def make_linear_solver(name: str, device, max_iterations: int, num_envs: int = 1) -> LinearSolver:
+    """Solver ``name`` (one of :data:`LINEAR_SOLVERS`, or ``"auto"``: the default of the device) of systems of
+    ``num_envs`` env blocks."""
     is_cuda = wp.get_device(device).is_cuda
     if name == "auto":
         name = DEFAULT_CUDA_SOLVER if is_cuda else default_cpu_solver()
@@ -230,7 +260,7 @@ def make_linear_solver(name: str, device, max_iterations: int) -> LinearSolver:
     if name == "warp_cg":
         return WarpCG(max_iterations)
     if name == "scipy_reused_lu":
-        return ScipyReusedLU()
+        return ScipyReusedLU(num_envs)
     if name == "cholmod_reused":
-        return CholmodReused()
+        return CholmodReused(num_envs)
     return ScipyCG(max_iterations) if name == "scipy_cg" else ScipyDirect()

@@ -65,6 +65,7 @@ class Potential:
         self._sink = HostArray(envs, wp.float64, dev)
         self._norms = HostArray((envs, 3), wp.float64, dev)
         self._slope = HostArray(envs, wp.float64, dev)
+        self._hessian_envs = HostArray(envs, wp.int32, dev)
 
     def energy(self, x: wp.array) -> tuple[EnergyTerms, np.ndarray]:
         """The energy terms at ``x`` and the smallest tet volume ratio V / V0 per env (num_envs,)."""
@@ -76,7 +77,7 @@ class Potential:
                      min_ratio])
         self.launch(nk.gravity_kernel, x.shape[0], [x, m.mass, m.gravity, m.num_nodes, self._gravity_gradient,
                                                     self._gravity_gradient, gravity])
-        self._contact(x, contact, self._gravity_gradient, with_hessian=False)
+        self._contact(x, contact, self._gravity_gradient, self._hessian_envs.write(0))
         return EnergyTerms(*(t.read() for t in self._terms)), self._min_ratio.read()
 
     def energy_along(self, x: wp.array, direction: wp.array, alpha, out: wp.array) -> EnergyAt:
@@ -97,13 +98,14 @@ class Potential:
     def evaluate_gradient(self, x: wp.array, gradient: wp.array | None = None) -> None:
         """The gradient at ``x`` into ``gradient`` (default :attr:`gradient`), its elastic part into
         :attr:`elastic_gradient`."""
-        self._evaluate(x, self.gradient if gradient is None else gradient, step=None)
+        self._evaluate(x, self.gradient if gradient is None else gradient, step=None, envs=None)
 
-    def evaluate_hessian(self, x: wp.array, step: wp.array) -> None:
+    def evaluate_hessian(self, x: wp.array, step: wp.array, envs: np.ndarray | None = None) -> None:
         """The gradient at ``x`` (as :meth:`evaluate_gradient`), the projected Hessian into the values of
         ``model.pattern.matrix`` (grasped nodes' rows and columns identity) and :attr:`lift` of the grasped
-        nodes' prescribed ``step`` ((num_envs * N,) vec3d, m, zero on free nodes)."""
-        self._evaluate(x, self.gradient, step)
+        nodes' prescribed ``step`` ((num_envs * N,) vec3d, m, zero on free nodes), in the ``envs`` (num_envs,)
+        bool (None: all): the other envs' blocks of the matrix are left as they were, their lift zero."""
+        self._evaluate(x, self.gradient, step, np.ones(self.model.num_envs, dtype=bool) if envs is None else envs)
 
     def residuals(self) -> np.ndarray:
         """(num_envs,) relative force residual of the last gradient evaluation: |free-node gradient| divided
@@ -125,31 +127,38 @@ class Potential:
         return np.stack([gradient[:, ids].sum(axis=1) for ids in m.grasps.node_ids], axis=1) \
             if m.num_grasps else np.zeros((m.num_envs, 0, 3))
 
-    def _evaluate(self, x: wp.array, gradient: wp.array, step: wp.array | None) -> None:
+    def _evaluate(self, x: wp.array, gradient: wp.array, step: wp.array | None, envs: np.ndarray | None) -> None:
+        """The gradient at ``x``, and with ``step`` the Hessian and lift in the ``envs`` (num_envs,) bool."""
         m, p = self.model, self.model.pattern
         with_hessian = step is not None
         self.elastic_gradient.zero_()
+        hessian_envs = self._hessian_envs.write(envs if with_hessian else 0)
         if with_hessian:
-            p.matrix.values.zero_()
+            if envs.all():
+                p.matrix.values.zero_()
+            else:
+                for env in np.flatnonzero(envs).tolist():
+                    p.matrix.values[env * p.blocks_per_env:(env + 1) * p.blocks_per_env].zero_()
             self.lift.zero_()
         self.launch(ek.elastic_gradient_hessian_kernel, m.num_envs * m.num_tets,
                     [x, m.tets, m.dm_inv, m.rest_volume, *m.snh_constants, m.num_tets, m.num_nodes, m.grasps.fixed,
-                     p.block_index, p.blocks_per_env, int(with_hessian), self.lift if step is None else step,
+                     p.block_index, p.blocks_per_env, hessian_envs, self.lift if step is None else step,
                      self.elastic_gradient, p.matrix.values, self.lift])
         sink = self._sink.array  # the gravity energy, not wanted here
         self.launch(nk.gravity_kernel, x.shape[0],
                     [x, m.mass, m.gravity, m.num_nodes, self.elastic_gradient, gradient, sink])
-        self._contact(x, sink, gradient, with_hessian)
+        self._contact(x, sink, gradient, hessian_envs)
         if with_hessian:
             self.launch(nk.fixed_diagonal_kernel, x.shape[0],
                         [m.grasps.fixed, p.diag_index, m.num_nodes, p.blocks_per_env, p.matrix.values])
 
-    def _contact(self, x: wp.array, energy: wp.array, gradient: wp.array, with_hessian: bool) -> None:
-        """Adds the contact penalties' energy, gradient and (with the Hessian) free-node diagonal blocks."""
+    def _contact(self, x: wp.array, energy: wp.array, gradient: wp.array, hessian_envs: wp.array) -> None:
+        """Adds the contact penalties' energy, gradient and (in the ``hessian_envs`` (num_envs,) int32 set to 1)
+        free-node diagonal blocks."""
         m, p = self.model, self.model.pattern
         if m.contacts.empty:
             return
         self.launch(contact_kernel, m.num_envs * m.surface_nodes.shape[0],
                     [x, m.surface_nodes, m.contacts.planes, m.contacts.boxes, wp.float64(m.contact_stiffness),
-                     m.num_nodes, m.grasps.fixed, p.diag_index, p.blocks_per_env, int(with_hessian), energy,
+                     m.num_nodes, m.grasps.fixed, p.diag_index, p.blocks_per_env, hessian_envs, energy,
                      gradient, p.matrix.values])

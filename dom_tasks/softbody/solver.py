@@ -65,7 +65,7 @@ class QuasiStaticSolver:
         self._max_step = HostArray(model.num_envs, wp.float64, model.device)
         self._poses: HostArray | None = None  # (num_envs * num_grasps, 7) sub-step targets, made per grasp count
         self._linear = make_linear_solver(self.settings.linear_solver, model.device,
-                                          self.settings.max_linear_iterations)
+                                          self.settings.max_linear_iterations, model.num_envs)
         self._factorized_at = wp.zeros_like(self.buffers.backup)  # where the kept factorisation's Hessian is from
         self.solve_count = 0
         self.forget()
@@ -74,22 +74,21 @@ class QuasiStaticSolver:
     def forget(self) -> None:
         """Make the next solve factorise a fresh Hessian (if the linear solver keeps one) and start from the
         state as it is, without the warm start."""
-        self._needs_factorization = True
+        self._stale = np.ones(self.model.num_envs, dtype=bool)  # per env: the next step factorises afresh
         self._num_grasps = self.model.num_grasps  # the grasped nodes' rows of the factorisation
         self.warm_start.clear()
 
     def memory(self) -> dict[str, np.ndarray]:
         """What this solver carries from one solve to the next, as copies, each (num_envs, D): ``fresh`` 1.0
-        when the next solve factorises a fresh Hessian (for every env: the factorisation is shared),
-        ``factorized_at`` the positions (flat (N * 3,), m) whose Hessian the kept factorisation is of (zero when
-        fresh), and the warm start (:meth:`WarmStart.memory
+        where the next solve factorises a fresh Hessian for the env (each env has its own factorisation),
+        ``factorized_at`` the positions (flat (N * 3,), m) whose Hessian the env's kept factorisation is of
+        (zero where fresh), and the warm start (:meth:`WarmStart.memory
         <dom_tasks.softbody.warm_start.WarmStart.memory>`). With :meth:`restore_memory`, a solve after a
         restored state repeats the one that followed the state saved, bit for bit."""
-        fresh = self._needs_factorization or self._num_grasps != self.model.num_grasps
-        envs, nodes = self.model.num_envs, self.model.num_nodes
-        factorized_at = (np.zeros((envs, nodes * 3)) if fresh
-                         else self._factorized_at.numpy().reshape(envs, -1).copy())  # numpy(): a live view
-        return dict(fresh=np.full((envs, 1), float(fresh)), factorized_at=factorized_at, **self.warm_start.memory())
+        fresh = self._stale | (self._num_grasps != self.model.num_grasps)
+        envs = self.model.num_envs
+        factorized_at = np.where(fresh[:, None], 0.0, self._factorized_at.numpy().reshape(envs, -1))  # a copy
+        return dict(fresh=fresh[:, None].astype(np.float64), factorized_at=factorized_at, **self.warm_start.memory())
 
     def restore_memory(self, memory: dict[str, np.ndarray]) -> None:
         """Carry ``memory`` (from :meth:`memory`, of a solver of the same model) into the next solve: the
@@ -97,14 +96,15 @@ class QuasiStaticSolver:
         start."""
         self.forget()
         self.warm_start.restore_memory(memory)
-        if float(np.asarray(memory["fresh"]).reshape(-1)[0]) or not self._linear.reuses_factorization:
+        kept = np.asarray(memory["fresh"]).reshape(-1) == 0.0
+        if not kept.any() or not self._linear.reuses_factorization:
             return
         x = np.asarray(memory["factorized_at"], dtype=np.float64).reshape(-1, 3)
         self._factorized_at.assign(wp.array(x, dtype=wp.vec3d, device=self.model.device))
         self.buffers.step.zero_()
-        self.potential.evaluate_hessian(self._factorized_at, self.buffers.step)
-        self._linear.factorize(self.model.pattern.matrix)
-        self._needs_factorization = False
+        self.potential.evaluate_hessian(self._factorized_at, self.buffers.step, kept)
+        self._linear.factorize(self.model.pattern.matrix, kept)
+        self._stale = ~kept
 
     def inject_failure(self, after: int = 0, count: int | None = 1) -> None:
         """Fault injection for tests of the layers above: the next ``after`` solves run as usual, then
@@ -150,14 +150,14 @@ class QuasiStaticSolver:
             substeps = min(2 * substeps, settings.max_substeps)
             retry = ~converged
             self.potential.ops.select_envs(b.backup, retry, x)
-            self._needs_factorization = True  # not the matrix of where the failed try ended
+            self._stale |= retry  # not the matrix of where the failed try ended
             tries.append(self._try(x, np.where(converged[:, None, None], target, start), target, substeps, retry,
                                    deadline))
             converged = converged | tries[-1].converged
             residual = np.where(retry, tries[-1].residual, residual)
         if not converged.all():
             self.potential.ops.select_envs(b.backup, ~converged, x)
-            self._needs_factorization = True
+            self._stale |= ~converged
         state.grasp_poses = np.where(converged[:, None, None], target, start)
         if converged.all() and len(tries) == 1:
             min_ratio = tries[0].min_volume_ratio  # of x as it is: the Newton iterations end where they evaluated
@@ -219,10 +219,11 @@ class QuasiStaticSolver:
         before every step: the envs not done then fail).
 
         With a linear solver that reuses its factorisation, steps are modified Newton steps with the old
-        matrix (the converged state is the same: only the residual decides). The first such step in this call
-        that cuts the residual by less than ``settings.refresh_contraction``, or whose line search fails,
-        makes the next step assemble and factorise the current Hessian; after a second one, every step does
-        (to the end of this call), as full Newton does."""
+        matrix (the converged state is the same: only the residual decides). Per env: the first such step in
+        this call that cuts the env's residual by less than ``settings.refresh_contraction``, or whose line
+        search fails, makes the next step assemble and factorise the env's current Hessian; after a second
+        one, every step does (to the end of this call), as full Newton does. Each env's block is factorised on
+        its own, so one env's slow convergence costs the others nothing."""
         model, settings, b, potential = self.model, self.settings, self.buffers, self.potential
         n, grasps, launch = model.num_nodes, model.grasps, potential.launch
         if initial is None:
@@ -234,8 +235,10 @@ class QuasiStaticSolver:
         residual = np.full(model.num_envs, np.nan)
         linear_iterations = 0
         message, timed_out = "", False
-        previous, old_matrix_step = residual, False  # the last step's residual, and whether it reused a matrix
-        full_newton, slow_steps = not self._linear.reuses_factorization, 0
+        # per env: the last step's residual, whether that step reused a matrix, and the refreshes asked for
+        previous, old_matrix_step = residual, np.zeros(model.num_envs, dtype=bool)
+        full_newton = np.full(model.num_envs, not self._linear.reuses_factorization)
+        slow_steps = np.zeros(model.num_envs, dtype=int)
         for iteration in range(settings.max_iterations + 1):
             b.step.zero_()
             max_step = self._max_step.write(0.0)
@@ -257,24 +260,26 @@ class QuasiStaticSolver:
                 if iteration == settings.max_iterations:
                     message = f"not converged in {settings.max_iterations} Newton iterations"
                     break
-                slow = (residual > settings.refresh_contraction * previous) & ~done & ~failed
-                if old_matrix_step and np.any(slow):
-                    slow_steps += 1
-                    self._needs_factorization, full_newton = True, slow_steps > 1
+                slow = old_matrix_step & (residual > settings.refresh_contraction * previous) & ~done & ~failed
+                slow_steps += slow
+                self._stale |= slow
+                full_newton |= slow & (slow_steps > 1)
             if time.perf_counter() > deadline:
                 message, timed_out = f"time budget of {settings.time_budget:g} s exceeded", True
                 failed |= ~done
                 break
-            fresh = full_newton or self._needs_factorization
-            if fresh:
-                potential.evaluate_hessian(x, b.step)
-                self._linear.factorize(model.pattern.matrix)
-                self._needs_factorization = False
+            fresh = full_newton | self._stale
+            if self._linear.reuses_factorization:  # (a fresh-matrix solver reads every env's block: all fresh)
+                fresh &= ~done & ~failed
+            if fresh.any():
+                potential.evaluate_hessian(x, b.step, fresh)
+                self._linear.factorize(model.pattern.matrix, fresh)
+                self._stale &= ~fresh
                 if self._linear.reuses_factorization:
-                    wp.copy(self._factorized_at, x)
-                self._newton_rhs(potential.gradient)
+                    potential.ops.select_envs(x, fresh, self._factorized_at)
             else:
-                self._old_matrix_rhs(x, moving)
+                potential.lift.zero_()
+            self._newton_rhs(self._step_gradient(x, moving & ~fresh))
             if np.any(moving & ~failed):
                 rtol = settings.predictor_rtol
             else:
@@ -285,27 +290,29 @@ class QuasiStaticSolver:
             step_ok, energy, min_ratio = line_search(potential, settings, x, b.dx, b.trial, energy, min_ratio,
                                                      moving, done | failed)
             stuck = ~step_ok & ~done & ~failed
-            if np.any(stuck) and not fresh:  # try again with the current Hessian
-                slow_steps += 1
-                self._needs_factorization, full_newton = True, slow_steps > 1
-            elif np.any(stuck):
+            retry = stuck & ~fresh  # try again with the current Hessian
+            slow_steps += retry
+            self._stale |= retry
+            full_newton |= retry & (slow_steps > 1)
+            if np.any(stuck & fresh):
                 message = "line search failed (no admissible step)"
-                failed |= stuck
-            previous, old_matrix_step = residual, not fresh and not np.any(moving)
+                failed |= stuck & fresh
+            previous, old_matrix_step = residual, ~fresh & ~moving
         return NewtonResult(done & ~failed, residual, iteration, linear_iterations, message, timed_out, min_ratio)
 
-    def _old_matrix_rhs(self, x: wp.array, moving: np.ndarray) -> None:
-        """Right-hand side of a Newton step with the reused factorisation, whose matrix has no columns of the
-        grasped nodes to give the lift -K d of their step d: the free rows are minus the gradient with the
-        grasped nodes already moved by d (the same to first order in d), the grasped rows d."""
+    def _step_gradient(self, x: wp.array, moved: np.ndarray) -> wp.array:
+        """The gradient of a Newton step's right-hand side: the gradient at ``x``, except in the ``moved``
+        (num_envs,) envs, which step with a reused factorisation whose matrix has no columns of the grasped
+        nodes to give the lift -K d of their step d: there the gradient with the grasped nodes already moved
+        by d (the same to first order in d; their lift is zero)."""
         b, potential = self.buffers, self.potential
-        potential.lift.zero_()
-        gradient = potential.gradient
-        if np.any(moving):
-            potential.ops.line_step(x, b.step, 1.0, b.trial)
-            potential.evaluate_gradient(b.trial, gradient=b.moved_gradient)
-            gradient = b.moved_gradient
-        self._newton_rhs(gradient)
+        if not moved.any():
+            return potential.gradient
+        potential.ops.line_step(x, b.step, 1.0, b.trial)
+        potential.evaluate_gradient(b.trial, gradient=b.moved_gradient)
+        if not moved.all():
+            potential.ops.select_envs(potential.gradient, ~moved, b.moved_gradient)
+        return b.moved_gradient
 
     def _newton_rhs(self, gradient: wp.array) -> None:
         """``rhs``: ``lift - gradient`` on the free rows, the grasped nodes' ``step`` on theirs."""

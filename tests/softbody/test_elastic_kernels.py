@@ -36,8 +36,8 @@ class OneTet:
         index = wp.array(np.arange(16, dtype=np.int32)[None], dtype=wp.int32)
         wp.launch(ek.elastic_gradient_hessian_kernel, 1,
                   inputs=[wp.array(x, dtype=wp.vec3d), self.tets, self.dm_inv, self.vol, *self.params, 1, 4,
-                          wp.zeros(4, dtype=wp.int32), index, 16, 1, wp.zeros(4, dtype=wp.vec3d), g, values,
-                          wp.zeros(4, dtype=wp.vec3d)])
+                          wp.zeros(4, dtype=wp.int32), index, 16, wp.ones(1, dtype=wp.int32),
+                          wp.zeros(4, dtype=wp.vec3d), g, values, wp.zeros(4, dtype=wp.vec3d)])
         k = values.numpy().reshape(4, 4, 3, 3).transpose(0, 2, 1, 3).reshape(12, 12)
         return g.numpy().reshape(-1), k
 
