@@ -44,7 +44,8 @@ autodoc_typehints = "description"
 autodoc_default_options = {"show-inheritance": True}  # api.md names :members: where it wants them
 napoleon_google_docstring = True
 napoleon_numpy_docstring = False
-napoleon_use_ivar = True  # "Attributes:" as fields of the class: a property documented on its own is not described twice
+# "Attributes:" as fields of the class, so that a property documented on its own is not described twice
+napoleon_use_ivar = True
 html_theme = "alabaster"
 html_title = "dom"
 html_static_path: list[str] = []

@@ -128,7 +128,7 @@ class BatchedSpongeEnv:
         self.num_envs, self.device = num_envs, torch.device(device)
         self.obs_mode, self.reward_mode = obs_mode, reward_mode
         self.max_episode_steps = spec.max_episode_steps if max_episode_steps is None else max_episode_steps
-        self.geometry = geometry = place_task_sponge(spec)
+        self.geometry = geometry = place_task_sponge(spec, options.mesh_pitch)
         self.task_core = TaskCore(spec, options, geometry.roi, task_class.success_bonus, num_envs)
         obstacles = (TablePlane(0.0), *(() if spec.obstacles is None else spec.obstacles(geometry.rest_to_world)))
         self.arms = KinematicArms(geometry.layout, num_envs, options.joint_speed_clip, options.control_freq, device)
@@ -153,9 +153,8 @@ class BatchedSpongeEnv:
         self.sim = make_sim(num_envs, step_budget)
         self.sampler = TargetSampler(spec, reset_sim, self.start_positions,
                                      DualArmKinematics(geometry.layout.base_poses()), START_QPOS,
-                                     geometry.material_ids, options.target_scale, task_class.TARGET_ATTEMPTS,
+                                     geometry.material_points, options.target_scale, task_class.TARGET_ATTEMPTS,
                                      target_cache_size)
-        self._material_ids = torch.as_tensor(geometry.material_ids, dtype=torch.int64, device=self.device)
         self._main_rng = np.random.RandomState()
         self.targets: list[EpisodeTargets | None] = [None] * num_envs
         self._target_points = np.zeros((num_envs, len(spec.stages), spec.num_material_points, 3), np.float32)
@@ -294,7 +293,7 @@ class BatchedSpongeEnv:
 
     def _material_points(self) -> np.ndarray:
         positions = self.sim.positions_torch()
-        return positions[:, self._material_ids].cpu().numpy().astype(np.float32)
+        return self.geometry.material_points.positions_torch(positions).cpu().numpy().astype(np.float32)
 
     def _evaluate(self, failed: torch.Tensor, points: np.ndarray, poses: torch.Tensor) -> dict:
         """The task core's evaluation (:meth:`TaskCore.evaluate <dom_tasks.tasks.core.TaskCore.evaluate>`, the

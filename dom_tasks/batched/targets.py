@@ -25,6 +25,7 @@ import torch
 from dom_tasks.batched.kinematics import DualArmKinematics
 from dom_tasks.common.joints import ARM_DOF
 from dom_tasks.softbody import SoftBodySim
+from dom_tasks.tasks.material_points import MaterialPoints
 from dom_tasks.tasks.spec import SpongeTaskSpec
 from dom_tasks.tasks.targets import draw_stage_target, reach_offsets
 
@@ -60,16 +61,16 @@ class TargetSampler:
         start_positions: (N, 3) m, the start equilibrium.
         kinematics: the arms' kinematics (CPU).
         start_q: (12,) rad, the start joint positions.
-        material_ids: the material points' node ids.
+        material_points: the task's material points in the sponge's mesh.
         target_scale, attempts: as the task's (``target_scale``, ``TARGET_ATTEMPTS``).
         cache_size: how many seeds' targets are kept (least recently used out first).
     """
 
     def __init__(self, spec: SpongeTaskSpec, sim: SoftBodySim, start_positions: np.ndarray,
-                 kinematics: DualArmKinematics, start_q: np.ndarray, material_ids: np.ndarray, target_scale: float,
-                 attempts: int, cache_size: int = 4096):
+                 kinematics: DualArmKinematics, start_q: np.ndarray, material_points: MaterialPoints,
+                 target_scale: float, attempts: int, cache_size: int = 4096):
         self.spec, self.sim, self.start_positions = spec, sim, start_positions
-        self.kinematics, self.material_ids = kinematics, material_ids
+        self.kinematics, self.material_points = kinematics, material_points
         self.target_scale, self.attempts, self.cache_size = target_scale, attempts, cache_size
         self.start_q = torch.as_tensor(start_q, dtype=torch.float64)[None]
         start_poses = kinematics.tcp_poses(self.start_q)[0].numpy()
@@ -98,8 +99,8 @@ class TargetSampler:
                 lambda qpos, poses: sim.solve(poses[None]), self.attempts)
             redraws += refused
             positions = sim.positions[0]
-            stages.append(StageTarget(stage.name, qpos, poses, positions[self.material_ids].astype(np.float32),
-                                      positions))
+            points = self.material_points.positions(positions).astype(np.float32)
+            stages.append(StageTarget(stage.name, qpos, poses, points, positions))
         return EpisodeTargets(seed, tuple(stages), redraws)
 
     def _solve_ik(self, targets: list[sapien.Pose]) -> np.ndarray:

@@ -197,7 +197,7 @@ def _nominal_roi(task_class: type) -> tuple[np.ndarray, np.ndarray]:
     from dom_tasks.tasks.placement import place_task_sponge
 
     geometry = place_task_sponge(task_class.task_spec)
-    points = geometry.mesh.vertices[geometry.material_ids].astype(np.float32)
+    points = geometry.material_points.positions(geometry.mesh.vertices).astype(np.float32)
     return points, points[geometry.roi].reshape(-1).astype(np.float32)
 
 

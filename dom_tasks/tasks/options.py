@@ -57,6 +57,11 @@ class SpongeTaskOptions:
             Newton step of it. The solves at reset (the start equilibrium, each stage's target) get
             :attr:`fem_reset_time_budget_s`. A solve that does not converge within its retries and budget ends
             the episode (see :class:`~dom_tasks.tasks.sponge_env.SpongeTaskEnv`).
+        mesh_pitch: m, the voxel pitch of the sponge's tet mesh: 0.01 the tasks' default mesh (Task A's sponge
+            1,395 nodes), 0.02 a coarse one (240 nodes, a quarter of the default's solve time or less:
+            ``tools/bench_softbody.py``). The material points, ROI and targets are the default mesh's, embedded
+            (:class:`~dom_tasks.tasks.material_points.MaterialPoints`), so errors mean the same material at
+            every pitch; the coarse sponge is stiffer (docs/softbody.md measures what it changes).
     """
 
     joint_speed_clip: float = PAPER_JOINT_SPEED_CLIP
@@ -71,6 +76,7 @@ class SpongeTaskOptions:
     stage_switch: StageSwitch = "ground_truth"
     fem_max_substeps: int = SolverSettings.max_substeps
     fem_time_budget_s: float | None = 1.0
+    mesh_pitch: float = 0.01
 
     def __post_init__(self):
         owner = type(self).__name__
@@ -83,6 +89,8 @@ class SpongeTaskOptions:
         require("fem_time_budget_s", budget, budget is None or is_positive(budget),
                 "a positive finite number of seconds, or None (no budget)", owner)
         require("target_scale", self.target_scale, self.target_scale >= 0, ">= 0", owner)
+        require("mesh_pitch", self.mesh_pitch, is_positive(self.mesh_pitch) and self.mesh_pitch <= 0.04,
+                "a pitch in (0, 0.04] m (the sponges are 4 cm thick)", owner)
         require("fem_device", self.fem_device, isinstance(self.fem_device, str) and FEM_DEVICE.fullmatch(
             self.fem_device) is not None, '"cpu", "cuda" or "cuda:N"', owner)
         require("stage_switch", self.stage_switch, self.stage_switch in STAGE_SWITCHES, f"one of {STAGE_SWITCHES}",

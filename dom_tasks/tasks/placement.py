@@ -17,7 +17,10 @@ from dom_tasks.agents.dual_arm import DualArmLayout
 from dom_tasks.agents.ur3 import READY_TCP_POSITION
 from dom_tasks.common.point_ops import farthest_point_sample, outermost_point
 from dom_tasks.softbody import TetMesh
+from dom_tasks.tasks.material_points import MaterialPoints
 from dom_tasks.tasks.spec import SpongeTaskSpec
+
+DEFAULT_MESH_PITCH = 0.01  # m: the task sponges' voxel pitch by default (the presets' own default)
 
 
 @dataclass(frozen=True)
@@ -29,7 +32,8 @@ class TaskGeometry:
         rest_to_world: maps rest-frame points (..., 3) m to the world.
         grasp_ids: (left, right) node ids each clamp holds.
         layout: the arms' bases (their separation holds the grasped node sets' span).
-        material_ids: (num_material_points,) node ids of the material points.
+        material_points: the task's :class:`~dom_tasks.tasks.material_points.MaterialPoints` in the mesh
+            (on the default mesh each is a node; chosen there, so that every pitch has the same points).
         roi: (roi_size,) sorted indices into the material points: the region of interest.
     """
 
@@ -37,21 +41,29 @@ class TaskGeometry:
     rest_to_world: Callable[[np.ndarray], np.ndarray]
     grasp_ids: tuple[np.ndarray, np.ndarray]
     layout: DualArmLayout
-    material_ids: np.ndarray
+    material_points: MaterialPoints
     roi: np.ndarray
 
 
-def place_task_sponge(spec: SpongeTaskSpec) -> TaskGeometry:
-    """The task's sponge between the clamps at the ready TCP height (see :class:`TaskGeometry`)."""
-    rest = spec.make_mesh()
+def place_task_sponge(spec: SpongeTaskSpec, mesh_pitch: float = DEFAULT_MESH_PITCH) -> TaskGeometry:
+    """The task's sponge, meshed at voxel ``mesh_pitch`` m, between the clamps at the ready TCP height (see
+    :class:`TaskGeometry`). Its material points and ROI are those of the default mesh (pitch
+    :data:`DEFAULT_MESH_PITCH`), embedded in this one."""
+    rest = spec.make_mesh(pitch=mesh_pitch)
+    default = rest if mesh_pitch == DEFAULT_MESH_PITCH else spec.make_mesh(pitch=DEFAULT_MESH_PITCH)
     left_ids, right_ids = (rest.nodes_in_box(*box) for box in (spec.left_grasp, spec.right_grasp))
-    mesh, span, rest_to_world = place_between_clamps(rest, left_ids, right_ids, READY_TCP_POSITION[2])
-    material_ids = material_point_ids(rest, spec.num_material_points)
+    # placed as the default mesh is (its grasped nodes' centroids), so that every pitch has the same world frame
+    default_grasps = (default.nodes_in_box(*box) for box in (spec.left_grasp, spec.right_grasp))
+    _, span, rest_to_world = place_between_clamps(default, *default_grasps, READY_TCP_POSITION[2])
+    mesh = TetMesh(vertices=rest_to_world(rest.vertices).astype(np.float32), tets=rest.tets, surface=rest.surface)
+    material_ids = material_point_ids(default, spec.num_material_points)
+    points = (MaterialPoints.of_nodes(material_ids) if default is rest
+              else MaterialPoints.embed(rest, default, material_ids))
     anchors = np.asarray(spec.roi_anchors, dtype=np.float64)
-    roi_distance = np.linalg.norm(rest.vertices[material_ids][:, None] - anchors[None], axis=2).min(axis=1)
+    roi_distance = np.linalg.norm(default.vertices[material_ids][:, None] - anchors[None], axis=2).min(axis=1)
     return TaskGeometry(mesh=mesh, rest_to_world=rest_to_world, grasp_ids=(left_ids, right_ids),
                         layout=DualArmLayout(separation=span + 2 * READY_TCP_POSITION[0]),
-                        material_ids=material_ids, roi=np.sort(np.argsort(roi_distance)[: spec.roi_size]))
+                        material_points=points, roi=np.sort(np.argsort(roi_distance)[: spec.roi_size]))
 
 
 def material_point_ids(mesh: TetMesh, count: int) -> np.ndarray:

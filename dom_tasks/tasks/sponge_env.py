@@ -223,12 +223,15 @@ class SpongeTaskEnv(BaseEnv):
         """The task's sponge between the clamps at the ready TCP height (:func:`place_task_sponge
         <dom_tasks.tasks.placement.place_task_sponge>`): :attr:`mesh` (world rest positions, m),
         :attr:`rest_to_world`, :attr:`grasp_ids` (left, right node ids), :attr:`layout` (the arms' bases),
-        :attr:`material_ids` (the material points' node ids) and :attr:`roi` (indices into the material
-        points). A function of :attr:`task_spec` only. The :attr:`task_core` that scores this sponge's ROI comes
-        with it."""
-        geometry = place_task_sponge(self.task_spec)
+        :attr:`material_embedding` (the material points in the mesh), :attr:`material_ids` (the node nearest
+        each: the point itself on the default mesh) and :attr:`roi` (indices into the material points). A
+        function of :attr:`task_spec` and the ``mesh_pitch`` option only. The :attr:`task_core` that scores this
+        sponge's ROI comes with it."""
+        geometry = place_task_sponge(self.task_spec, self.task_options.mesh_pitch)
         self.mesh, self.rest_to_world, self.grasp_ids = geometry.mesh, geometry.rest_to_world, geometry.grasp_ids
-        self.layout, self.material_ids, self.roi = geometry.layout, geometry.material_ids, geometry.roi
+        self.layout, self.roi = geometry.layout, geometry.roi
+        self.material_embedding = geometry.material_points
+        self.material_ids = geometry.material_points.node_ids
         self.task_core = TaskCore(self.task_spec, self.task_options, geometry.roi, self.success_bonus, num_envs=1)
 
     def _load_scene(self, options: dict):
@@ -439,7 +442,7 @@ class SpongeTaskEnv(BaseEnv):
     # ------------------------------------------------------------------ evaluation
     def material_points(self) -> np.ndarray:
         """(32, 3) current positions of the material points, m."""
-        return self.sponge_sim.positions[ONLY_ENV, self.material_ids].astype(np.float32)
+        return self.material_embedding.positions(self.sponge_sim.positions[ONLY_ENV]).astype(np.float32)
 
     def _target_points(self) -> np.ndarray:
         """(1, stages, 32, 3) float32 m, the episode's target material points (the task core's layout)."""
