@@ -54,7 +54,6 @@ from dom_tasks.softbody.benchmark import (
 )
 from dom_tasks.softbody.linear_solvers import LINEAR_SOLVERS
 
-PRESETS = PRESET_NAMES
 BASELINE = "931a410"  # the solver before issue 34
 SPONGES = [("slit", 0.01), ("square_hole", 0.01), ("L", 0.01), ("slit", 0.02)]
 
@@ -65,10 +64,6 @@ def make_sim(name, device, num_envs, settings):
     for nodes in grasp_regions(name, mesh):
         sim.add_grasp(nodes, IDENTITY)
     return sim
-
-
-def step_targets(num_envs, steps):
-    return grasp_targets(num_envs, steps)
 
 
 def bench_against(baseline, steps, json_path):
@@ -110,7 +105,7 @@ def run_steps(sim, targets):
 
 def bench_preset(name, device, num_envs, steps, solvers):
     results = []
-    targets = step_targets(num_envs, steps)
+    targets = grasp_targets(num_envs, steps)
     # The reference is always a CPU solve (sparse LU, near machine precision), whatever device is measured.
     tight = make_sim(name, "cpu", 1, SolverSettings(residual_tol=1e-10, linear_rtol_min=1e-10,
                                                      predictor_rtol=1e-10, linear_solver="auto", time_budget=None))
@@ -256,7 +251,7 @@ def main():
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--num-envs", type=int, nargs="+", default=[1])
     parser.add_argument("--steps", type=int, default=30)
-    parser.add_argument("--presets", nargs="+", default=list(PRESETS))
+    parser.add_argument("--presets", nargs="+", default=list(PRESET_NAMES))
     parser.add_argument("--no-vbd", action="store_true")
     parser.add_argument("--solvers", nargs="+", default=None,
                         help="measure these linear solvers ('all': every one the device has) instead")
