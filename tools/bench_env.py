@@ -15,7 +15,8 @@ processing a controller loop adds (selecting the sponge's points from the camera
 check, integration, forward kinematics), the FEM solve of all envs, the rest (stage switch, evaluation), the
 observation (in ``pointcloud`` mode the Warp ray cast of all envs' top camera); env-steps/s is envs times
 steps per second, beside the ManiSkill env's steps/s (the same obs mode) of the steps in between and their
-ratio. Prints the tables (medians, ms) and writes JSON. On a GPU:
+ratio; ``mean`` is the batched env's env-steps/s over the whole run (steps that refactorise included), the
+throughput a trainer sees. Prints the tables (medians, ms) and writes JSON. On a GPU:
 ``--device cuda:0 --num-envs 256 1024 4096`` (the ManiSkill env stays on the CPU, ``--fem-device`` aside).
 """
 
@@ -89,8 +90,10 @@ def bench_batched(task_id: str, obs_mode: str, num_envs: int, steps: int, device
     single.close()
     median = {key: 1e3 * float(np.median([r[key] for r in rows[1:]])) for key in rows[0]}
     env_steps = 1e3 * num_envs / median["step"]
+    throughput = num_envs * steps / sum(r["step"] for r in rows[1:])  # the refactorising steps included
     maniskill = 1e3 / median["maniskill_step"]
     return {"task": task_id, "obs_mode": obs_mode, "num_envs": num_envs, "device": device, "env_steps_per_s": env_steps,
+            "mean_env_steps_per_s": throughput,
             "maniskill_steps_per_s": maniskill, "vs_maniskill": env_steps / maniskill, "median_ms": median,
             "failed_envs": int((batched.fem_failed_at >= 0).sum())}
 
@@ -120,12 +123,13 @@ def main() -> None:
         print(f"{r['task']:20s} {r['obs_mode']:10s} {r['steps_per_s']:8.1f} {m['step']:7.1f} {m['physx']:7.1f} "
               f"{m['fem']:7.1f} {m['render_mesh']:6.1f} {m['other']:10.1f} {m['cloud']:6.1f}")
     print(f"\nbatched env ({args.device}), each step followed by a ManiSkill env step (the same obs mode, CPU)\n"
-          f"{'task':20s} {'obs':10s} {'envs':>5s} {'env-steps/s':>11s} {'ManiSkill/s':>11s} {'ratio':>6s} "
+          f"{'task':20s} {'obs':10s} {'envs':>5s} {'env-steps/s':>11s} {'mean':>7s} {'ManiSkill/s':>11s} {'ratio':>6s} "
           f"{'step':>8s} {'kinematics':>10s} {'fem':>8s} {'rest':>6s} {'obs':>7s} {'failed':>6s}  "
           "(median ms per step of all envs)")
     for r in batched:
         m = r["median_ms"]
         print(f"{r['task']:20s} {r['obs_mode']:10s} {r['num_envs']:5d} {r['env_steps_per_s']:11.1f} "
+              f"{r['mean_env_steps_per_s']:7.1f} "
               f"{r['maniskill_steps_per_s']:11.1f} {r['vs_maniskill']:5.2f}x {m['step']:8.1f} {m['kinematics']:10.2f} "
               f"{m['fem']:8.1f} {m['rest']:6.2f} {m['observation']:7.2f} {r['failed_envs']:6d}")
     with open(args.json, "w") as f:
