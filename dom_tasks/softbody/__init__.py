@@ -10,8 +10,16 @@ The pieces, split as in NVIDIA Warp's Newton (model / state / control / solver):
 - :class:`SoftBodyControl` (``control.py``): the grasp pose targets of a solve.
 - :class:`QuasiStaticSolver` (``solver.py``): ``solve(state, control) -> SolveStatus``, Newton's method on
   the total potential (:class:`~dom_tasks.softbody.potential.Potential`) with a line search
-  (``line_search.py``), sub-steps (``substeps.py``) and a warm start (``warm_start.py``).
+  (``line_search.py``), sub-steps (``substeps.py``) and a warm start (``warm_start.py``, second order along
+  a steady motion). Each env's block of the Hessian has its own factorisation (``linear_solvers.py``:
+  CHOLMOD where scikit-sparse is installed, else SuperLU), reused over Newton and control steps until the
+  env's own convergence slows.
 - :class:`SoftBodySim` (``sim.py``): the convenience facade holding one of each.
+
+Per-step overhead is kept to what the arithmetic costs: kernel launches are recorded once and replayed
+(``launcher.py``: :class:`~dom_tasks.softbody.launcher.Launcher`), per-env scalars live in preallocated
+buffers, and a solve evaluates nothing twice. ``benchmark.py`` measures a solve against any older revision
+(``tools/bench_softbody.py``; docs/softbody.md has the numbers).
 
 Nothing silent: a solve that fails is retried with more sub-steps within :class:`SolverSettings`'
 ``max_substeps`` and ``time_budget``; envs that still fail keep their state exactly (positions and grasp
