@@ -25,3 +25,13 @@ def test_the_bench_motion_moves_one_grasp_one_step_at_a_time():
     assert targets.shape == (4, 2, 2, 7)
     np.testing.assert_allclose(np.linalg.norm(np.diff(targets[:, :, 1, :3], axis=0), axis=-1), 0.0015)
     np.testing.assert_array_equal(targets[:, :, 0], np.broadcast_to(targets[0, 0, 0], (4, 2, 7)))
+
+
+def test_the_solver_table_measures_each_linear_solver_against_a_tight_equilibrium():
+    from dom_tasks.softbody.benchmark_solvers import bench_preset
+
+    rows, tight_states, targets = bench_preset("L", "cpu", 1, 2, ["scipy_reused_lu", "scipy_cg"])
+    assert [r["linear_solver"] for r in rows] == ["scipy_reused_lu", "scipy_cg"] and len(tight_states) == 2
+    for r in rows:
+        assert r["all_converged"] and r["max_error_mm"] < 0.01 and r["median_ms"] > 0
+    assert rows[1]["cg_iterations"] > 0 == rows[0]["cg_iterations"]
