@@ -78,7 +78,8 @@ class HostArray:
         if self._host is not None:
             self._host[...] = values
         else:
-            self.array.assign(np.broadcast_to(np.asarray(values, dtype=self._dtype), self.array.shape))
+            self.array.assign(np.ascontiguousarray(np.broadcast_to(np.asarray(values, dtype=self._dtype),
+                                                                   self.array.shape)))
         return self.array
 
     def read(self) -> np.ndarray:
