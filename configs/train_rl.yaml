@@ -8,6 +8,7 @@ defaults:
   - /schema/tool/train_rl@_here_
   - task: slit_open
   - perception: oracle
+  - env: null  # the schema's env (batched); env=batched | maniskill (configs/env/: the group tools/run.py's env=real is in)
   - override hydra/job_logging: dom  # plain on the console, stamped in <run dir>/<tool>.log
   - _self_
 

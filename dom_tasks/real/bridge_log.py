@@ -67,4 +67,4 @@ class BridgeLog:
     def save(self, path: str | Path) -> Path:
         """Write :meth:`arrays` to ``path`` (``.npz``), atomically; returns the path."""
         arrays = self.arrays()
-        return write_atomically(path, lambda f: np.savez(f, **arrays))
+        return write_atomically(path, lambda file: np.savez(file, **arrays))

@@ -20,6 +20,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+try:
+    from dom_tasks.common.atomic_files import write_atomically
+except ImportError:  # an older revision's dom_tasks (before atomic_files): run_in_tree's worker loads this checkout's
+    write_atomically = None
+
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
 STEP = 0.0015  # m per control step
 DIRECTION = np.array([0.8, 0.0, 0.6])  # the moving grasp's direction (unit)
@@ -49,7 +54,8 @@ class SolveTimes(NamedTuple):
     source: str
 
     def save(self, path: str) -> None:
-        np.savez(path, **self._asdict())
+        """Write the fields to ``path`` (.npz), atomically."""
+        write_atomically(path, lambda file: np.savez(file, **self._asdict()))
 
     @classmethod
     def load(cls, path: str) -> SolveTimes:
@@ -115,14 +121,23 @@ def run_in_tree(tree: str, out: str, preset: str, pitch: float = 0.01, steps: in
     """:func:`measure_solves` in a fresh one-core process whose ``dom_tasks`` is the one in directory ``tree``
     (this file is loaded by path, so an older tree needs no copy of it); the result is saved to ``out``
     (.npz) and returned. RuntimeError with the worker's output if it fails or imported another dom_tasks."""
-    code = ("import importlib.util, sys; spec = importlib.util.spec_from_file_location('dom_softbody_benchmark', "
-            "sys.argv[1]); module = importlib.util.module_from_spec(spec); spec.loader.exec_module(module); "
-            "module.main(sys.argv[2:])")
+    code = ("import importlib.util, sys\n"
+            "def load(name, path):\n"
+            "    spec = importlib.util.spec_from_file_location(name, path)\n"
+            "    module = importlib.util.module_from_spec(spec)\n"
+            "    spec.loader.exec_module(module)\n"
+            "    return module\n"
+            "bench = load('dom_softbody_benchmark', sys.argv[1])\n"
+            "if bench.write_atomically is None:\n"
+            "    bench.write_atomically = load('dom_atomic_files', sys.argv[2]).write_atomically\n"
+            "bench.main(sys.argv[3:])")
+    atomic_files = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "common",
+                                "atomic_files.py")
     one_core = {name: "1" for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
     env = {**os.environ, **one_core, "PYTHONPATH": os.path.abspath(tree)}
-    done = subprocess.run([sys.executable, "-c", code, os.path.abspath(__file__), preset, str(pitch), str(steps),
-                           str(num_envs), linear_solver, os.path.abspath(out)], cwd=tree, env=env,
-                          capture_output=True, text=True)
+    arguments = [os.path.abspath(__file__), atomic_files, preset, str(pitch), str(steps), str(num_envs), linear_solver,
+                 os.path.abspath(out)]
+    done = subprocess.run([sys.executable, "-c", code, *arguments], cwd=tree, env=env, capture_output=True, text=True)
     if done.returncode != 0:
         raise RuntimeError(f"the benchmark of {tree} failed (exit {done.returncode}):\n{done.stderr[-4000:]}")
     result = SolveTimes.load(out)

@@ -35,3 +35,13 @@ def test_the_solver_table_measures_each_linear_solver_against_a_tight_equilibriu
     for r in rows:
         assert r["all_converged"] and r["max_error_mm"] < 0.01 and r["median_ms"] > 0
     assert rows[1]["cg_iterations"] > 0 == rows[0]["cg_iterations"]
+
+
+def test_the_solver_before_issue_34_is_measured_from_its_own_revision(tmp_path):
+    from dom_tasks.softbody.benchmark import extract_revision
+
+    tree = extract_revision("931a410", str(tmp_path / "baseline"))
+    result = run_in_tree(tree, str(tmp_path / "old.npz"), "L", pitch=0.02, steps=2)
+    assert result.source == str(tmp_path / "baseline" / "dom_tasks") and result.converged.all()
+    with pytest.raises(RuntimeError, match="git archive nope failed"):
+        extract_revision("nope", str(tmp_path / "none"))
