@@ -17,6 +17,13 @@ substep) from the same state: the wall time it needs to come as close to the tig
 
     .venv/bin/python tools/bench_softbody.py --solvers [all | names...] [--device cpu|cuda:0] [--num-envs 1 64]
 
+``--parts`` times instead the parts of a solve one by one on the settled sponge (a ``wp.launch`` against its
+replay, energy, gradient, Hessian assembly, Warp's ``svd3`` and ``eig3``, each reusing linear solver's factorisation
+and solve) and the first residual of each bench-motion solve with the second-order warm start and the first-order
+one (:mod:`dom_tasks.softbody.benchmark_parts`).
+
+    .venv/bin/python tools/bench_softbody.py --parts [--presets slit] [--steps 30]
+
 ``--fast-motion`` measures instead the retry of failed solves (``SolverSettings.max_substeps`` and
 ``time_budget``) on grasp motions far faster than a control step's: each solve moves each grasp by 2-5 cm
 and turns it by 10-20 degrees (random directions and axes, kept within 5 cm and 25 degrees of its start).
@@ -37,9 +44,11 @@ import platform
 import subprocess
 import tempfile
 
+import numpy as np
 import warp as wp
 
 from dom_tasks.softbody.benchmark import PRESET_NAMES, compare, extract_revision
+from dom_tasks.softbody.benchmark_parts import measure_parts
 from dom_tasks.softbody.benchmark_solvers import bench_fast_motion, bench_preset, bench_vbd
 from dom_tasks.softbody.linear_solvers import LINEAR_SOLVERS
 
@@ -74,6 +83,16 @@ def bench_against(baseline, steps, json_path):
         print(f"wrote {json_path}")
 
 
+def print_parts(parts):
+    """The table of a :class:`~dom_tasks.softbody.benchmark_parts.SolveParts`."""
+    print(f"{parts.preset} ({parts.num_nodes} nodes, {parts.num_tets} tets), one core, ms per call (median)")
+    for name, ms in parts.times.items():
+        print(f"  {name:34s} {ms:8.3f}")
+    for label, residuals in parts.first_residuals.items():
+        print(f"  first residual of a solve, {label} warm start: median {np.median(residuals[3:]):.1e} "
+              f"(solves 4-{len(residuals)})")
+
+
 def print_fast_motion(table):
     """The table of ``bench_fast_motion``'s rows."""
     print(f"{'preset':12s} {'variant':9s} {'budget s':>8s} {'conv':>7s} {'retried':>7s} {'timeout':>7s} "
@@ -97,12 +116,17 @@ def main():
     parser.add_argument("--baseline", default=BASELINE, help="the revision to compare with (default: %(default)s)")
     parser.add_argument("--json", default=None, help="write the results here (refused if it exists)")
     parser.add_argument("--fast-motion", action="store_true", help="measure the retry of failed solves instead")
+    parser.add_argument("--parts", action="store_true", help="time the parts of a solve instead")
     parser.add_argument("--seed", type=int, default=0, help="--fast-motion: seed of the targets")
     parser.add_argument("--time-budget", type=float, default=None,
                         help="--fast-motion: SolverSettings.time_budget, s (default: the settings' default)")
     args = parser.parse_args()
     wp.config.quiet = True
     wp.init()
+    if args.parts:
+        for name in args.presets:
+            print_parts(measure_parts(name, args.steps))
+        return
     if args.fast_motion:
         table = bench_fast_motion(args.presets, args.device, args.steps, args.seed, args.time_budget)
         print_fast_motion(table)

@@ -80,8 +80,8 @@ def snh_hessian_factors(f: wp.mat33d, dm_inv: wp.mat33d, volume: wp.float64, mu:
     a and b is K_ab = B_a^T B_b (N/m). Row m of B_a is sqrt(volume * max(lam_m, 0)) Q_m r_a for eigenmatrix
     Q_m of eigenvalue lam_m (the module's eigensystem). The 12x12 Hessian is never formed: assembling the 16
     blocks from the factors costs 16 (3x9)(9x3) products instead of forming W^T diag(lam) W and cutting it
-    into blocks. Measured on the slit sponge (5,760 tets, one core): its Hessian assembly took 19.8 ms with
-    the 12x12 matrix, 14.5 ms so; Warp's ``svd3`` and ``eig3`` alone take 5.3 and 4.5 ms of that."""
+    into blocks. On the slit sponge (5,760 tets, one core) the assembly takes 15 ms, of which Warp's ``svd3`` and
+    ``eig3`` over the tets take 5 and 4.4 ms (``tools/bench_softbody.py --parts``)."""
     u = wp.mat33d()
     s = wp.vec3d()
     v = wp.mat33d()

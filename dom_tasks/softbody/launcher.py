@@ -1,8 +1,8 @@
 """Replayed Warp launches and host-visible per-env buffers: what keeps the solver's per-step overhead small.
 
-A ``wp.launch`` packs every argument on every call: on the CPU 20 us for a kernel of five arguments, some
-60 us for the elastic kernel's eighteen: 4 ms of a 13 ms control-step solve of the slit sponge before this
-module (``tools/bench_softbody.py --profile``). :class:`Launcher` records each distinct
+A ``wp.launch`` packs every argument on every call: on the CPU 23 us for a kernel of five arguments, against
+6 us for the replay of its record through :class:`Launcher`, key included (``tools/bench_softbody.py --parts``);
+a control-step solve launched some 50 kernels. :class:`Launcher` records each distinct
 launch once (``wp.launch(record_cmd=True)``) and replays it (``Launch.launch()``, 3-5 us). That pays only
 where the arguments are the same objects from call to call, so the solver keeps its per-env scalars in
 :class:`HostArray` buffers, written from NumPy in place, instead of a fresh ``wp.array`` per call.

@@ -11,10 +11,9 @@ Cholesky factorisation (``scikit-sparse``, an optional extra: ``pip install dom[
 ``libsuitesparse-dev``), its symbolic analysis done once per sparsity pattern. ``tools/bench_softbody.py``
 measures them on the same systems; :func:`default_cpu_solver` is the fastest there that is installed.
 
-Measured on the slit sponge's Hessian (4,185 unknowns, 155,439 non-zeros; one core of the 2-core CPU,
-``tools/bench_softbody.py --solvers scipy_reused_lu cholmod_reused``): SuperLU factorises in 45-50 ms and
-solves in 1.0 ms, CHOLMOD (with an optimised BLAS: Debian's ``libopenblas0-serial``) in 25-30 ms and 0.45 ms
-(with the reference BLAS it factorises in 50 ms).
+Measured on the slit sponge's Hessian (4,185 unknowns; one core of the 2-core CPU, ``tools/bench_softbody.py
+--parts``): SuperLU factorises in 50 ms and solves in 1.2 ms, CHOLMOD in 29 ms and 0.5 ms, with Debian's serial
+OpenBLAS under it (the setup installs it: with the reference BLAS CHOLMOD's supernodes gain nothing).
 """
 
 from __future__ import annotations

@@ -6,9 +6,9 @@ body's displacement ``d = s d1 + s (1 + s) / 2 * H[m1, m1]`` (d1 the last solve'
 derivative of x). Where the motion before, m2, was along the same line too (m1 = r m2), the last two
 displacements measure that curvature: ``H[m1, m1] = 2 r (d1 - r d2) / (r + 1)`` (d2 the displacement before),
 so the prediction is second order, ``d = s d1 + s (1 + s) r / (r + 1) * (d1 - r d2)``: for a steady motion
-(r = s = 1) that is ``2 d1 - d2``. Otherwise it is first order (``s d1``). Measured on the slit sponge moved
-1.5 mm a step along a line (``tools/bench_softbody.py``'s motion, solved to a residual of 1e-10): the first
-order guess is 0.006-0.009 mm from the equilibrium, the second order one 0.00016-0.0003 mm.
+(r = s = 1) that is ``2 d1 - d2``. Otherwise it is first order (``s d1``). Measured on the slit sponge along
+the bench motion (``tools/bench_softbody.py --parts``): a solve's first relative force residual is 1.8e-4 with
+the second-order guess, 3.5e-3 with the first-order one (median of solves 4-20).
 """
 
 from __future__ import annotations

@@ -45,3 +45,14 @@ def test_the_solver_before_issue_34_is_measured_from_its_own_revision(tmp_path):
     assert result.source == str(tmp_path / "baseline" / "dom_tasks") and result.converged.all()
     with pytest.raises(RuntimeError, match="git archive nope failed"):
         extract_revision("nope", str(tmp_path / "none"))
+
+
+def test_the_parts_of_a_solve_are_timed_and_the_second_order_guess_starts_nearer():
+    from dom_tasks.softbody.benchmark_parts import measure_parts
+
+    parts = measure_parts("L", steps=6, repeats=2)
+    assert {"energy", "gradient", "Hessian assembly", "scipy_reused_lu solve"} <= set(parts.times)
+    assert all(ms > 0 for ms in parts.times.values())
+    second, first = parts.first_residuals["second order"], parts.first_residuals["first order"]
+    assert second.shape == first.shape == (6,)
+    assert np.median(second[3:]) < 0.5 * np.median(first[3:])  # along the steady bench motion
