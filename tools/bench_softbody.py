@@ -4,11 +4,12 @@ retries of failed solves.
 By default it measures issue 34's ratios: each task sponge at its default pitch (and the slit sponge at
 0.02 m) is solved along the bench motion of :mod:`dom_tasks.softbody.benchmark` (one grasp moved 1.5 mm a
 control step) by the solver of ``--baseline`` (a ``git archive`` of that revision's ``dom_tasks``) and by
-this checkout's, each in its own one-core process, one after the other. It prints per sponge the median and
+this checkout's, each in its own one-core process, alternately ``--repeats`` times (the solves pooled, so
+that a moment of load on a shared machine weighs less). It prints per sponge the median and
 mean wall ms per solve of both, the speedup, the mean Newton iterations and the largest node distance
 between the two equilibria, then the cost of the coarse sponge against the default one, and writes JSON.
 
-    .venv/bin/python tools/bench_softbody.py [--baseline 931a410] [--steps 30] [--json out.json]
+    .venv/bin/python tools/bench_softbody.py [--baseline 931a410] [--steps 30] [--repeats 3] [--json out.json]
 
 ``--solvers`` measures instead the linear solvers on the same steps, in this process (median and mean wall
 and thread ms per ``solve``, Newton and CG iterations, final residual, the max node distance (mm) to a
@@ -56,11 +57,11 @@ BASELINE = "931a410"  # the solver before issue 34
 SPONGES = [("slit", 0.01), ("square_hole", 0.01), ("L", 0.01), ("slit", 0.02)]
 
 
-def bench_against(baseline, steps, json_path):
+def bench_against(baseline, steps, repeats, json_path):
     """Issue 34's ratios against revision ``baseline``: prints the table, writes ``json_path``."""
     with tempfile.TemporaryDirectory(prefix="dom-bench-") as work:
         tree = extract_revision(baseline, os.path.join(work, "baseline"))
-        comparisons = compare(tree, work, SPONGES, steps)
+        comparisons = compare(tree, work, SPONGES, steps, repeats)
     rows = [c.row() for c in comparisons]
     print(f"{'sponge':12s} {'pitch':>6s} {'nodes':>6s} {'base med':>9s} {'med ms':>7s} {'speedup':>7s} "
           f"{'base mean':>9s} {'mean ms':>7s} {'base it':>7s} {'it':>5s} {'max diff mm':>11s}")
@@ -76,7 +77,7 @@ def bench_against(baseline, steps, json_path):
           f"{coarse['baseline_median_ms'] / default['baseline_median_ms']:.2f})")
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
     report = dict(baseline=baseline, commit=commit, machine=f"{platform.node()} {platform.processor()}",
-                  cores=os.cpu_count(), steps=steps, coarse_cost=cost, rows=rows)
+                  cores=os.cpu_count(), steps=steps, repeats=repeats, coarse_cost=cost, rows=rows)
     if json_path:
         with open(json_path, "x") as f:  # never overwrite a result
             json.dump(report, f, indent=2)
@@ -114,6 +115,8 @@ def main():
     parser.add_argument("--solvers", nargs="+", default=None,
                         help="measure these linear solvers ('all': every one the device has) instead")
     parser.add_argument("--baseline", default=BASELINE, help="the revision to compare with (default: %(default)s)")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="runs of each revision, alternating, their solves pooled (default: %(default)s)")
     parser.add_argument("--json", default=None, help="write the results here (refused if it exists)")
     parser.add_argument("--fast-motion", action="store_true", help="measure the retry of failed solves instead")
     parser.add_argument("--parts", action="store_true", help="time the parts of a solve instead")
@@ -136,7 +139,7 @@ def main():
             print(f"wrote {args.json}")
         return
     if args.solvers is None:
-        bench_against(args.baseline, args.steps, args.json)
+        bench_against(args.baseline, args.steps, args.repeats, args.json)
         return
     is_cpu = wp.get_device(args.device).is_cpu
     solvers = args.solvers if args.solvers != ["all"] else (list(LINEAR_SOLVERS) if is_cpu else ["warp_cg"])

@@ -201,15 +201,33 @@ def extract_revision(revision: str, directory: str, repository: str = ".") -> st
     return directory
 
 
-def compare(baseline_tree: str, work_dir: str, sponges: list[tuple[str, float]], steps: int = 30,
+def compare(baseline_tree: str, work_dir: str, sponges: list[tuple[str, float]], steps: int = 30, repeats: int = 1,
             progress=print) -> list[Comparison]:
     """For each (preset, pitch) of ``sponges``, :func:`run_in_tree` of ``baseline_tree`` and of this checkout,
-    one after the other (so that both see the same load), results saved under ``work_dir``."""
+    alternately ``repeats`` times (so that both see the same load), results saved under ``work_dir``; the
+    repeats' solves are pooled (the equilibria are the first run's: every run solves the same steps)."""
     here = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     comparisons = []
     for preset, pitch in sponges:
-        progress(f"{preset} at pitch {pitch:g} m: baseline, then this checkout ({steps} solves each)")
-        runs = [run_in_tree(tree, os.path.join(work_dir, f"{label}-{preset}-{pitch:g}.npz"), preset, pitch, steps)
-                for label, tree in (("baseline", baseline_tree), ("current", here))]
-        comparisons.append(Comparison(preset, pitch, runs[1].num_nodes, *runs))
+        progress(f"{preset} at pitch {pitch:g} m: baseline, then this checkout, {repeats} time(s), {steps} solves each")
+        runs = _alternate(baseline_tree, here, work_dir, preset, pitch, steps, repeats)
+        pooled = [_pool(runs[label]) for label in ("baseline", "current")]
+        comparisons.append(Comparison(preset, pitch, pooled[1].num_nodes, *pooled))
     return comparisons
+
+
+def _alternate(baseline_tree: str, here: str, work_dir: str, preset: str, pitch: float, steps: int,
+               repeats: int) -> dict[str, list[SolveTimes]]:
+    runs: dict[str, list[SolveTimes]] = {"baseline": [], "current": []}
+    for repeat in range(repeats):
+        for label, tree in (("baseline", baseline_tree), ("current", here)):
+            out = os.path.join(work_dir, f"{label}-{preset}-{pitch:g}-{repeat}.npz")
+            runs[label].append(run_in_tree(tree, out, preset, pitch, steps))
+    return runs
+
+
+def _pool(runs: list[SolveTimes]) -> SolveTimes:
+    """One :class:`SolveTimes` of several runs of the same steps: their times pooled, the first run's positions."""
+    first = runs[0]
+    return first._replace(**{name: np.concatenate([getattr(run, name) for run in runs])
+                             for name in ("wall_s", "thread_s", "iterations", "converged")})

@@ -56,3 +56,14 @@ def test_the_parts_of_a_solve_are_timed_and_the_second_order_guess_starts_nearer
     second, first = parts.first_residuals["second order"], parts.first_residuals["first order"]
     assert second.shape == first.shape == (6,)
     assert np.median(second[3:]) < 0.5 * np.median(first[3:])  # along the steady bench motion
+
+
+def test_a_comparison_alternates_the_revisions_and_pools_their_repeats(tmp_path):
+    from dom_tasks.softbody.benchmark import compare
+
+    (comparison,) = compare(".", str(tmp_path), [("L", 0.02)], steps=2, repeats=2, progress=lambda _: None)
+    assert comparison.baseline.wall_s.shape == comparison.current.wall_s.shape == (4,)
+    assert comparison.current.positions.shape == (2, 1, comparison.num_nodes, 3)
+    assert comparison.max_difference_mm == 0.0 and comparison.speedup > 0  # one tree against itself: the same solves
+    assert sorted(path.name for path in tmp_path.iterdir()) == [
+        f"{label}-L-0.02-{repeat}.npz" for label in ("baseline", "current") for repeat in (0, 1)]
