@@ -24,78 +24,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
-
-import gymnasium as gym
-import numpy as np
 
 import dom_tasks.envs
-from dom_tasks.batched import BatchedSpongeEnv
-from dom_tasks.tasks.sponge_env import SpongeTaskEnv
-
-OBS_MODES = ("state", "pointcloud")
-
-
-def pattern(step: int, num_envs: int = 1) -> np.ndarray:
-    """(num_envs, 12) joint velocities at the 0.03 rad/s limit, rad/s: a sine over the joints, each env its own
-    phase (env 0's is the ManiSkill env's)."""
-    phase = np.linspace(0, np.pi, 12)[None] + np.arange(num_envs)[:, None]
-    return 0.03 * np.sin(0.3 * step + phase)
-
-
-def bench(task_id: str, obs_mode: str, steps: int, render_backend: str, fem_device: str) -> dict:
-    env = gym.make(task_id, obs_mode=obs_mode, sim_backend="physx_cpu", fem_device=fem_device,
-                   render_backend=render_backend if obs_mode == "pointcloud" else "none")
-    task: SpongeTaskEnv = env.unwrapped
-    env.reset(seed=0)
-    rows = []
-    for step in range(steps):
-        action = pattern(step)[0]
-        start = time.perf_counter()
-        obs, *_ = env.step(action)
-        cloud_start = time.perf_counter()
-        if obs_mode == "pointcloud":
-            task.sponge_cloud(obs)
-        end = time.perf_counter()
-        timings = dict(task.step_timings)
-        rows.append({"step": end - start, "cloud": end - cloud_start, **timings,
-                     "other": timings["total"] - timings["physx"] - timings["fem"] - timings["render_mesh"]})
-    env.close()
-    median = {key: 1e3 * float(np.median([r[key] for r in rows])) for key in rows[0]}
-    return {"task": task_id, "obs_mode": obs_mode, "render_backend": render_backend, "fem_device": fem_device,
-            "steps_per_s": 1e3 / median["step"], "median_ms": median, "nodes": task.mesh.num_nodes,
-            "tets": task.mesh.num_tets}
-
-
-def bench_batched(task_id: str, obs_mode: str, num_envs: int, steps: int, device: str, render_backend: str) -> dict:
-    """The batched env's steps in ``obs_mode``, each followed by a step of the ManiSkill env (the same mode, CPU;
-    ``render_backend`` for ``pointcloud``) so that both see the same load: env-steps/s of each, their ratio, and
-    the medians of the batched env's :class:`StepTimings <dom_tasks.batched.StepTimings>`, ms (the first step of
-    each, which factorises afresh after the reset, left out). The solves' wall-time budget is off in both."""
-    budget = dict(fem_time_budget_s=None)  # a solve slowed by the load must not end the benchmark
-    batched = BatchedSpongeEnv(task_id, num_envs=num_envs, device=device, obs_mode=obs_mode, **budget)
-    batched.reset(seed=list(range(num_envs)))
-    single = gym.make(task_id, obs_mode=obs_mode, sim_backend="physx_cpu", **budget,
-                      render_backend=render_backend if obs_mode == "pointcloud" else "none")
-    single.reset(seed=0)
-    rows = []
-    for step in range(steps + 1):
-        action = pattern(step, num_envs)
-        start = time.perf_counter()
-        batched.step(action)
-        middle = time.perf_counter()
-        single.step(action[0])
-        rows.append({"step": middle - start, "maniskill_step": time.perf_counter() - middle,
-                     **batched.step_timings._asdict()})
-    single.close()
-    median = {key: 1e3 * float(np.median([r[key] for r in rows[1:]])) for key in rows[0]}
-    env_steps = 1e3 * num_envs / median["step"]
-    throughput = num_envs * steps / sum(r["step"] for r in rows[1:])  # the refactorising steps included
-    maniskill = 1e3 / median["maniskill_step"]
-    return {"task": task_id, "obs_mode": obs_mode, "num_envs": num_envs, "device": device, "env_steps_per_s": env_steps,
-            "mean_env_steps_per_s": throughput,
-            "maniskill_steps_per_s": maniskill, "vs_maniskill": env_steps / maniskill, "median_ms": median,
-            "failed_envs": int((batched.fem_failed_at >= 0).sum())}
+from dom_tasks.batched.benchmark import OBS_MODES, bench_batched, bench_maniskill
 
 
 def main() -> None:
@@ -110,7 +41,7 @@ def main() -> None:
     parser.add_argument("--num-envs", nargs="+", type=int, default=[1, 4, 16], help="the batched env's sizes")
     parser.add_argument("--device", default="cpu", help="the batched env's device (cpu, cuda:N)")
     args = parser.parse_args()
-    results = [bench(task, mode, args.steps, args.render_backend, args.fem_device)
+    results = [bench_maniskill(task, mode, args.steps, args.render_backend, args.fem_device)
                for task in args.tasks for mode in args.obs_modes]
     batched_modes = ("state", "pointcloud") if "pointcloud" in args.obs_modes else ("state",)
     batched = [bench_batched(task, mode, size, args.steps, args.device, args.render_backend)

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from control_plugins.ppc.performance import Bounds
+from dom_tasks.common.checks import is_real, require
 
 
 def transformed_error(e: np.ndarray, bounds: Bounds) -> np.ndarray:
@@ -49,8 +50,7 @@ def clip_into_bounds(e: np.ndarray, bounds: Bounds, eps: float) -> ClippedError:
 
     Clipping is a safety net, never a silent one: callers count ``violated`` and ``clipped``.
     """
-    if not 0 < eps < 1:
-        raise ValueError(f"eps must be in (0, 1), got {eps}")
+    require("eps", eps, is_real(eps) and 0 < eps < 1, "in (0, 1)")
     xi = transformed_error(e, bounds)
     limit = 1.0 - eps
     error = np.clip(e, limit * bounds.lower, limit * bounds.upper)
@@ -72,6 +72,5 @@ def transient_variable(e: np.ndarray, bounds: Bounds) -> np.ndarray:
 
 def eta_gain(bounds: Bounds, k_eta: float) -> np.ndarray:
     """Eq. 19: ``eta_i = sqrt((phi_a_dot / phi_a)^2 + (phi_b_dot / phi_b)^2 + K_eta)``, 1/s."""
-    if not k_eta > 0:
-        raise ValueError(f"K_eta must be > 0, got {k_eta}")
+    require("K_eta", k_eta, is_real(k_eta) and k_eta > 0, "> 0")
     return np.sqrt((bounds.lower_rate / bounds.lower) ** 2 + (bounds.upper_rate / bounds.upper) ** 2 + k_eta)

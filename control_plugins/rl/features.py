@@ -14,12 +14,13 @@ from __future__ import annotations
 import numpy as np
 
 from control_plugins.common.controller import NUM_JOINTS, ControlObservation
+from dom_tasks.common.checks import is_integer, is_positive, require
 
 
 def observation_size(num_features: int) -> int:
     """Length of the policy observation for ``num_features = 3n`` feature coordinates."""
-    if num_features <= 0 or num_features % 3:
-        raise ValueError(f"num_features must be 3n with n >= 1, got {num_features}")
+    require("num_features", num_features, is_integer(num_features) and num_features > 0 and num_features % 3 == 0,
+            "3n with n >= 1")
     return 2 * num_features + NUM_JOINTS + 2
 
 
@@ -35,6 +36,5 @@ def joint_velocities(action: np.ndarray, speed_limit: float) -> np.ndarray:
         raise ValueError(f"action must have shape ({NUM_JOINTS},), got {action.shape}")
     if not np.isfinite(action).all():
         raise ValueError(f"action contains NaN or inf: {action}")
-    if not speed_limit > 0:
-        raise ValueError(f"speed_limit must be > 0 rad/s, got {speed_limit}")
+    require("speed_limit", speed_limit, is_positive(speed_limit), "a positive finite number of rad/s")
     return np.clip(action, -1.0, 1.0) * speed_limit
