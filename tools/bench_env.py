@@ -3,7 +3,7 @@ observations) and the batched env (``state``, and ``pointcloud`` where ``--obs-m
 object), each batched step followed by a ManiSkill env step in the same mode so that their ratio is measured
 under the same load.
 
-    python tools/bench_env.py [--steps 30] [--tasks DOM-SlitOpen-v1 ...] [--json bench_env.json]
+    python tools/bench_env.py [--steps 30] [--tasks DOM-SlitOpen-v1 ...] [--json out.json]
                               [--render-backend sapien_cpu|sapien_cuda] [--fem-device cpu|cuda:0]
                               [--obs-modes [state] [pointcloud]] [--num-envs 1 4 16] [--device cpu|cuda:0]
 
@@ -16,7 +16,8 @@ check, integration, forward kinematics), the FEM solve of all envs, the rest (st
 observation (in ``pointcloud`` mode the Warp ray cast of all envs' top camera); env-steps/s is envs times
 steps per second, beside the ManiSkill env's steps/s (the same obs mode) of the steps in between and their
 ratio; ``mean`` is the batched env's env-steps/s over the whole run (steps that refactorise included), the
-throughput a trainer sees. Prints the tables (medians, ms) and writes JSON. On a GPU:
+throughput a trainer sees. Prints the tables (medians, ms) and, with ``--json``, writes them (never over an
+existing file). On a GPU:
 ``--device cuda:0 --num-envs 256 1024 4096`` (the ManiSkill env stays on the CPU, ``--fem-device`` aside).
 """
 
@@ -33,7 +34,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--tasks", nargs="+", default=list(dom_tasks.envs.TASK_IDS))
-    parser.add_argument("--json", default="bench_env.json")
+    parser.add_argument("--json", default=None, help="write the results here (refused if it exists)")
     parser.add_argument("--render-backend", default="sapien_cpu")
     parser.add_argument("--fem-device", default="cpu", help="the ManiSkill env's FEM device")
     parser.add_argument("--obs-modes", nargs="*", default=list(OBS_MODES), choices=OBS_MODES,
@@ -63,9 +64,10 @@ def main() -> None:
               f"{r['mean_env_steps_per_s']:7.1f} "
               f"{r['maniskill_steps_per_s']:11.1f} {r['vs_maniskill']:5.2f}x {m['step']:8.1f} {m['kinematics']:10.2f} "
               f"{m['fem']:8.1f} {m['rest']:6.2f} {m['observation']:7.2f} {r['failed_envs']:6d}")
-    with open(args.json, "w") as f:
-        json.dump({"maniskill": results, "batched": batched}, f, indent=2)
-    print(f"wrote {args.json}")
+    if args.json:
+        with open(args.json, "x") as f:  # never overwrite a result
+            json.dump({"maniskill": results, "batched": batched}, f, indent=2)
+        print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":

@@ -191,9 +191,11 @@ class Comparison(NamedTuple):
 
 
 def extract_revision(revision: str, directory: str, repository: str = ".") -> str:
-    """``git archive`` of ``revision``'s ``dom_tasks`` into ``directory`` (made if needed); returns it.
-    RuntimeError naming git's complaint when the revision is unknown."""
+    """``git archive`` of ``revision``'s ``dom_tasks`` into ``directory`` (new or empty: nothing there is
+    overwritten); returns it. RuntimeError naming git's complaint when the revision is unknown."""
     os.makedirs(directory, exist_ok=True)
+    if os.listdir(directory):
+        raise RuntimeError(f"{directory} is not empty: extract a revision into a new directory")
     archive = subprocess.run(["git", "-C", repository, "archive", revision, "dom_tasks"], capture_output=True)
     if archive.returncode != 0:
         raise RuntimeError(f"git archive {revision} failed: {archive.stderr.decode().strip()}")

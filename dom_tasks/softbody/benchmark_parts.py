@@ -17,7 +17,8 @@ import warp as wp
 
 from dom_tasks.softbody import elastic_kernels as ek
 from dom_tasks.softbody import node_kernels as nk
-from dom_tasks.softbody.benchmark import IDENTITY, grasp_regions, grasp_targets, make_sponge
+from dom_tasks.softbody.benchmark import IDENTITY, grasp_targets
+from dom_tasks.softbody.benchmark_solvers import make_sim
 from dom_tasks.softbody.launcher import HostArray, Launcher
 from dom_tasks.softbody.linear_solvers import cholmod_available, make_linear_solver
 from dom_tasks.softbody.settings import SolverSettings
@@ -97,10 +98,7 @@ def measure_parts(preset: str = "slit", steps: int = 20, repeats: int = 20) -> S
 
 
 def _settled_sim(preset: str) -> SoftBodySim:
-    mesh = make_sponge(preset, 0.01)
-    sim = SoftBodySim(mesh, settings=SolverSettings(time_budget=None))
-    for nodes in grasp_regions(preset, mesh):
-        sim.add_grasp(nodes, IDENTITY)
+    sim = make_sim(preset, "cpu", 1, SolverSettings(time_budget=None))
     sim.solve(np.stack([IDENTITY, IDENTITY])[None])
     return sim
 

@@ -128,5 +128,5 @@ def _projection(motion: np.ndarray, onto: np.ndarray) -> np.ndarray:
 
 def _collinear(motion: np.ndarray, onto: np.ndarray, factor: np.ndarray) -> np.ndarray:
     """(E,) bool: ``motion`` is ``factor`` times ``onto`` to :data:`COLLINEAR` of its size."""
-    off = np.sqrt(np.einsum("ekc,ekc->e", *(2 * [motion - factor[:, None, None] * onto])))
-    return off <= COLLINEAR * np.sqrt(np.einsum("ekc,ekc->e", motion, motion))
+    off = motion - factor[:, None, None] * onto
+    return np.einsum("ekc,ekc->e", off, off) <= COLLINEAR ** 2 * np.einsum("ekc,ekc->e", motion, motion)
