@@ -221,8 +221,8 @@ def test_a_soft_body_state_dict_makes_the_next_solve_repeat_bit_for_bit_also_in_
     for step in range(1, 5):
         sim.solve(poses(step))
     saved = sim.state_dict()
-    # both memories are in use, the warm start of the last two solves (second order)
-    assert saved["fresh"][0, 0] == 0.0 and saved["warm_start"][0, 0] == 2.0
+    # both memories are in use, the warm start of the last four solves (its whole window)
+    assert saved["fresh"][0, 0] == 0.0 and saved["warm_start"][0, 0] == 4.0
     sim.solve(poses(5))
     expected = sim.positions
     for step in range(6, 9):

@@ -20,8 +20,8 @@ substep) from the same state: the wall time it needs to come as close to the tig
 
 ``--parts`` times instead the parts of a solve one by one on the settled sponge (a ``wp.launch`` against its
 replay, energy, gradient, Hessian assembly, Warp's ``svd3`` and ``eig3``, each reusing linear solver's factorisation
-and solve) and the first residual of each bench-motion solve with the second-order warm start and the first-order
-one (:mod:`dom_tasks.softbody.benchmark_parts`).
+and solve) and the first residual of each solve along the bench's steady line and along a turning motion, with
+the warm start and with the last solve's response alone (:mod:`dom_tasks.softbody.benchmark_parts`).
 
     .venv/bin/python tools/bench_softbody.py --parts [--presets slit] [--steps 30]
 
@@ -90,7 +90,7 @@ def print_parts(parts):
     for name, ms in parts.times.items():
         print(f"  {name:34s} {ms:8.3f}")
     for label, residuals in parts.first_residuals.items():
-        print(f"  first residual of a solve, {label} warm start: median {np.median(residuals[3:]):.1e} "
+        print(f"  first residual of a solve, {label}: median {np.median(residuals[3:]):.1e} "
               f"(solves 4-{len(residuals)})")
 
 

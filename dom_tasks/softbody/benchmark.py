@@ -87,6 +87,22 @@ def grasp_targets(num_envs: int, steps: int) -> np.ndarray:
     return targets
 
 
+TURN = 0.3  # rad per control step: the turning motion's change of heading (the batched bench's sine pattern's rate)
+
+
+def turning_targets(num_envs: int, steps: int) -> np.ndarray:
+    """(steps, num_envs, 2, 7): grasp 1 moves :data:`STEP` per step on a circle in the x-z plane, its heading
+    turning by :data:`TURN` per step, and turns about z by 0.2 degrees per step; grasp 0 rests."""
+    heading = TURN * np.arange(1, steps + 1)
+    path = STEP * np.cumsum(np.stack([np.cos(heading), np.zeros(steps), np.sin(heading)], axis=1), axis=0)
+    half_turn = 0.5 * np.radians(0.2) * np.arange(1, steps + 1)
+    targets = np.tile(np.stack([IDENTITY, IDENTITY]), (steps, num_envs, 1, 1))
+    targets[:, :, 1, :3] += path[:, None]
+    targets[:, :, 1, 3] = np.cos(half_turn)[:, None]
+    targets[:, :, 1, 6] = np.sin(half_turn)[:, None]
+    return targets
+
+
 def measure_solves(preset: str, pitch: float = 0.01, steps: int = 30, num_envs: int = 1,
                    linear_solver: str = "auto", device: str = "cpu") -> SolveTimes:
     """Settle ``preset``'s sponge (``num_envs`` copies) under gravity, then time ``steps`` control-step solves

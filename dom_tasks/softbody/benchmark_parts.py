@@ -3,8 +3,11 @@
 :func:`measure_parts` returns, in ms: a ``wp.launch`` of a five-argument kernel against the replay of its record
 (:class:`~dom_tasks.softbody.launcher.Launcher`); the potential's energy, gradient and Hessian assembly; Warp's
 ``svd3`` and ``eig3`` over the mesh's tets (the most of the Hessian's cost); each reusing linear solver's
-factorisation and solve of the sponge's Hessian; and, along the bench motion, the first force residual of every
-solve (after the warm start) with the second-order warm start and with the first-order one alone.
+factorisation and solve of the sponge's Hessian; and the first force residual of every solve (after the warm
+start) along two motions, each with the warm start as it is and with the last solve's response alone (first
+order): the solve bench's steady line (:func:`~dom_tasks.softbody.benchmark.grasp_targets`, where the warm start
+is second order) and a turning motion (:func:`~dom_tasks.softbody.benchmark.turning_targets`, where it fits the
+new motion to the window of the last solves).
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ import warp as wp
 
 from dom_tasks.softbody import elastic_kernels as ek
 from dom_tasks.softbody import node_kernels as nk
-from dom_tasks.softbody.benchmark import IDENTITY, grasp_targets
+from dom_tasks.softbody.benchmark import IDENTITY, grasp_targets, turning_targets
 from dom_tasks.softbody.benchmark_solvers import make_sim
 from dom_tasks.softbody.launcher import HostArray, Launcher
 from dom_tasks.softbody.linear_solvers import cholmod_available, make_linear_solver
@@ -31,8 +34,9 @@ class SolveParts(NamedTuple):
     Attributes:
         preset, num_nodes, num_tets: the sponge.
         times: part name -> ms per call (median of ``repeats``).
-        first_residuals: "second order" / "first order" -> (steps,) the relative force residual after the warm
-            start of each solve of the bench motion.
+        first_residuals: "<motion>, <warm start>" -> (steps,) the relative force residual after the warm start
+            of each solve of the motion ("steady line" or "turning"; "warm start" as it is, or "last solve
+            only").
     """
 
     preset: str
@@ -92,8 +96,9 @@ def measure_parts(preset: str = "slit", steps: int = 20, repeats: int = 20) -> S
         solver = make_linear_solver(name, "cpu", 1)
         times[f"{name} factorisation"] = _median_ms(lambda s=solver: s.factorize(matrix), max(3, repeats // 4))
         times[f"{name} solve"] = _median_ms(lambda s=solver: s.solve(matrix, rhs, solution, 1e-8), repeats)
-    residuals = {label: _first_residuals(preset, steps, second_order) for label, second_order
-                 in (("second order", True), ("first order", False))}
+    residuals = {f"{motion}, {label}": _first_residuals(preset, targets(1, steps), whole)
+                 for motion, targets in (("steady line", grasp_targets), ("turning", turning_targets))
+                 for label, whole in (("warm start", True), ("last solve only", False))}
     return SolveParts(preset, model.num_nodes, model.num_tets, times, residuals)
 
 
@@ -113,20 +118,23 @@ def _median_ms(part, repeats: int) -> float:
     return 1e3 * float(np.median(times))
 
 
-def _first_residuals(preset: str, steps: int, second_order: bool) -> np.ndarray:
-    """The relative force residual at each solve's start along the bench motion: the warm start applied to a
-    copy of the state (the solve itself then runs as always)."""
+def _first_residuals(preset: str, targets: np.ndarray, whole: bool) -> np.ndarray:
+    """The relative force residual at each solve's start along ``targets`` (steps, 1, 2, 7): the warm start
+    (``whole``: as it is, else with the last solve's response alone) applied to a copy of the state (the solve
+    itself then runs as always)."""
     sim = _settled_sim(preset)
     solver = sim.solver
     model, potential, warm = solver.model, solver.potential, solver.warm_start
     guess, scratch = wp.zeros_like(sim.state.node_positions), wp.zeros_like(sim.state.node_positions)
     first = []
-    for target in grasp_targets(1, steps):
-        if not second_order:
-            warm.previous_motion = None
+    for target in targets:
+        count = warm.count
+        if not whole:
+            warm.count = min(count, 1)
         motion = model.grasps.node_positions(target) - model.grasps.node_positions(sim.grasp_poses)
         wp.copy(guess, sim.state.node_positions)
         warm.apply(potential, guess, motion, scratch)
+        warm.count = count
         potential.evaluate_gradient(guess)
         first.append(float(potential.residuals()[0]))
         sim.solve(target)

@@ -150,11 +150,15 @@ def hessian_factor(b0: mat93d, b1: mat93d, b2: mat93d, b3: mat93d, a: int):
 def elastic_energy_kernel(x: wp.array(dtype=wp.vec3d), tets: wp.array(dtype=wp.vec4i),
                           dm_inv: wp.array(dtype=wp.mat33d), rest_volume: wp.array(dtype=wp.float64),
                           mu: wp.float64, lam: wp.float64, alpha: wp.float64, num_tets: int, num_nodes: int,
-                          energy: wp.array(dtype=wp.float64), min_volume_ratio: wp.array(dtype=wp.float64)):
+                          active: wp.array(dtype=wp.int32), energy: wp.array(dtype=wp.float64),
+                          min_volume_ratio: wp.array(dtype=wp.float64)):
     """Adds each env's elastic energy (J) to ``energy`` (num_envs,) and its smallest J = V / V0 to
-    ``min_volume_ratio`` (num_envs,) (an atomic min: initialise it large)."""
+    ``min_volume_ratio`` (num_envs,) (an atomic min: initialise it large), in the envs whose ``active``
+    (num_envs,) is not 0 (the others' entries are left as they are)."""
     tid = wp.tid()
     env = tid // num_tets
+    if active[env] == 0:
+        return
     t = tid - env * num_tets
     f = deformation_gradient(x, env * num_nodes, tets[t], dm_inv[t])
     wp.atomic_add(energy, env, rest_volume[t] * snh_energy_density(f, mu, lam, alpha))
@@ -167,7 +171,8 @@ def elastic_gradient_hessian_kernel(x: wp.array(dtype=wp.vec3d), tets: wp.array(
                                     rest_volume: wp.array(dtype=wp.float64), mu: wp.float64,
                                     lam: wp.float64, alpha: wp.float64, num_tets: int, num_nodes: int,
                                     fixed: wp.array(dtype=wp.int32), block_index: wp.array2d(dtype=wp.int32),
-                                    blocks_per_env: int, hessian_envs: wp.array(dtype=wp.int32),
+                                    blocks_per_env: int, active: wp.array(dtype=wp.int32),
+                                    hessian_envs: wp.array(dtype=wp.int32),
                                     prescribed_step: wp.array(dtype=wp.vec3d),
                                     gradient: wp.array(dtype=wp.vec3d), values: wp.array(dtype=wp.mat33d),
                                     lift: wp.array(dtype=wp.vec3d)):
@@ -175,9 +180,12 @@ def elastic_gradient_hessian_kernel(x: wp.array(dtype=wp.vec3d), tets: wp.array(
     between free nodes into the BSR ``values`` (block of tet t's nodes (a, b) at
     ``block_index[t, 4a + b] + env * blocks_per_env``) and, for free nodes a, ``-sum_b K_ab d_b`` into
     ``lift``, where ``prescribed_step`` d is the motion of the fixed nodes (zero on free nodes). With
-    ``hessian_envs`` (num_envs,) 0 for env e, only the gradient is computed there."""
+    ``hessian_envs`` (num_envs,) 0 for env e, only the gradient is computed there; with ``active`` (num_envs,)
+    0, nothing."""
     tid = wp.tid()
     env = tid // num_tets
+    if active[env] == 0:
+        return
     t = tid - env * num_tets
     base = env * num_nodes
     tet = tets[t]

@@ -34,7 +34,8 @@ def line_search(potential: Potential, settings: SolverSettings, x: wp.array, dir
     (E,). Envs still ``moving`` their grasps (E,) accept the longest step that keeps every tet above half the
     current smallest volume ratio (and ``settings.min_volume_ratio``); the others also need the Armijo
     decrease of the total potential, whose slope comes from ``potential.gradient`` (the gradient at ``x``).
-    ``frozen`` (E,) envs do not move. ``trial`` (like ``x``) is work space.
+    ``frozen`` (E,) envs do not move: their energy is not evaluated again, and they keep ``energy`` and
+    ``current_ratio``. ``trial`` (like ``x``) is work space.
     """
     model = potential.model
     slope = potential.slope(direction)
@@ -45,7 +46,7 @@ def line_search(potential: Potential, settings: SolverSettings, x: wp.array, dir
     # no step may more than halve the smallest tet volume ratio (nor go below the settings' floor)
     floor = np.maximum(0.5 * current_ratio, settings.min_volume_ratio)
     for _ in range(settings.max_line_search_halvings):
-        trial_energy, min_ratio = potential.energy_along(x, direction, alpha, trial)
+        trial_energy, min_ratio = potential.energy_along(x, direction, alpha, trial, ~frozen)
         decrease = trial_energy <= energy + 1e-4 * alpha * slope + tolerance
         ok = np.isfinite(trial_energy) & (min_ratio > floor)
         ok &= moving | decrease
@@ -55,8 +56,10 @@ def line_search(potential: Potential, settings: SolverSettings, x: wp.array, dir
         alpha = np.where(ok, alpha, 0.5 * alpha)
     if not ok.all():
         alpha = np.where(ok, alpha, 0.0)
-        trial_energy, min_ratio = potential.energy_along(x, direction, alpha, trial)
+        trial_energy, min_ratio = potential.energy_along(x, direction, alpha, trial, ~frozen)
     wp.copy(x, trial)
+    trial_energy = np.where(frozen, energy, trial_energy)
+    min_ratio = np.where(frozen, current_ratio, min_ratio)
     # The projected Hessian over-estimates curvature in compression (buckling), which makes full Newton
     # steps too short: where the energy along the direction is clearly convex with its minimum beyond the
     # step, try the minimiser of the quadratic through E(0), E'(0) and E(alpha).
@@ -66,8 +69,8 @@ def line_search(potential: Potential, settings: SolverSettings, x: wp.array, dir
     better = np.clip(-slope / np.where(curvature > 0, curvature, 1.0), 1.0, 8.0)
     if np.any(extend & (better > 1.5)):
         longer = np.where(extend & (better > 1.5), better, alpha)
-        longer_energy, longer_ratio = potential.energy_along(x, direction, longer, trial)
-        take = (longer_energy < trial_energy) & (longer_ratio > settings.min_volume_ratio)
+        longer_energy, longer_ratio = potential.energy_along(x, direction, longer, trial, ~frozen)
+        take = (longer_energy < trial_energy) & (longer_ratio > settings.min_volume_ratio) & ~frozen
         if np.any(take):
             potential.ops.select_envs(trial, take, x)
             trial_energy = np.where(take, longer_energy, trial_energy)

@@ -53,9 +53,12 @@ class LinearSolver(Protocol):
         """Prepare for solves with ``matrix``'s blocks of the ``envs`` (num_envs,) bool, None: all (only solvers
         that reuse a factorisation keep anything)."""
 
-    def solve(self, matrix: wps.BsrMatrix, rhs: wp.array, x: wp.array, rtol: float) -> int:
+    def solve(self, matrix: wps.BsrMatrix, rhs: wp.array, x: wp.array, rtol: float,
+              envs: np.ndarray | None = None) -> int:
         """Overwrite ``x`` (also the initial guess) with the solution to relative residual ``rtol``;
-        return the iteration count (0 for a direct solve)."""
+        return the iteration count (0 for a direct solve). ``envs`` (num_envs,) bool: the envs whose rows are
+        wanted (None: all); a solver that factorises each env's block solves only those, leaving the others'
+        rows of ``x`` as they are; the others solve the whole system."""
 
 
 class FreshMatrixSolver:
@@ -78,7 +81,7 @@ class WarpCG(FreshMatrixSolver):
         self.max_iterations = max_iterations
         self.restarts = restarts
 
-    def solve(self, matrix, rhs, x, rtol):
+    def solve(self, matrix, rhs, x, rtol, envs=None):
         precond = wol.preconditioner(matrix, "block_jacobi_direct")
         rhs_norm = max(float(wp.utils.array_inner(rhs, rhs)) ** 0.5, 1e-300)
         residual = wp.empty_like(rhs)
@@ -135,7 +138,7 @@ class ScipyCG(FreshMatrixSolver):
     def __init__(self, max_iterations: int):
         self.max_iterations = max_iterations
 
-    def solve(self, matrix, rhs, x, rtol):
+    def solve(self, matrix, rhs, x, rtol, envs=None):
         a = scipy_view(matrix)
         b = rhs.numpy().reshape(-1)
         count = [0]
@@ -152,7 +155,7 @@ class ScipyCG(FreshMatrixSolver):
 class ScipyDirect(FreshMatrixSolver):
     """SciPy's sparse LU (SuperLU) factorisation and solve."""
 
-    def solve(self, matrix, rhs, x, rtol):
+    def solve(self, matrix, rhs, x, rtol, envs=None):
         write(x, spla.spsolve(scipy_view(matrix).tocsc(), rhs.numpy().reshape(-1)))
         return 0
 
@@ -177,12 +180,15 @@ class ReusedFactorization:
             self._factors[env] = self._factorize_block(env_block(matrix, env, self.num_envs), self._factors[env])
             self.factorizations += 1
 
-    def solve(self, matrix, rhs, x, rtol):
-        if any(factor is None for factor in self._factors):
+    def solve(self, matrix, rhs, x, rtol, envs=None):
+        wanted = range(self.num_envs) if envs is None else np.flatnonzero(envs)
+        if any(self._factors[env] is None for env in wanted):
             raise RuntimeError("factorize() a matrix before solving with it")
         b = rhs.numpy().reshape(self.num_envs, -1)
-        write(x, np.concatenate([self._solve_block(factor, part) for factor, part in zip(self._factors, b,
-                                                                                          strict=True)]))
+        solution = x.numpy().reshape(self.num_envs, -1).copy()
+        for env in wanted:
+            solution[env] = self._solve_block(self._factors[env], b[env])
+        write(x, solution)
         return 0
 
     def _factorize_block(self, block: sp.csr_matrix, previous):

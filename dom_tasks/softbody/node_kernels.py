@@ -114,12 +114,15 @@ def line_step_kernel(x: wp.array(dtype=wp.vec3d), direction: wp.array(dtype=wp.v
 
 
 @wp.kernel
-def combine_kernel(u: wp.array(dtype=wp.vec3d), alpha: wp.array(dtype=wp.float64), v: wp.array(dtype=wp.vec3d),
-                   beta: wp.array(dtype=wp.float64), num_nodes: int, out: wp.array(dtype=wp.vec3d)):
-    """out = alpha[env] * u + beta[env] * v."""
+def mix_kernel(rows: wp.array2d(dtype=wp.vec3d), weights: wp.array2d(dtype=wp.float64), num_nodes: int,
+               out: wp.array(dtype=wp.vec3d)):
+    """out = sum_w weights[env, w] * rows[w] over the (W, num_envs * N) ``rows``."""
     tid = wp.tid()
     env = tid // num_nodes
-    out[tid] = alpha[env] * u[tid] + beta[env] * v[tid]
+    total = wp.vec3d()
+    for w in range(rows.shape[0]):
+        total += weights[env, w] * rows[w, tid]
+    out[tid] = total
 
 
 @wp.kernel
@@ -140,17 +143,16 @@ class NodeOps:
         self.num_envs, self.num_nodes, self.launch = num_envs, num_nodes, launch
         device = launch.device
         self._alpha = HostArray(num_envs, wp.float64, device)
-        self._beta = HostArray(num_envs, wp.float64, device)
         self._take = HostArray(num_envs, wp.int32, device)
 
     def line_step(self, x: wp.array, direction: wp.array, alpha, out: wp.array) -> None:
         """``out = x + alpha[env] * direction``, ``alpha`` (num_envs,) float64 (or a scalar for all)."""
         self.launch(line_step_kernel, x.shape[0], [x, direction, self._alpha.write(alpha), self.num_nodes, out])
 
-    def combine(self, u: wp.array, alpha, v: wp.array, beta, out: wp.array) -> None:
-        """``out = alpha[env] * u + beta[env] * v``, ``alpha`` and ``beta`` (num_envs,) float64."""
-        self.launch(combine_kernel, u.shape[0], [u, self._alpha.write(alpha), v, self._beta.write(beta),
-                                                 self.num_nodes, out])
+    def mix(self, rows: wp.array, weights: HostArray, out: wp.array) -> None:
+        """``out = sum_w weights[env, w] * rows[w]``: ``rows`` (W, num_envs * N) vec3d, ``weights`` a
+        (num_envs, W) float64 :class:`~dom_tasks.softbody.launcher.HostArray` (written by the caller)."""
+        self.launch(mix_kernel, out.shape[0], [rows, weights.array, self.num_nodes, out])
 
     def select_envs(self, source: wp.array, take: np.ndarray, dest: wp.array) -> None:
         """``dest = source`` on the envs where ``take`` (num_envs,) bool is set."""

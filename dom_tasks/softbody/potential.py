@@ -66,25 +66,29 @@ class Potential:
         self._norms = HostArray((envs, 3), wp.float64, dev)
         self._slope = HostArray(envs, wp.float64, dev)
         self._hessian_envs = HostArray(envs, wp.int32, dev)
+        self._active_envs = HostArray(envs, wp.int32, dev)
 
-    def energy(self, x: wp.array) -> tuple[EnergyTerms, np.ndarray]:
-        """The energy terms at ``x`` and the smallest tet volume ratio V / V0 per env (num_envs,)."""
+    def energy(self, x: wp.array, envs: np.ndarray | None = None) -> tuple[EnergyTerms, np.ndarray]:
+        """The energy terms at ``x`` and the smallest tet volume ratio V / V0 per env (num_envs,), in the
+        ``envs`` (num_envs,) bool (None: all; the others' elastic energy is 0 and their ratio 1e30: not
+        evaluated, the elastic term being the most of the cost)."""
         m = self.model
         elastic, gravity, contact = (t.write(0.0) for t in self._terms)
         min_ratio = self._min_ratio.write(1e30)
         self.launch(ek.elastic_energy_kernel, m.num_envs * m.num_tets,
-                    [x, m.tets, m.dm_inv, m.rest_volume, *m.snh_constants, m.num_tets, m.num_nodes, elastic,
-                     min_ratio])
+                    [x, m.tets, m.dm_inv, m.rest_volume, *m.snh_constants, m.num_tets, m.num_nodes,
+                     self._active(envs), elastic, min_ratio])
         self.launch(nk.gravity_kernel, x.shape[0], [x, m.mass, m.gravity, m.num_nodes, self._gravity_gradient,
                                                     self._gravity_gradient, gravity])
         self._contact(x, contact, self._gravity_gradient, self._hessian_envs.write(0))
         return EnergyTerms(*(t.read() for t in self._terms)), self._min_ratio.read()
 
-    def energy_along(self, x: wp.array, direction: wp.array, alpha, out: wp.array) -> EnergyAt:
+    def energy_along(self, x: wp.array, direction: wp.array, alpha, out: wp.array,
+                     envs: np.ndarray | None = None) -> EnergyAt:
         """Set ``out = x + alpha[env] * direction`` (``alpha`` (num_envs,), or a scalar for all); return its
-        total energy and smallest tet volume ratio."""
+        total energy and smallest tet volume ratio (in the ``envs``, as :meth:`energy`)."""
         self.ops.line_step(x, direction, alpha, out)
-        terms, min_ratio = self.energy(out)
+        terms, min_ratio = self.energy(out, envs)
         return EnergyAt(terms.total, min_ratio)
 
     def slope(self, direction: wp.array) -> np.ndarray:
@@ -95,10 +99,11 @@ class Potential:
                     [self.gradient, direction, m.grasps.fixed, m.num_nodes, self._slope.write(0.0)])
         return self._slope.read()
 
-    def evaluate_gradient(self, x: wp.array, gradient: wp.array | None = None) -> None:
+    def evaluate_gradient(self, x: wp.array, gradient: wp.array | None = None, envs: np.ndarray | None = None) -> None:
         """The gradient at ``x`` into ``gradient`` (default :attr:`gradient`), its elastic part into
-        :attr:`elastic_gradient`."""
-        self._evaluate(x, self.gradient if gradient is None else gradient, step=None, envs=None)
+        :attr:`elastic_gradient`, in the ``envs`` (num_envs,) bool (None: all; the others' rows hold gravity and
+        contact only: their elastic part, the most of the cost, is not evaluated)."""
+        self._evaluate(x, self.gradient if gradient is None else gradient, step=None, envs=None, active=envs)
 
     def evaluate_hessian(self, x: wp.array, step: wp.array, envs: np.ndarray | None = None) -> None:
         """The gradient at ``x`` (as :meth:`evaluate_gradient`), the projected Hessian into the values of
@@ -127,8 +132,10 @@ class Potential:
         return np.stack([gradient[:, ids].sum(axis=1) for ids in m.grasps.node_ids], axis=1) \
             if m.num_grasps else np.zeros((m.num_envs, 0, 3))
 
-    def _evaluate(self, x: wp.array, gradient: wp.array, step: wp.array | None, envs: np.ndarray | None) -> None:
-        """The gradient at ``x``, and with ``step`` the Hessian and lift in the ``envs`` (num_envs,) bool."""
+    def _evaluate(self, x: wp.array, gradient: wp.array, step: wp.array | None, envs: np.ndarray | None,
+                  active: np.ndarray | None = None) -> None:
+        """The gradient at ``x`` in the ``active`` (num_envs,) bool envs (None: all), and with ``step`` the
+        Hessian and lift in the ``envs`` (num_envs,) bool."""
         m, p = self.model, self.model.pattern
         with_hessian = step is not None
         self.elastic_gradient.zero_()
@@ -142,7 +149,8 @@ class Potential:
             self.lift.zero_()
         self.launch(ek.elastic_gradient_hessian_kernel, m.num_envs * m.num_tets,
                     [x, m.tets, m.dm_inv, m.rest_volume, *m.snh_constants, m.num_tets, m.num_nodes, m.grasps.fixed,
-                     p.block_index, p.blocks_per_env, hessian_envs, self.lift if step is None else step,
+                     p.block_index, p.blocks_per_env, self._active(active), hessian_envs,
+                     self.lift if step is None else step,
                      self.elastic_gradient, p.matrix.values, self.lift])
         sink = self._sink.array  # the gravity energy, not wanted here
         self.launch(nk.gravity_kernel, x.shape[0],
@@ -151,6 +159,10 @@ class Potential:
         if with_hessian:
             self.launch(nk.fixed_diagonal_kernel, x.shape[0],
                         [m.grasps.fixed, p.diag_index, m.num_nodes, p.blocks_per_env, p.matrix.values])
+
+    def _active(self, envs: np.ndarray | None) -> wp.array:
+        """The kernels' (num_envs,) int32 mask of the ``envs`` (num_envs,) bool to evaluate (None: all)."""
+        return self._active_envs.write(1 if envs is None else envs)
 
     def _contact(self, x: wp.array, energy: wp.array, gradient: wp.array, hessian_envs: wp.array) -> None:
         """Adds the contact penalties' energy, gradient and (in the ``hessian_envs`` (num_envs,) int32 set to 1)

@@ -231,7 +231,7 @@ class QuasiStaticSolver:
             energy = terms.total
         else:
             energy, min_ratio = initial
-        failed = ~active
+        failed, done = ~active, np.zeros(model.num_envs, dtype=bool)
         residual = np.full(model.num_envs, np.nan)
         linear_iterations = 0
         message, timed_out = "", False
@@ -239,6 +239,10 @@ class QuasiStaticSolver:
         previous, old_matrix_step = residual, np.zeros(model.num_envs, dtype=bool)
         full_newton = np.full(model.num_envs, not self._linear.reuses_factorization)
         slow_steps = np.zeros(model.num_envs, dtype=int)
+        # A solver of each env's block on its own solves only the envs still iterating, and their gradients
+        # alone are evaluated (the others' residuals kept): a batch costs the sum of its envs' iterations,
+        # not its slowest env's count times the batch. (A solver of the whole system reads every row.)
+        per_env = self._linear.reuses_factorization
         for iteration in range(settings.max_iterations + 1):
             b.step.zero_()
             max_step = self._max_step.write(0.0)
@@ -246,11 +250,13 @@ class QuasiStaticSolver:
                 launch(nk.grasp_step_kernel, model.num_envs * grasps.node.shape[0],
                        [x, poses, grasps.node, grasps.owner, grasps.local_warp, n, model.num_grasps, b.step, max_step])
             moving = self._max_step.read() > _STEP_DONE
+            settled = done  # converged at the last residual, and frozen since
             done = np.zeros(model.num_envs, dtype=bool)
             if not np.all(moving & ~failed) or iteration == settings.max_iterations:
                 # (while all grasps still move, no residual is needed: their step comes first)
-                potential.evaluate_gradient(x)
-                residual = potential.residuals()
+                evaluated = ~(settled | failed) if per_env else np.ones(model.num_envs, dtype=bool)
+                potential.evaluate_gradient(x, envs=evaluated)
+                residual = np.where(evaluated, potential.residuals(), residual)
                 if np.any(~np.isfinite(residual) & ~failed):
                     message = "non-finite force residual"
                 failed |= ~np.isfinite(residual)
@@ -279,14 +285,14 @@ class QuasiStaticSolver:
                     potential.ops.select_envs(x, fresh, self._factorized_at)
             else:
                 potential.lift.zero_()
-            self._newton_rhs(self._step_gradient(x, moving & ~fresh))
+            self._newton_rhs(self._step_gradient(x, moving & ~fresh & ~failed))
             if np.any(moving & ~failed):
                 rtol = settings.predictor_rtol
             else:
                 scale = max(float(np.max(residual[~failed & ~done])), 1e-30)
                 rtol = float(np.clip(0.5 * tol / scale, settings.linear_rtol_min, settings.linear_rtol_max))
             b.dx.zero_()
-            linear_iterations += self._linear.solve(model.pattern.matrix, b.rhs, b.dx, rtol)
+            linear_iterations += self._linear.solve(model.pattern.matrix, b.rhs, b.dx, rtol, ~done & ~failed)
             step_ok, energy, min_ratio = line_search(potential, settings, x, b.dx, b.trial, energy, min_ratio,
                                                      moving, done | failed)
             stuck = ~step_ok & ~done & ~failed
@@ -309,7 +315,7 @@ class QuasiStaticSolver:
         if not moved.any():
             return potential.gradient
         potential.ops.line_step(x, b.step, 1.0, b.trial)
-        potential.evaluate_gradient(b.trial, gradient=b.moved_gradient)
+        potential.evaluate_gradient(b.trial, gradient=b.moved_gradient, envs=moved)
         if not moved.all():
             potential.ops.select_envs(potential.gradient, ~moved, b.moved_gradient)
         return b.moved_gradient

@@ -47,15 +47,16 @@ def test_the_solver_before_issue_34_is_measured_from_its_own_revision(tmp_path):
         extract_revision("nope", str(tmp_path / "none"))
 
 
-def test_the_parts_of_a_solve_are_timed_and_the_second_order_guess_starts_nearer():
+def test_the_parts_of_a_solve_are_timed_and_the_warm_start_starts_nearer_than_the_last_response_alone():
     from dom_tasks.softbody.benchmark_parts import measure_parts
 
-    parts = measure_parts("L", steps=6, repeats=2)
+    parts = measure_parts("L", steps=8, repeats=2)
     assert {"energy", "gradient", "Hessian assembly", "scipy_reused_lu solve"} <= set(parts.times)
     assert all(ms > 0 for ms in parts.times.values())
-    second, first = parts.first_residuals["second order"], parts.first_residuals["first order"]
-    assert second.shape == first.shape == (6,)
-    assert np.median(second[3:]) < 0.5 * np.median(first[3:])  # along the steady bench motion
+    for motion in ("steady line", "turning"):  # second order on the line, the window's fit on the turn
+        whole, last = (parts.first_residuals[f"{motion}, {label}"] for label in ("warm start", "last solve only"))
+        assert whole.shape == last.shape == (8,)
+        assert np.median(whole[4:]) < 0.5 * np.median(last[4:]), motion
 
 
 def test_a_comparison_alternates_the_revisions_and_pools_their_repeats(tmp_path):

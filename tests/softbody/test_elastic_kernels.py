@@ -27,7 +27,8 @@ class OneTet:
         e = wp.zeros(1, dtype=wp.float64)
         j = wp.full(1, 1e30, dtype=wp.float64)
         wp.launch(ek.elastic_energy_kernel, 1, inputs=[wp.array(x, dtype=wp.vec3d), self.tets, self.dm_inv,
-                                                       self.vol, *self.params, 1, 4, e, j])
+                                                       self.vol, *self.params, 1, 4,
+                                                       wp.ones(1, dtype=wp.int32), e, j])
         return e.numpy()[0]
 
     def gradient_hessian(self, x):
@@ -37,6 +38,7 @@ class OneTet:
         wp.launch(ek.elastic_gradient_hessian_kernel, 1,
                   inputs=[wp.array(x, dtype=wp.vec3d), self.tets, self.dm_inv, self.vol, *self.params, 1, 4,
                           wp.zeros(4, dtype=wp.int32), index, 16, wp.ones(1, dtype=wp.int32),
+                          wp.ones(1, dtype=wp.int32),
                           wp.zeros(4, dtype=wp.vec3d), g, values, wp.zeros(4, dtype=wp.vec3d)])
         k = values.numpy().reshape(4, 4, 3, 3).transpose(0, 2, 1, 3).reshape(12, 12)
         return g.numpy().reshape(-1), k

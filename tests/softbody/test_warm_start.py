@@ -37,7 +37,7 @@ def test_along_a_steady_motion_the_second_order_guess_is_ten_times_nearer_than_t
             s.solve(target(step))
         solver, warm = s.solver, s.solver.warm_start
         if order == 1:
-            warm.previous_motion = None
+            warm.count = min(warm.count, 1)
         motion = (s.solver.model.grasps.node_positions(target(5))
                   - s.solver.model.grasps.node_positions(s.grasp_poses))
         warm.apply(solver.potential, s.state.node_positions, motion, solver.buffers.trial)
