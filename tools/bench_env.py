@@ -6,6 +6,7 @@ under the same load.
     python tools/bench_env.py [--steps 30] [--tasks DOM-SlitOpen-v1 ...] [--json out.json]
                               [--render-backend sapien_cpu|sapien_cuda] [--fem-device cpu|cuda:0]
                               [--obs-modes [state] [pointcloud]] [--num-envs 1 4 16] [--device cpu|cuda:0]
+                              [--fem-workers 1 2]
 
 Each step commands a smooth joint-velocity pattern at the speed limit (so the sponge really deforms; in the
 batched env each env its own phase) and records the split of its wall time. ManiSkill env: PhysX (arms), FEM
@@ -13,7 +14,9 @@ solve, render-mesh update, the rest of the step (evaluation, rendering, observat
 processing a controller loop adds (selecting the sponge's points from the camera cloud). Batched env
 (:class:`~dom_tasks.batched.BatchedSpongeEnv` on ``--device``, ``--num-envs`` envs each): kinematics (action
 check, integration, forward kinematics), the FEM solve of all envs, the rest (stage switch, evaluation), the
-observation (in ``pointcloud`` mode the Warp ray cast of all envs' top camera); env-steps/s is envs times
+observation (in ``pointcloud`` mode the Warp ray cast of all envs' top camera), for each of ``--fem-workers``
+(the processes the batched env's FEM solves are spread over, ``BatchedSpongeEnv(fem_workers=...)``); env-steps/s
+is envs times
 steps per second, beside the ManiSkill env's steps/s (the same obs mode) of the steps in between and their
 ratio; ``mean`` is the batched env's env-steps/s over the whole run (steps that refactorise included), the
 throughput a trainer sees. Prints the tables (medians, ms) and, with ``--json``, writes them (never over an
@@ -41,12 +44,15 @@ def main() -> None:
                         help="the ManiSkill env's observation modes in its own table (none: only the batched one)")
     parser.add_argument("--num-envs", nargs="+", type=int, default=[1, 4, 16], help="the batched env's sizes")
     parser.add_argument("--device", default="cpu", help="the batched env's device (cpu, cuda:N)")
+    parser.add_argument("--fem-workers", nargs="+", type=int, default=[1],
+                        help="the batched env's FEM processes (each at most the env count)")
     args = parser.parse_args()
     results = [bench_maniskill(task, mode, args.steps, args.render_backend, args.fem_device)
                for task in args.tasks for mode in args.obs_modes]
     batched_modes = ("state", "pointcloud") if "pointcloud" in args.obs_modes else ("state",)
-    batched = [bench_batched(task, mode, size, args.steps, args.device, args.render_backend)
-               for task in args.tasks for mode in batched_modes for size in args.num_envs]
+    batched = [bench_batched(task, mode, size, args.steps, args.device, args.render_backend, workers)
+               for task in args.tasks for mode in batched_modes for size in args.num_envs
+               for workers in args.fem_workers if workers <= size]
     if results:
         print(f"ManiSkill env\n{'task':20s} {'obs':10s} {'steps/s':>8s} {'step':>7s} {'physx':>7s} {'fem':>7s} "
               f"{'mesh':>6s} {'render+obs':>10s} {'cloud':>6s}  (median ms)")
@@ -55,12 +61,14 @@ def main() -> None:
         print(f"{r['task']:20s} {r['obs_mode']:10s} {r['steps_per_s']:8.1f} {m['step']:7.1f} {m['physx']:7.1f} "
               f"{m['fem']:7.1f} {m['render_mesh']:6.1f} {m['other']:10.1f} {m['cloud']:6.1f}")
     print(f"\nbatched env ({args.device}), each step followed by a ManiSkill env step (the same obs mode, CPU)\n"
-          f"{'task':20s} {'obs':10s} {'envs':>5s} {'env-steps/s':>11s} {'mean':>7s} {'ManiSkill/s':>11s} {'ratio':>6s} "
-          f"{'step':>8s} {'kinematics':>10s} {'fem':>8s} {'rest':>6s} {'obs':>7s} {'failed':>6s}  "
+          f"{'task':20s} {'obs':10s} {'envs':>5s} {'fem procs':>9s} {'env-steps/s':>11s} {'mean':>7s} "
+          f"{'ManiSkill/s':>11s} {'ratio':>6s} {'step':>8s} {'kinematics':>10s} {'fem':>8s} {'rest':>6s} {'obs':>7s} "
+          f"{'failed':>6s}  "
           "(median ms per step of all envs)")
     for r in batched:
         m = r["median_ms"]
-        print(f"{r['task']:20s} {r['obs_mode']:10s} {r['num_envs']:5d} {r['env_steps_per_s']:11.1f} "
+        print(f"{r['task']:20s} {r['obs_mode']:10s} {r['num_envs']:5d} {r['fem_workers']:9d} "
+              f"{r['env_steps_per_s']:11.1f} "
               f"{r['mean_env_steps_per_s']:7.1f} "
               f"{r['maniskill_steps_per_s']:11.1f} {r['vs_maniskill']:5.2f}x {m['step']:8.1f} {m['kinematics']:10.2f} "
               f"{m['fem']:8.1f} {m['rest']:6.2f} {m['observation']:7.2f} {r['failed_envs']:6d}")

@@ -35,17 +35,18 @@ has neither; it always gives ``state`` observations here)."""
 
 
 def make_batched_policy_env(env_id: str, num_envs: int, env_kwargs: Mapping[str, Any], seed: int,
-                            max_episode_steps: int | None = None) -> PolicyObservationVecEnv:
+                            max_episode_steps: int | None = None, fem_workers: int = 1) -> PolicyObservationVecEnv:
     """``num_envs`` envs of task ``env_id`` in one batched env, seeded ``seed`` (the first reset gives env ``i``
     the seed ``seed + i``, as SB3's ``make_vec_env`` does), as :class:`PolicyObservationVecEnv`.
 
     ``env_kwargs``: the task config's (``gym.make``'s) keyword arguments; those of :data:`MANISKILL_ONLY` are
-    left out, ``fem_device`` becomes the batched env's ``device``, the rest are task options.
+    left out, ``fem_device`` becomes the batched env's ``device``, the rest are task options. ``fem_workers``: the
+    processes its FEM solves are spread over (:class:`~dom_tasks.batched.env.BatchedSpongeEnv`'s).
     """
     options = {key: value for key, value in env_kwargs.items() if key not in MANISKILL_ONLY}
     device = options.pop("fem_device", "cpu")
     env = BatchedSpongeEnv(env_id, num_envs=num_envs, device=device, obs_mode="state", reward_mode="dense",
-                           max_episode_steps=max_episode_steps, **options)
+                           max_episode_steps=max_episode_steps, fem_workers=fem_workers, **options)
     vec_env = BatchedSB3VecEnv(env)
     vec_env.seed(seed)
     return PolicyObservationVecEnv(vec_env)

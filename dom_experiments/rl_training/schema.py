@@ -57,6 +57,8 @@ class TrainRLToolSchema:
         seed: the policy's and the training envs' seed.
         total_timesteps: environment steps in total (a resumed run continues up to this).
         n_envs: envs stepped together (``env=maniskill``: one process each).
+        fem_workers: ``env=batched``: processes the envs' FEM solves are spread over (Ray actors, a core each; 2 on
+            a 2-core machine: docs/softbody.md measures it). A resumed run may change it.
         max_episode_steps: control steps per episode; None = the task's (Task A: 400 = 40 s).
         env_kwargs: overrides of the task's env_kwargs for training speed: no rendering (``obs_mode=state``,
             ``render_backend=none``), so success counts the features only (Task A's marker check needs the camera).
@@ -78,6 +80,7 @@ class TrainRLToolSchema:
     seed: int = 0
     total_timesteps: int = 200_000
     n_envs: int = 8
+    fem_workers: int = 1
     max_episode_steps: Optional[int] = None  # noqa: UP045  (OmegaConf reads typing.Optional)
     env_kwargs: dict[str, Any] = field(default_factory=lambda: {"obs_mode": "state", "render_backend": "none"})
     normalize: NormalizeSchema = field(default_factory=NormalizeSchema)

@@ -46,8 +46,8 @@ from dom_tasks.common.checks import require, require_integer
 log = logging.getLogger(__name__)
 
 CONFIG = "train_rl.yaml"
-RESUMABLE_KEYS = ("total_timesteps", "progress")
-"""Config keys a resumed run may change."""
+RESUMABLE_KEYS = ("total_timesteps", "progress", "fem_workers")
+"""Config keys a resumed run may change (``fem_workers`` changes where the solves run, not what they give)."""
 ENVS = ("batched", "maniskill")
 """The environments ``cfg["env"]`` chooses between (see the module)."""
 EVAL_SEED_OFFSET = 10_000
@@ -74,13 +74,16 @@ def train_policy(cfg: Mapping[str, Any], run_dir: str | Path) -> Path:
     if cfg["env"] == "batched" and cfg["perception"]["name"] != "oracle":
         raise ValueError(f"env=batched gives the oracle's features; perception={cfg['perception']['name']} needs "
                          "env=maniskill (the camera and the perception plugin in each env's process)")
-    for name in ("n_envs", "total_timesteps"):
+    for name in ("n_envs", "total_timesteps", "fem_workers"):
         require_integer(name, cfg[name], 1)
+    if cfg["fem_workers"] > 1 and cfg["env"] != "batched":
+        raise ValueError(f"fem_workers={cfg['fem_workers']} spreads the batched env's solves over processes; "
+                         f"env={cfg['env']} runs one env per process already (leave fem_workers=1)")
     _check_same_run(cfg, run_dir)
     resume = latest_checkpoint(run_dir)
     start = 0 if resume is None else int(STEP_DIR.match(resume.name).group(1))
     session = run_dir / "sessions" / f"{len(session_dirs(run_dir)):03d}_from_{start:09d}"
-    envs = _vec_env(cfg, cfg["n_envs"], cfg["seed"], session / "monitor")
+    envs = _vec_env(cfg, cfg["n_envs"], cfg["seed"], session / "monitor", cfg["fem_workers"])
     train_env = VecNormalize(envs, gamma=cfg[algo].get("gamma", 0.99), **cfg["normalize"])
     eval_env = VecNormalize(_vec_env(cfg, 1, cfg["seed"] + EVAL_SEED_OFFSET, session / "eval"),
                             training=False, norm_reward=False, clip_obs=cfg["normalize"]["clip_obs"])
@@ -119,11 +122,12 @@ def latest_checkpoint(run_dir: str | Path) -> Path | None:
     return rl_checkpoint.check_directory(max(found)[1])
 
 
-def _vec_env(cfg: Mapping[str, Any], n_envs: int, seed: int, monitor_dir: Path) -> VecEnv:
+def _vec_env(cfg: Mapping[str, Any], n_envs: int, seed: int, monitor_dir: Path, fem_workers: int = 1) -> VecEnv:
     monitor_dir.mkdir(parents=True, exist_ok=True)
     task_kwargs = {**cfg["task"]["env_kwargs"], **cfg["env_kwargs"]}
     if cfg["env"] == "batched":
-        env = make_batched_policy_env(cfg["task"]["env_id"], n_envs, task_kwargs, seed, cfg["max_episode_steps"])
+        env = make_batched_policy_env(cfg["task"]["env_id"], n_envs, task_kwargs, seed, cfg["max_episode_steps"],
+                                      fem_workers)
         return VecMonitor(env, str(monitor_dir / "0.monitor.csv"), info_keywords=MONITOR_KEYS)
     env_kwargs = dict(env_id=cfg["task"]["env_id"], env_kwargs=task_kwargs,
                       perception_cfg=cfg["perception"], max_episode_steps=cfg["max_episode_steps"])

@@ -50,13 +50,16 @@ def bench_maniskill(task_id: str, obs_mode: str, steps: int, render_backend: str
             "tets": task.mesh.num_tets}
 
 
-def bench_batched(task_id: str, obs_mode: str, num_envs: int, steps: int, device: str, render_backend: str) -> dict:
-    """The batched env's steps in ``obs_mode``, each followed by a step of the ManiSkill env (the same mode, CPU;
-    ``render_backend`` for ``pointcloud``) so that both see the same load: env-steps/s of each, their ratio, and
-    the medians of the batched env's :class:`StepTimings <dom_tasks.batched.StepTimings>`, ms (the first step of
-    each, which factorises afresh after the reset, left out). The solves' wall-time budget is off in both."""
+def bench_batched(task_id: str, obs_mode: str, num_envs: int, steps: int, device: str, render_backend: str,
+                  fem_workers: int = 1) -> dict:
+    """The batched env's steps in ``obs_mode`` (its FEM over ``fem_workers`` processes), each followed by a step
+    of the ManiSkill env (the same mode, CPU; ``render_backend`` for ``pointcloud``) so that both see the same
+    load: env-steps/s of each, their ratio, and the medians of the batched env's :class:`StepTimings
+    <dom_tasks.batched.StepTimings>`, ms (the first step of each, which factorises afresh after the reset, left
+    out). The solves' wall-time budget is off in both."""
     budget = dict(fem_time_budget_s=None)  # a solve slowed by the load must not end the benchmark
-    batched = BatchedSpongeEnv(task_id, num_envs=num_envs, device=device, obs_mode=obs_mode, **budget)
+    batched = BatchedSpongeEnv(task_id, num_envs=num_envs, device=device, obs_mode=obs_mode, fem_workers=fem_workers,
+                               **budget)
     batched.reset(seed=list(range(num_envs)))
     single = gym.make(task_id, obs_mode=obs_mode, sim_backend="physx_cpu", **budget,
                       render_backend=render_backend if obs_mode == "pointcloud" else "none")
@@ -75,7 +78,8 @@ def bench_batched(task_id: str, obs_mode: str, num_envs: int, steps: int, device
     env_steps = 1e3 * num_envs / median["step"]
     throughput = num_envs * steps / sum(r["step"] for r in rows[1:])  # the refactorising steps included
     maniskill = 1e3 / median["maniskill_step"]
-    return {"task": task_id, "obs_mode": obs_mode, "num_envs": num_envs, "device": device, "env_steps_per_s": env_steps,
+    return {"task": task_id, "obs_mode": obs_mode, "num_envs": num_envs, "fem_workers": fem_workers, "device": device,
+            "env_steps_per_s": env_steps,
             "mean_env_steps_per_s": throughput,
             "maniskill_steps_per_s": maniskill, "vs_maniskill": env_steps / maniskill, "median_ms": median,
             "failed_envs": int((batched.fem_failed_at >= 0).sum())}

@@ -46,6 +46,7 @@ from dom_tasks.batched.kinematics import DualArmKinematics
 from dom_tasks.batched.observations import OBS_MODES, observation_space, observe, sponge_cloud, sponge_pixels
 from dom_tasks.batched.targets import EpisodeTargets, TargetSampler
 from dom_tasks.softbody import SoftBodySim, SolveStatus, TablePlane
+from dom_tasks.softbody.sharded import ShardedSoftBodySim
 from dom_tasks.tasks.core import TaskCore
 from dom_tasks.tasks.options import SpongeTaskOptions
 from dom_tasks.tasks.placement import place_task_sponge
@@ -83,6 +84,9 @@ class BatchedSpongeEnv:
         max_episode_steps: control steps after which an episode is truncated (default: the task's, as
             ``gym.make`` gives the ManiSkill env).
         target_cache_size: seeds whose targets are kept (:class:`~dom_tasks.batched.targets.TargetSampler`).
+        fem_workers: processes the envs' FEM solves are spread over (1: this one; more:
+            :class:`~dom_tasks.softbody.sharded.ShardedSoftBodySim`, one Ray actor per shard of the envs, each on
+            a core of its own; what that gains is in docs/softbody.md).
         **task_options: :class:`~dom_tasks.tasks.options.SpongeTaskOptions` fields (as ``gym.make`` takes them;
             ``fem_device``, if given, must be ``device``). ``fem_time_budget_s`` is per env: the solve of all
             envs gets ``num_envs`` times it.
@@ -90,8 +94,9 @@ class BatchedSpongeEnv:
     Attributes:
         task_id, task_core (the task's options, counters and evaluation: :class:`~dom_tasks.tasks.core.TaskCore`),
         task_spec and task_options (the core's), max_episode_steps, geometry (the placed sponge, grasps,
-        material points, ROI), num_envs, device, arms, sim (the E-env FEM), camera (the ray-cast top camera;
-        ``pointcloud`` mode only, else None), targets (per env, its :class:`EpisodeTargets`),
+        material points, ROI), num_envs, device, arms, sim (the E-env FEM: a SoftBodySim, or with ``fem_workers``
+        > 1 a ShardedSoftBodySim), camera (the ray-cast top camera; ``pointcloud`` mode only, else None),
+        targets (per env, its :class:`EpisodeTargets`),
         elapsed_steps, joint_limit_hits ((E,) int64 each), the core's counters stage, clipped_actions,
         fem_failed_at ((E,) int64 each; -1: no failure) and fem_messages (per env, the failed solve's message),
         fem_status (the last solve's), step_timings (:class:`StepTimings`), single_observation_space,
@@ -107,7 +112,7 @@ class BatchedSpongeEnv:
 
     def __init__(self, task: str, num_envs: int = 1, device: str = "cpu", obs_mode: str = "state",
                  reward_mode: str = "dense", max_episode_steps: int | None = None, target_cache_size: int = 4096,
-                 **task_options):
+                 fem_workers: int = 1, **task_options):
         if task not in REGISTERED_ENVS or not issubclass(REGISTERED_ENVS[task].cls, SpongeTaskEnv):
             tasks = [uid for uid, spec in REGISTERED_ENVS.items() if issubclass(spec.cls, SpongeTaskEnv)]
             raise ValueError(f"task must be one of {tasks}, got {task!r}")
@@ -117,6 +122,8 @@ class BatchedSpongeEnv:
             raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {obs_mode!r}")
         if max_episode_steps is not None and not (isinstance(max_episode_steps, int) and max_episode_steps >= 1):
             raise ValueError(f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}")
+        if not (isinstance(fem_workers, int) and not isinstance(fem_workers, bool) and 1 <= fem_workers <= num_envs):
+            raise ValueError(f"fem_workers must be an integer in [1, num_envs = {num_envs}], got {fem_workers!r}")
         if reward_mode not in REWARD_MODES:
             raise ValueError(f"reward_mode must be one of {REWARD_MODES}, got {reward_mode!r}")
         if task_options.get("fem_device", device) != device:
@@ -136,10 +143,11 @@ class BatchedSpongeEnv:
         self.start_q = torch.as_tensor(START_QPOS.astype(np.float32), dtype=torch.float64)
         start_poses = self.arms.kinematics.tcp_poses(self.start_q[None].to(self.device)).cpu().numpy()
 
-        def make_sim(envs: int, budget: float | None) -> SoftBodySim:
+        def make_sim(envs: int, budget: float | None, workers: int = 1) -> SoftBodySim | ShardedSoftBodySim:
             settings = replace(options.solver_settings(), time_budget=budget)
-            sim = SoftBodySim(geometry.mesh, options.material, device=device, num_envs=envs, obstacles=obstacles,
-                              settings=settings)
+            arguments = dict(device=device, num_envs=envs, obstacles=obstacles, settings=settings)
+            sim = (SoftBodySim(geometry.mesh, options.material, **arguments) if workers == 1 else
+                   ShardedSoftBodySim(geometry.mesh, options.material, **arguments, workers=workers))
             for ids, pose in zip(geometry.grasp_ids, start_poses[0], strict=True):
                 sim.add_grasp(ids, pose)
             return sim
@@ -150,7 +158,7 @@ class BatchedSpongeEnv:
             raise RuntimeError(f"the sponge found no equilibrium at the start pose: {status}")
         self.start_positions = reset_sim.positions[0]
         step_budget = None if options.fem_time_budget_s is None else num_envs * float(options.fem_time_budget_s)
-        self.sim = make_sim(num_envs, step_budget)
+        self.sim = make_sim(num_envs, step_budget, fem_workers)
         self.sampler = TargetSampler(spec, reset_sim, self.start_positions,
                                      DualArmKinematics(geometry.layout.base_poses()), START_QPOS,
                                      geometry.material_points, options.target_scale, task_class.TARGET_ATTEMPTS,
