@@ -8,7 +8,10 @@ edge matrices (1/m), ``rest_volume`` (M,) float64 (m^3). Energies are J, forces 
 The per-tet Hessian is projected to positive semi-definite through the analytic eigensystem of Smith et
 al. (2018): with F = U diag(s) V^T (U, V rotations), the 9x9 Hessian d2psi/dF2 has six twist/flip
 eigenmatrices U (e_i e_j^T -+ e_j e_i^T) V^T / sqrt 2 with eigenvalues mu (1 - 1/(I_C+1)) +- lam (J - alpha) s_k
-and three scaling modes U diag(v) V^T from a 3x3 symmetric eigenproblem; negative eigenvalues are clamped.
+and three scaling modes U diag(v) V^T from a 3x3 symmetric eigenproblem; negative eigenvalues are clamped
+(what Newton's steps need: a descent direction). With ``projected`` 0 the same eigensystem gives the exact
+Hessian instead (negative eigenvalues kept), what the equilibrium's derivatives need
+(:mod:`dom_tasks.softbody.jacobian`).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from __future__ import annotations
 import warp as wp
 
 mat93d = wp.types.matrix(shape=(9, 3), dtype=wp.float64)
+vec9d = wp.types.vector(length=9, dtype=wp.float64)
 
 _HALF = wp.constant(wp.float64(0.5))
 _ONE = wp.constant(wp.float64(1.0))
@@ -74,11 +78,30 @@ def mode_rows(c: wp.float64, q: wp.mat33d, r0: wp.vec3d, r1: wp.vec3d, r2: wp.ve
 
 
 @wp.func
+def mode_weight(volume: wp.float64, eigenvalue: wp.float64, projected: int):
+    """sqrt(volume * max(eigenvalue, 0)) if ``projected``, else sqrt(volume * |eigenvalue|) (its sign is
+    :func:`mode_sign`'s)."""
+    if projected != 0:
+        return wp.sqrt(volume * wp.max(eigenvalue, _ZERO))
+    return wp.sqrt(volume * wp.abs(eigenvalue))
+
+
+@wp.func
+def mode_sign(eigenvalue: wp.float64):
+    """-1 for a negative eigenvalue, else 1."""
+    if eigenvalue < _ZERO:
+        return -_ONE
+    return _ONE
+
+
+@wp.func
 def snh_hessian_factors(f: wp.mat33d, dm_inv: wp.mat33d, volume: wp.float64, mu: wp.float64, lam: wp.float64,
-                        alpha: wp.float64):
-    """B_0..B_3, (9, 3) each, of the tet's PSD-projected Hessian of volume * psi: its 3x3 block between nodes
-    a and b is K_ab = B_a^T B_b (N/m). Row m of B_a is sqrt(volume * max(lam_m, 0)) Q_m r_a for eigenmatrix
-    Q_m of eigenvalue lam_m (the module's eigensystem). The 12x12 Hessian is never formed: assembling the 16
+                        alpha: wp.float64, projected: int):
+    """B_0..B_3, (9, 3) each, of the tet's Hessian of volume * psi, and the modes' signs (9,): its 3x3 block
+    between nodes a and b is K_ab = B_a^T diag(signs) B_b (N/m). Row m of B_a is w_m Q_m r_a for eigenmatrix
+    Q_m of eigenvalue lam_m (the module's eigensystem), sign_m its sign; with ``projected`` (1) the
+    PSD-projected Hessian, w_m = sqrt(volume * max(lam_m, 0)) (every sign then counts as 1: K_ab = B_a^T B_b),
+    else the exact one, w_m = sqrt(volume * |lam_m|). The 12x12 Hessian is never formed: assembling the 16
     blocks from the factors costs 16 (3x9)(9x3) products instead of forming W^T diag(lam) W and cutting it
     into blocks. On the slit sponge (5,760 tets, one core) the assembly takes 15 ms, of which Warp's ``svd3`` and
     ``eig3`` over the tets take 5 and 4.4 ms (``tools/bench_softbody.py --parts``)."""
@@ -107,9 +130,11 @@ def snh_hessian_factors(f: wp.mat33d, dm_inv: wp.mat33d, volume: wp.float64, mu:
     b1 = mat93d()
     b2 = mat93d()
     b3 = mat93d()
+    signs = vec9d()
     for m in range(3):  # the scaling modes U diag(v_m) V^T
         q = u * wp.diag(wp.vec3d(evec[0, m], evec[1, m], evec[2, m])) * vt
-        w0, w1, w2, w3 = mode_rows(wp.sqrt(volume * wp.max(evals[m], _ZERO)), q, r0, r1, r2, r3)
+        w0, w1, w2, w3 = mode_rows(mode_weight(volume, evals[m], projected), q, r0, r1, r2, r3)
+        signs[m] = mode_sign(evals[m])
         b0[m] = w0
         b1[m] = w1
         b2[m] = w2
@@ -119,19 +144,21 @@ def snh_hessian_factors(f: wp.mat33d, dm_inv: wp.mat33d, volume: wp.float64, mu:
         jj = (k + 2) % 3
         uv = wp.outer(ut[i], vt[jj])
         vu = wp.outer(ut[jj], vt[i])
-        w0, w1, w2, w3 = mode_rows(wp.sqrt(volume * wp.max(shear + pressure * s[k], _ZERO)),
-                                   (uv - vu) * _INV_SQRT2, r0, r1, r2, r3)
+        twist = shear + pressure * s[k]
+        w0, w1, w2, w3 = mode_rows(mode_weight(volume, twist, projected), (uv - vu) * _INV_SQRT2, r0, r1, r2, r3)
+        signs[3 + k] = mode_sign(twist)
         b0[3 + k] = w0
         b1[3 + k] = w1
         b2[3 + k] = w2
         b3[3 + k] = w3
-        w0, w1, w2, w3 = mode_rows(wp.sqrt(volume * wp.max(shear - pressure * s[k], _ZERO)),
-                                   (uv + vu) * _INV_SQRT2, r0, r1, r2, r3)
+        flip = shear - pressure * s[k]
+        w0, w1, w2, w3 = mode_rows(mode_weight(volume, flip, projected), (uv + vu) * _INV_SQRT2, r0, r1, r2, r3)
+        signs[6 + k] = mode_sign(flip)
         b0[6 + k] = w0
         b1[6 + k] = w1
         b2[6 + k] = w2
         b3[6 + k] = w3
-    return b0, b1, b2, b3
+    return b0, b1, b2, b3, signs
 
 
 @wp.func
@@ -144,6 +171,15 @@ def hessian_factor(b0: mat93d, b1: mat93d, b2: mat93d, b3: mat93d, a: int):
     if a == 2:
         return b2
     return b3
+
+
+@wp.func
+def signed_rows(b: mat93d, signs: vec9d):
+    """diag(signs) b: the rows of a factor (9, 3) times their modes' signs (9,)."""
+    out = mat93d()
+    for m in range(9):
+        out[m] = signs[m] * b[m]
+    return out
 
 
 @wp.kernel
@@ -168,14 +204,14 @@ def elastic_gradient_hessian_kernel(x: wp.array(dtype=wp.vec3d), tets: wp.array(
                                     lam: wp.float64, alpha: wp.float64, num_tets: int, num_nodes: int,
                                     fixed: wp.array(dtype=wp.int32), block_index: wp.array2d(dtype=wp.int32),
                                     blocks_per_env: int, hessian_envs: wp.array(dtype=wp.int32),
-                                    prescribed_step: wp.array(dtype=wp.vec3d),
+                                    projected: int, prescribed_step: wp.array(dtype=wp.vec3d),
                                     gradient: wp.array(dtype=wp.vec3d), values: wp.array(dtype=wp.mat33d),
                                     lift: wp.array(dtype=wp.vec3d)):
-    """Accumulates the elastic gradient (N) at every node into ``gradient``, the projected Hessian blocks
-    between free nodes into the BSR ``values`` (block of tet t's nodes (a, b) at
-    ``block_index[t, 4a + b] + env * blocks_per_env``) and, for free nodes a, ``-sum_b K_ab d_b`` into
-    ``lift``, where ``prescribed_step`` d is the motion of the fixed nodes (zero on free nodes). With
-    ``hessian_envs`` (num_envs,) 0 for env e, only the gradient is computed there."""
+    """Accumulates the elastic gradient (N) at every node into ``gradient``, the Hessian blocks (PSD-projected
+    with ``projected`` 1, exact with 0: :func:`snh_hessian_factors`) between free nodes into the BSR
+    ``values`` (block of tet t's nodes (a, b) at ``block_index[t, 4a + b] + env * blocks_per_env``) and, for
+    free nodes a, ``-sum_b K_ab d_b`` into ``lift``, where ``prescribed_step`` d is the motion of the fixed
+    nodes (zero on free nodes). With ``hessian_envs`` (num_envs,) 0 for env e, only the gradient is computed there."""
     tid = wp.tid()
     env = tid // num_tets
     t = tid - env * num_tets
@@ -190,10 +226,12 @@ def elastic_gradient_hessian_kernel(x: wp.array(dtype=wp.vec3d), tets: wp.array(
     wp.atomic_add(gradient, base + tet[3], p * r3)
     if hessian_envs[env] == 0:
         return
-    b0, b1, b2, b3 = snh_hessian_factors(f, dm_inv[t], rest_volume[t], mu, lam, alpha)
-    # -K d = -sum_b B_a^T (B_b d_b): the weighted mode amplitudes of the prescribed step first
+    b0, b1, b2, b3, signs = snh_hessian_factors(f, dm_inv[t], rest_volume[t], mu, lam, alpha, projected)
+    # -K d = -sum_b B_a^T diag(signs) (B_b d_b): the weighted mode amplitudes of the prescribed step first
     amplitudes = (b0 * prescribed_step[base + tet[0]] + b1 * prescribed_step[base + tet[1]]
                   + b2 * prescribed_step[base + tet[2]] + b3 * prescribed_step[base + tet[3]])
+    if projected == 0:
+        amplitudes = wp.cw_mul(signs, amplitudes)
     for a in range(4):
         if fixed[tet[a]] == 0:
             ba = hessian_factor(b0, b1, b2, b3, a)
@@ -201,5 +239,7 @@ def elastic_gradient_hessian_kernel(x: wp.array(dtype=wp.vec3d), tets: wp.array(
             wp.atomic_sub(lift, base + tet[a], bat * amplitudes)
             for b in range(4):
                 if fixed[tet[b]] == 0:
-                    wp.atomic_add(values, block_index[t, 4 * a + b] + env * blocks_per_env,
-                                  bat * hessian_factor(b0, b1, b2, b3, b))
+                    bb = hessian_factor(b0, b1, b2, b3, b)
+                    if projected == 0:
+                        bb = signed_rows(bb, signs)
+                    wp.atomic_add(values, block_index[t, 4 * a + b] + env * blocks_per_env, bat * bb)

@@ -142,7 +142,7 @@ class Potential:
             self.lift.zero_()
         self.launch(ek.elastic_gradient_hessian_kernel, m.num_envs * m.num_tets,
                     [x, m.tets, m.dm_inv, m.rest_volume, *m.snh_constants, m.num_tets, m.num_nodes, m.grasps.fixed,
-                     p.block_index, p.blocks_per_env, hessian_envs, self.lift if step is None else step,
+                     p.block_index, p.blocks_per_env, hessian_envs, 1, self.lift if step is None else step,
                      self.elastic_gradient, p.matrix.values, self.lift])
         sink = self._sink.array  # the gravity energy, not wanted here
         self.launch(nk.gravity_kernel, x.shape[0],

@@ -1,5 +1,5 @@
 """Stable Neo-Hookean kernels against references: finite differences of the energy (gradient) and of the
-gradient (Hessian), the PSD projection, and linear elasticity at the rest state."""
+gradient (Hessian, exact and PSD-projected), the PSD projection, and linear elasticity at the rest state."""
 
 import numpy as np
 import pytest
@@ -13,7 +13,7 @@ MATERIAL = NeoHookeanMaterial(youngs_modulus=50e3, poisson_ratio=0.3)
 
 
 class OneTet:
-    """Energy, gradient (12,) and projected Hessian (12, 12) of one tet, through the Warp kernels."""
+    """Energy, gradient (12,) and Hessian (12, 12; projected or exact) of one tet, through the Warp kernels."""
 
     def __init__(self):
         dm = (REST[1:] - REST[0]).T
@@ -30,13 +30,13 @@ class OneTet:
                                                        self.vol, *self.params, 1, 4, e, j])
         return e.numpy()[0]
 
-    def gradient_hessian(self, x):
+    def gradient_hessian(self, x, projected=1):
         g = wp.zeros(4, dtype=wp.vec3d)
         values = wp.zeros(16, dtype=wp.mat33d)
         index = wp.array(np.arange(16, dtype=np.int32)[None], dtype=wp.int32)
         wp.launch(ek.elastic_gradient_hessian_kernel, 1,
                   inputs=[wp.array(x, dtype=wp.vec3d), self.tets, self.dm_inv, self.vol, *self.params, 1, 4,
-                          wp.zeros(4, dtype=wp.int32), index, 16, wp.ones(1, dtype=wp.int32),
+                          wp.zeros(4, dtype=wp.int32), index, 16, wp.ones(1, dtype=wp.int32), projected,
                           wp.zeros(4, dtype=wp.vec3d), g, values, wp.zeros(4, dtype=wp.vec3d)])
         k = values.numpy().reshape(4, 4, 3, 3).transpose(0, 2, 1, 3).reshape(12, 12)
         return g.numpy().reshape(-1), k
@@ -58,6 +58,18 @@ DEFORMATIONS = {
     "compressed": np.diag([0.5, 0.6, 0.7]),
     "inverted": np.diag([1.0, 1.0, -0.3]),
 }
+
+
+@pytest.mark.parametrize("name", DEFORMATIONS)
+def test_exact_hessian_matches_finite_differences(name):
+    """``projected=0``: the same eigensystem with its negative eigenvalues kept is the Hessian itself, also
+    where the projection changes it (compressed and inverted tets)."""
+    tet = OneTet()
+    x = REST @ DEFORMATIONS[name].T + 0.003
+    _, k = tet.gradient_hessian(x, projected=0)
+    _, k_fd = finite_differences(tet, x)
+    scale = np.abs(k).max()
+    np.testing.assert_allclose(k, k_fd, atol=1e-6 * scale)
 
 
 @pytest.mark.parametrize("name", DEFORMATIONS)
