@@ -1,11 +1,12 @@
 """Forward kinematics of the two facing UR3s, batched in torch: joint positions (E, 12) -> TCP poses (E, 2, 7).
 
-Public API: :class:`DualArmKinematics` (``tcp_poses(q)``, and ``solve_ik``, damped least squares on the
-geometric Jacobian, for the targets' joint configurations). The chain is :data:`~dom_tasks.agents.ur3_model.UR3_DH`
-as the generated URDF builds it (see :mod:`dom_tasks.agents.ur3_model`): ``tcp`` in ``base_link`` is
-``Rz(pi) * prod_i Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i) * T(CLAMP.tcp_offset)``, and each arm's ``base_link`` stands
-where :class:`~dom_tasks.agents.dual_arm.DualArmLayout` puts it. Poses are (x, y, z, qw, qx, qy, qz): metres
-and a unit quaternion (w, x, y, z), the layout of ManiSkill's ``tcp_poses`` and the FEM's grasp poses.
+Public API: :class:`DualArmKinematics` (``tcp_poses(q)``, the TCPs' geometric Jacobians ``tcp_jacobians(q)``,
+and ``solve_ik``, damped least squares on them, for the targets' joint configurations). The chain is
+:data:`~dom_tasks.agents.ur3_model.UR3_DH` as the generated URDF builds it (see :mod:`dom_tasks.agents.ur3_model`):
+``tcp`` in ``base_link`` is ``Rz(pi) * prod_i Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i) * T(CLAMP.tcp_offset)``, and each
+arm's ``base_link`` stands where :class:`~dom_tasks.agents.dual_arm.DualArmLayout` puts it. Poses are (x, y, z, qw,
+qx, qy, qz): metres and a unit quaternion (w, x, y, z), the layout of ManiSkill's ``tcp_poses`` and the FEM's grasp
+poses.
 """
 
 from __future__ import annotations
@@ -88,6 +89,13 @@ class DualArmKinematics:
         """(E, 2, 7) float64 world TCP poses (position m, quaternion wxyz with w >= 0) for ``q`` (E, 12) rad."""
         return matrix_pose(self.tcp_matrices(q))
 
+    def tcp_jacobians(self, q: torch.Tensor) -> torch.Tensor:
+        """(E, 2, 6, 6) float64 geometric Jacobians of the TCPs at joint positions ``q`` (E, 12) rad: arm a's
+        (rows) TCP twist, world frame, at the TCP's origin (linear velocity m/s, then angular velocity rad/s)
+        per unit velocity of its own six joints (columns, rad/s). An arm's joints move its own TCP only."""
+        axes, origins, tcp = self._chain(q)
+        return _geometric_jacobian(axes, origins, tcp)
+
     def solve_ik(self, targets: torch.Tensor, start: torch.Tensor, iterations: int = 100,
                  tolerance: float = 1e-5) -> IKResult:
         """Joint positions reaching world TCP poses ``targets`` (E, 2, 7), started from ``start`` (E, 12) rad so
@@ -104,8 +112,7 @@ class DualArmKinematics:
             error = pose_error(targets[..., :3], target_rotation, tcp)  # (E, 2, 6)
             if float(torch.linalg.norm(error, dim=-1).max()) < 1e-12:
                 break
-            jacobian = torch.cat([torch.linalg.cross(axes, tcp[..., None, :3, 3] - origins, dim=-1), axes],
-                                 dim=-1).transpose(-1, -2)  # (E, 2, 6 rows, 6 joints)
+            jacobian = _geometric_jacobian(axes, origins, tcp)
             step = jacobian.transpose(-1, -2) @ torch.linalg.solve(
                 jacobian @ jacobian.transpose(-1, -2) + 1e-6 * eye, error[..., None])
             q = q + step[..., 0].reshape(q.shape)
@@ -130,6 +137,13 @@ class DualArmKinematics:
             frame = frame @ joints[:, :, index]
         frames = torch.stack(frames, dim=2)
         return frames[..., :3, 2], frames[..., :3, 3], frame @ self._tcp
+
+
+def _geometric_jacobian(axes: torch.Tensor, origins: torch.Tensor, tcp: torch.Tensor) -> torch.Tensor:
+    """(E, 2, 6 rows, 6 joints): [z_i x (p_tcp - o_i); z_i] per joint i, of :meth:`DualArmKinematics._chain`'s
+    joint axes, origins and TCP transforms."""
+    return torch.cat([torch.linalg.cross(axes, tcp[..., None, :3, 3] - origins, dim=-1), axes],
+                     dim=-1).transpose(-1, -2)
 
 
 JOINT_LIMITS = torch.tensor([joint.position_limit for joint in UR3_DH] * 2, dtype=torch.float64)
