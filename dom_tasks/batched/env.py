@@ -1,7 +1,7 @@
 """The batched sponge env: ``num_envs`` copies of a dom task in one object, kinematic arms, one FEM for all.
 
-Public API: :class:`BatchedSpongeEnv` (``reset``, ``step``, ``advance_stage``, ``sponge_cloud``, ``sponge_pixels``),
-:data:`OBS_MODES`, :class:`StepTimings`.
+Public API: :class:`BatchedSpongeEnv` (``reset``, ``step``, ``advance_stage``, ``sponge_cloud``, ``sponge_pixels``,
+``material_jacobian``, ``feature_jacobian``), :data:`OBS_MODES`, :class:`StepTimings`.
 
 Each step, for all envs at once: joint velocities (E, 12) rad/s -> clipped and integrated
 (:class:`~dom_tasks.batched.arms.KinematicArms`) -> forward kinematics to the TCP poses (torch, on ``device``)
@@ -47,6 +47,7 @@ from dom_tasks.batched.observations import OBS_MODES, observation_space, observe
 from dom_tasks.batched.targets import EpisodeTargets, TargetSampler
 from dom_tasks.softbody import SoftBodySim, SolveStatus, TablePlane
 from dom_tasks.tasks.core import TaskCore
+from dom_tasks.tasks.feature_jacobian import SpongeJacobian
 from dom_tasks.tasks.options import SpongeTaskOptions
 from dom_tasks.tasks.placement import place_task_sponge
 from dom_tasks.tasks.spec import SpongeTaskSpec
@@ -166,6 +167,7 @@ class BatchedSpongeEnv:
         self.single_action_space = gym.spaces.Box(-clip, clip, (12,), np.float32)
         self.single_observation_space = observation_space(obs_mode, spec, options)
         self.camera = task_camera(spec, options, geometry, num_envs, device) if obs_mode == "pointcloud" else None
+        self._jacobian: SpongeJacobian | None = None  # made by the first material_jacobian()
 
     @property
     def task_spec(self) -> SpongeTaskSpec:
@@ -290,6 +292,36 @@ class BatchedSpongeEnv:
     def material_points(self) -> torch.Tensor:
         """(E, M, 3) float32 current positions of the material points, m."""
         return torch.from_numpy(self._material_points())
+
+    def material_jacobian(self, env_ids=None) -> torch.Tensor:
+        """(E', 3 M, 12) float64 m/rad: d material points / d joint positions of envs ``env_ids`` (indices or a
+        (E,) bool mask, default all: E' of them) at their current equilibria, rows 3 p + c (point p, axis c),
+        columns the action's joints (:mod:`dom_tasks.tasks.feature_jacobian`; exact in this env, whose arms
+        are their kinematics). Valid after reset and every step; ``ResetNeeded`` for an env never reset,
+        RuntimeError for one whose episode ended on a failed solve. Costs one Hessian assembly and one
+        factorisation per env (docs/softbody.md)."""
+        jacobian, envs = self._jacobian_of("material_jacobian", env_ids)
+        return torch.from_numpy(jacobian.material(self.arms.q[envs.to(self.device)], envs.numpy()))
+
+    def feature_jacobian(self, env_ids=None) -> torch.Tensor:
+        """(E', 3 R, 12) float64 m/rad: the ROI features' rows of :meth:`material_jacobian` (``info["features"]``'s
+        order; the task's ROI, the same in every stage)."""
+        jacobian, envs = self._jacobian_of("feature_jacobian", env_ids)
+        return torch.from_numpy(jacobian.features(self.arms.q[envs.to(self.device)], envs.numpy()))
+
+    def _jacobian_of(self, call: str, env_ids) -> tuple[SpongeJacobian, torch.Tensor]:
+        """The sponge's :class:`~dom_tasks.tasks.feature_jacobian.SpongeJacobian` (made at the first call) and
+        ``env_ids`` as indices, after ``call``'s refusals (an env never reset, or ended on a failed solve)."""
+        envs = self._env_ids(env_ids)
+        self._require_episodes(call, envs)
+        failed = [env for env in envs.tolist() if int(self.fem_failed_at[env]) >= 0]
+        if failed:
+            raise RuntimeError(f"{call}: env(s) {failed} ended on a failed FEM solve (at step(s) "
+                               f"{self.fem_failed_at[failed].tolist()}): no equilibrium at their joints; reset them")
+        if self._jacobian is None:
+            self._jacobian = SpongeJacobian(self.sim, self.arms.kinematics, self.geometry.material_points,
+                                            self.task_core.roi)
+        return self._jacobian, envs
 
     def _material_points(self) -> np.ndarray:
         positions = self.sim.positions_torch()

@@ -69,6 +69,7 @@ from dom_tasks.scene.camera import CAMERA_UID, capture_object_cloud, select_pixe
 from dom_tasks.scene.sponge_render import SpongeRenderMesh
 from dom_tasks.softbody import SoftBodySim, SolveStatus, TablePlane
 from dom_tasks.tasks.core import TaskCore
+from dom_tasks.tasks.feature_jacobian import SpongeJacobian
 from dom_tasks.tasks.options import SpongeTaskOptions
 from dom_tasks.tasks.placement import place_task_sponge
 from dom_tasks.tasks.spec import SpongeTaskSpec
@@ -173,6 +174,7 @@ class SpongeTaskEnv(BaseEnv):
             raise ValueError(f"sponge tasks use two UR3s, robot_uids=('ur3', 'ur3'); got {robot_uids}")
         self.sponge_sim: SoftBodySim | None = None
         self._start_positions: np.ndarray | None = None
+        self._jacobian: SpongeJacobian | None = None  # of sponge_sim, made by the first material_jacobian()
         super().__init__(num_envs=num_envs, robot_uids=tuple(robot_uids), **kwargs)
 
     @classmethod
@@ -443,6 +445,32 @@ class SpongeTaskEnv(BaseEnv):
     def material_points(self) -> np.ndarray:
         """(32, 3) current positions of the material points, m."""
         return self.material_embedding.positions(self.sponge_sim.positions[ONLY_ENV]).astype(np.float32)
+
+    def material_jacobian(self) -> np.ndarray:
+        """(3 M, 12) float64 m/rad: d material points / d joint positions at the current equilibrium (rows 3 p + c:
+        point p, axis c; columns the action's joints, left arm first), through the arms' kinematics at PhysX's
+        joint positions (:mod:`dom_tasks.tasks.feature_jacobian`; the same function as the batched env's). Valid
+        after reset, every step and a state restore; RuntimeError once the episode ended on a failed solve. Costs
+        one Hessian assembly and one factorisation (docs/softbody.md)."""
+        return self._sponge_jacobian("material_jacobian").material(flat_qpos(self.agent))[ONLY_ENV]
+
+    def feature_jacobian(self) -> np.ndarray:
+        """(3 R, 12) float64 m/rad: the ROI features' rows of :meth:`material_jacobian` (``info["features"]``'s
+        order; the task's ROI, the same in every stage)."""
+        return self._sponge_jacobian("feature_jacobian").features(flat_qpos(self.agent))[ONLY_ENV]
+
+    def _sponge_jacobian(self, call: str) -> SpongeJacobian:
+        """The :class:`~dom_tasks.tasks.feature_jacobian.SpongeJacobian` of :attr:`sponge_sim` (made again for a
+        new sponge); RuntimeError naming ``call`` once the episode ended on a failed solve."""
+        if self.fem_failure is not None:
+            step, message = self.fem_failure
+            raise RuntimeError(f"{type(self).__name__}.{call}: the episode ended on a failed FEM solve at step {step} "
+                               f"({message}): no equilibrium at the arms' joints; reset the env")
+        if self._jacobian is None or self._jacobian.sim is not self.sponge_sim:
+            from dom_tasks.batched.kinematics import DualArmKinematics  # (dom_tasks.batched imports this module)
+            self._jacobian = SpongeJacobian(self.sponge_sim, DualArmKinematics(self.layout.base_poses()),
+                                            self.material_embedding, self.roi)
+        return self._jacobian
 
     def _target_points(self) -> np.ndarray:
         """(1, stages, 32, 3) float32 m, the episode's target material points (the task core's layout)."""
