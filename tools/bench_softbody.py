@@ -25,6 +25,13 @@ one (:mod:`dom_tasks.softbody.benchmark_parts`).
 
     .venv/bin/python tools/bench_softbody.py --parts [--presets slit] [--steps 30]
 
+``--jacobian`` times instead the equilibrium's Jacobian (d node positions / d grasp twists, issue 35) on the
+sponge at the end of ``--steps`` steps of the bench motion, with its parts (the equilibrium check, the exact
+Hessian's assembly, the factorisation and back-substitutions) and the gap the projected Hessian would leave
+(:mod:`dom_tasks.softbody.benchmark_jacobian`).
+
+    .venv/bin/python tools/bench_softbody.py --jacobian [--presets slit] [--steps 30]
+
 ``--fast-motion`` measures instead the retry of failed solves (``SolverSettings.max_substeps`` and
 ``time_budget``) on grasp motions far faster than a control step's: each solve moves each grasp by 2-5 cm
 and turns it by 10-20 degrees (random directions and axes, kept within 5 cm and 25 degrees of its start).
@@ -49,6 +56,7 @@ import numpy as np
 import warp as wp
 
 from dom_tasks.softbody.benchmark import PRESET_NAMES, compare, extract_revision
+from dom_tasks.softbody.benchmark_jacobian import measure_jacobian
 from dom_tasks.softbody.benchmark_parts import measure_parts
 from dom_tasks.softbody.benchmark_solvers import bench_fast_motion, bench_preset, bench_vbd
 from dom_tasks.softbody.linear_solvers import LINEAR_SOLVERS
@@ -105,6 +113,14 @@ def print_fast_motion(table):
               f"{r['max_converged_ms']:8.0f} {r['failed_max_ms']:8.0f} {r['max_substeps_used']:8d}")
 
 
+def print_jacobian(rows) -> None:
+    print(f"{'preset':12s} {'nodes':>6s} {'tets':>6s} {'total ms':>9s} {'gradient':>9s} {'assembly':>9s} "
+          f"{'factor+solve':>12s} {'projected gap':>13s}")
+    for r in rows:
+        print(f"{r.preset:12s} {r.num_nodes:6d} {r.num_tets:6d} {r.total:9.1f} {r.gradient:9.1f} {r.assembly:9.1f} "
+              f"{r.factor_and_solve:12.1f} {r.projected_gap:13.2e}")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--device", default="cpu")
@@ -120,6 +136,7 @@ def main():
     parser.add_argument("--json", default=None, help="write the results here (refused if it exists)")
     parser.add_argument("--fast-motion", action="store_true", help="measure the retry of failed solves instead")
     parser.add_argument("--parts", action="store_true", help="time the parts of a solve instead")
+    parser.add_argument("--jacobian", action="store_true", help="time the equilibrium's Jacobian instead")
     parser.add_argument("--seed", type=int, default=0, help="--fast-motion: seed of the targets")
     parser.add_argument("--time-budget", type=float, default=None,
                         help="--fast-motion: SolverSettings.time_budget, s (default: the settings' default)")
@@ -129,6 +146,9 @@ def main():
     if args.parts:
         for name in args.presets:
             print_parts(measure_parts(name, args.steps))
+        return
+    if args.jacobian:
+        print_jacobian([measure_jacobian(name, args.steps) for name in args.presets])
         return
     if args.fast_motion:
         table = bench_fast_motion(args.presets, args.device, args.steps, args.seed, args.time_budget)

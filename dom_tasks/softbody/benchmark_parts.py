@@ -66,7 +66,7 @@ def measure_parts(preset: str = "slit", steps: int = 20, repeats: int = 20) -> S
     """Time the parts of ``preset``'s solves (one env, CPU, default pitch); see the module docstring."""
     wp.config.quiet = True
     wp.init()
-    sim = _settled_sim(preset)
+    sim = settled_sim(preset)
     model, potential = sim.solver.model, sim.solver.potential
     x, step = sim.state.node_positions, sim.solver.buffers.step
     small = wp.zeros(16, dtype=wp.vec3d)
@@ -83,27 +83,29 @@ def measure_parts(preset: str = "slit", steps: int = 20, repeats: int = 20) -> S
         "svd3 over the tets": lambda: wp.launch(_svd_kernel, model.num_tets, inputs=[x, model.tets, model.dm_inv, out]),
         "eig3 over the tets": lambda: wp.launch(_eig_kernel, model.num_tets, inputs=[x, model.tets, model.dm_inv, out]),
     }
-    times = {name: _median_ms(part, repeats) for name, part in parts.items()}
+    times = {name: median_ms(part, repeats) for name, part in parts.items()}
     potential.evaluate_hessian(x, step)
     matrix = model.pattern.matrix
     rhs = wp.array(np.random.default_rng(0).normal(size=(model.num_nodes, 3)), dtype=wp.vec3d)
     solution = wp.zeros_like(x)
     for name in ("scipy_reused_lu", *(("cholmod_reused",) if cholmod_available() else ())):
         solver = make_linear_solver(name, "cpu", 1)
-        times[f"{name} factorisation"] = _median_ms(lambda s=solver: s.factorize(matrix), max(3, repeats // 4))
-        times[f"{name} solve"] = _median_ms(lambda s=solver: s.solve(matrix, rhs, solution, 1e-8), repeats)
+        times[f"{name} factorisation"] = median_ms(lambda s=solver: s.factorize(matrix), max(3, repeats // 4))
+        times[f"{name} solve"] = median_ms(lambda s=solver: s.solve(matrix, rhs, solution, 1e-8), repeats)
     residuals = {label: _first_residuals(preset, steps, second_order) for label, second_order
                  in (("second order", True), ("first order", False))}
     return SolveParts(preset, model.num_nodes, model.num_tets, times, residuals)
 
 
-def _settled_sim(preset: str) -> SoftBodySim:
+def settled_sim(preset: str) -> SoftBodySim:
+    """A one-env CPU sim of ``preset`` (no time budget) settled under gravity with the grasps at rest."""
     sim = make_sim(preset, "cpu", 1, SolverSettings(time_budget=None))
     sim.solve(np.stack([IDENTITY, IDENTITY])[None])
     return sim
 
 
-def _median_ms(part, repeats: int) -> float:
+def median_ms(part, repeats: int) -> float:
+    """The median wall ms of ``repeats`` calls of ``part()``, after one call not timed."""
     part()  # loads, records, allocates once
     times = []
     for _ in range(repeats):
@@ -116,7 +118,7 @@ def _median_ms(part, repeats: int) -> float:
 def _first_residuals(preset: str, steps: int, second_order: bool) -> np.ndarray:
     """The relative force residual at each solve's start along the bench motion: the warm start applied to a
     copy of the state (the solve itself then runs as always)."""
-    sim = _settled_sim(preset)
+    sim = settled_sim(preset)
     solver = sim.solver
     model, potential, warm = solver.model, solver.potential, solver.warm_start
     guess, scratch = wp.zeros_like(sim.state.node_positions), wp.zeros_like(sim.state.node_positions)

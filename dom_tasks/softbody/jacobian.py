@@ -63,6 +63,7 @@ class EquilibriumJacobian:
         self._zero_step, self._gradient, self._lift = (wp.zeros(size, dtype=wp.vec3d, device=device)
                                                        for _ in range(3))
         self._sink = wp.zeros(model.num_envs, dtype=wp.float64, device=device)
+        self._solve = _FreeBlockSolver()
 
     def node_jacobian(self, state: SoftBodyState, envs=None) -> np.ndarray:
         """(E', N, 3, 6 G) float64: d node positions / d grasp twists of the ``envs`` (indices, default all: E'
@@ -91,7 +92,7 @@ class EquilibriumJacobian:
             k_free = k[free_dofs.reshape(-1)]
             grasped = twists[env].reshape(3 * len(fixed), -1)
             rhs = -(k_free[:, fixed_dofs.reshape(-1)] @ grasped)
-            out[row, free] = _solve(k_free[:, free_dofs.reshape(-1)], rhs, env).reshape(len(free), 3, -1)
+            out[row, free] = self._solve(k_free[:, free_dofs.reshape(-1)], rhs, env).reshape(len(free), 3, -1)
             out[row, fixed] = twists[env]
         return out
 
@@ -151,19 +152,32 @@ def grasp_node_twists(model: SoftBodyModel, poses: np.ndarray) -> np.ndarray:
     return out
 
 
-def _solve(k_free: sp.csr_matrix, rhs: np.ndarray, env: int) -> np.ndarray:
-    """K_ff^-1 rhs (rhs (F, C) dense) by a Cholesky factorisation (CHOLMOD) or SuperLU's; RuntimeError naming
-    ``env`` if K_ff is not positive definite."""
-    if cholmod_available():
-        from sksparse.cholmod import CholmodNotPositiveDefiniteError, cholesky
+class _FreeBlockSolver:
+    """Solves K_ff X = B for the free nodes' block of an env's Hessian: CHOLMOD's Cholesky factorisation, its
+    symbolic analysis (ordering, supernodes) kept while the block's pattern stays (the same for every env and
+    call of a model), or SuperLU's without scikit-sparse. RuntimeError if K_ff is not positive definite."""
+
+    def __init__(self):
+        self._analysis, self._pattern = None, None
+
+    def __call__(self, k_free: sp.csr_matrix, rhs: np.ndarray, env: int) -> np.ndarray:
+        if not cholmod_available():
+            factor = spla.splu(k_free.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                               options={"SymmetricMode": True})
+            if np.any(factor.U.diagonal() <= 0):
+                raise _indefinite(env)
+            return factor.solve(rhs)
+        from sksparse.cholmod import CholmodNotPositiveDefiniteError, analyze
+        symmetric = sp.csc_matrix((k_free.data, k_free.indices, k_free.indptr), shape=k_free.shape)  # K = K^T
+        pattern = (k_free.shape, k_free.indptr.tobytes(), k_free.indices.tobytes())
+        if pattern != self._pattern:
+            self._analysis, self._pattern = analyze(symmetric, mode="supernodal"), pattern
         try:
-            return cholesky(k_free.tocsc())(rhs)
+            return self._analysis.cholesky(symmetric)(rhs)
         except CholmodNotPositiveDefiniteError as error:
-            raise RuntimeError(f"env {env}: the free nodes' Hessian is not positive definite (an unstable "
-                               "equilibrium): the Jacobian is not defined") from error
-    factor = spla.splu(k_free.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                       options={"SymmetricMode": True})
-    if np.any(factor.U.diagonal() <= 0):
-        raise RuntimeError(f"env {env}: the free nodes' Hessian is not positive definite (an unstable "
-                           "equilibrium): the Jacobian is not defined")
-    return factor.solve(rhs)
+            raise _indefinite(env) from error
+
+
+def _indefinite(env: int) -> RuntimeError:
+    return RuntimeError(f"env {env}: the free nodes' Hessian is not positive definite (an unstable equilibrium): "
+                        "the Jacobian is not defined")

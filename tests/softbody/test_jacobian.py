@@ -158,3 +158,13 @@ def test_envs_are_independent_and_selectable():
     np.testing.assert_allclose(both[0], EquilibriumJacobian(single.model).node_jacobian(single.state)[0],
                                rtol=0, atol=1e-9 * np.abs(both[0]).max())
     assert relative(both[1], both[0]) > 1e-2
+
+
+def test_superlu_without_cholmod_gives_the_same_jacobian(monkeypatch):
+    """Without scikit-sparse the free block is factorised by SuperLU: the same Jacobian to round-off."""
+    sim = bar_sim()
+    deformed(sim)
+    with_cholmod = EquilibriumJacobian(sim.model).node_jacobian(sim.state)
+    monkeypatch.setattr("dom_tasks.softbody.jacobian.cholmod_available", lambda: False)
+    without = EquilibriumJacobian(sim.model).node_jacobian(sim.state)
+    np.testing.assert_allclose(without, with_cholmod, rtol=0, atol=1e-10 * np.abs(with_cholmod).max())
