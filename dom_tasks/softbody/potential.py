@@ -149,7 +149,7 @@ class Potential:
             self.lift.zero_()
         self.launch(ek.elastic_gradient_hessian_kernel, m.num_envs * m.num_tets,
                     [x, m.tets, m.dm_inv, m.rest_volume, *m.snh_constants, m.num_tets, m.num_nodes, m.grasps.fixed,
-                     p.block_index, p.blocks_per_env, self._active(active), hessian_envs,
+                     p.block_index, p.blocks_per_env, self._active(active), hessian_envs, 1,
                      self.lift if step is None else step,
                      self.elastic_gradient, p.matrix.values, self.lift])
         sink = self._sink.array  # the gravity energy, not wanted here
