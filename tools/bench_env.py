@@ -6,7 +6,7 @@ under the same load.
     python tools/bench_env.py [--steps 30] [--tasks DOM-SlitOpen-v1 ...] [--json out.json]
                               [--render-backend sapien_cpu|sapien_cuda] [--fem-device cpu|cuda:0]
                               [--obs-modes [state] [pointcloud]] [--num-envs 1 4 16] [--device cpu|cuda:0]
-                              [--fem-workers 1 2]
+                              [--fem-workers 1 2] [--baseline 931a410]
 
 Each step commands a smooth joint-velocity pattern at the speed limit (so the sponge really deforms; in the
 batched env each env its own phase) and records the split of its wall time. ManiSkill env: PhysX (arms), FEM
@@ -16,11 +16,12 @@ processing a controller loop adds (selecting the sponge's points from the camera
 check, integration, forward kinematics), the FEM solve of all envs, the rest (stage switch, evaluation), the
 observation (in ``pointcloud`` mode the Warp ray cast of all envs' top camera), for each of ``--fem-workers``
 (the processes the batched env's FEM solves are spread over, ``BatchedSpongeEnv(fem_workers=...)``); env-steps/s
-is envs times
-steps per second, beside the ManiSkill env's steps/s (the same obs mode) of the steps in between and their
+is envs times steps per second, beside the ManiSkill env's steps/s (the same obs mode) of the steps in between and their
 ratio; ``mean`` is the batched env's env-steps/s over the whole run (steps that refactorise included), the
-throughput a trainer sees. Prints the tables (medians, ms) and, with ``--json``, writes them (never over an
-existing file). On a GPU:
+throughput a trainer sees. ``--baseline REV`` first measures the batched env (``state``, one FEM process) of that
+revision (a ``git archive`` of its ``dom_tasks``, in a process of its own, with this checkout's measurement) for
+each task and size, and prints the ratio of this checkout's throughput to it. Prints the tables (medians, ms)
+and, with ``--json``, writes them (never over an existing file). On a GPU:
 ``--device cuda:0 --num-envs 256 1024 4096`` (the ManiSkill env stays on the CPU, ``--fem-device`` aside).
 """
 
@@ -28,9 +29,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 
 import dom_tasks.envs
-from dom_tasks.batched.benchmark import OBS_MODES, bench_batched, bench_maniskill
+from dom_tasks.batched.benchmark import OBS_MODES, bench_batched, bench_batched_in_tree, bench_maniskill
+from dom_tasks.softbody.benchmark import extract_revision
 
 
 def main() -> None:
@@ -46,7 +49,14 @@ def main() -> None:
     parser.add_argument("--device", default="cpu", help="the batched env's device (cpu, cuda:N)")
     parser.add_argument("--fem-workers", nargs="+", type=int, default=[1],
                         help="the batched env's FEM processes (each at most the env count)")
+    parser.add_argument("--baseline", default=None, help="a revision whose batched env to measure first")
     args = parser.parse_args()
+    baselines = {}
+    if args.baseline:
+        with tempfile.TemporaryDirectory() as tree:
+            extract_revision(args.baseline, tree)
+            baselines = {(task, size): bench_batched_in_tree(tree, task, size, args.steps)
+                         for task in args.tasks for size in args.num_envs}
     results = [bench_maniskill(task, mode, args.steps, args.render_backend, args.fem_device)
                for task in args.tasks for mode in args.obs_modes]
     batched_modes = ("state", "pointcloud") if "pointcloud" in args.obs_modes else ("state",)
@@ -72,6 +82,13 @@ def main() -> None:
               f"{r['mean_env_steps_per_s']:7.1f} "
               f"{r['maniskill_steps_per_s']:11.1f} {r['vs_maniskill']:5.2f}x {m['step']:8.1f} {m['kinematics']:10.2f} "
               f"{m['fem']:8.1f} {m['rest']:6.2f} {m['observation']:7.2f} {r['failed_envs']:6d}")
+    for (task, size), base in baselines.items():
+        for r in (r for r in batched if (r["task"], r["num_envs"], r["obs_mode"]) == (task, size, "state")):
+            r["baseline"] = {"revision": args.baseline, **base}
+            print(f"{task} {size} envs, {r['fem_workers']} FEM process(es): {r['mean_env_steps_per_s']:.1f} "
+                  f"env-steps/s over the run, {args.baseline}'s {base['mean_env_steps_per_s']:.1f}: "
+                  f"{r['mean_env_steps_per_s'] / base['mean_env_steps_per_s']:.2f}x (by the median step "
+                  f"{r['env_steps_per_s'] / base['env_steps_per_s']:.2f}x)")
     if args.json:
         with open(args.json, "x") as f:  # never overwrite a result
             json.dump({"maniskill": results, "batched": batched}, f, indent=2)

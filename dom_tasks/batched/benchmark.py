@@ -7,6 +7,10 @@ deforms.
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
 import time
 
 import gymnasium as gym
@@ -58,8 +62,8 @@ def bench_batched(task_id: str, obs_mode: str, num_envs: int, steps: int, device
     <dom_tasks.batched.StepTimings>`, ms (the first step of each, which factorises afresh after the reset, left
     out). The solves' wall-time budget is off in both."""
     budget = dict(fem_time_budget_s=None)  # a solve slowed by the load must not end the benchmark
-    batched = BatchedSpongeEnv(task_id, num_envs=num_envs, device=device, obs_mode=obs_mode, fem_workers=fem_workers,
-                               **budget)
+    workers = {} if fem_workers == 1 else dict(fem_workers=fem_workers)  # (an older tree's env has no such option)
+    batched = BatchedSpongeEnv(task_id, num_envs=num_envs, device=device, obs_mode=obs_mode, **workers, **budget)
     batched.reset(seed=list(range(num_envs)))
     single = gym.make(task_id, obs_mode=obs_mode, sim_backend="physx_cpu", **budget,
                       render_backend=render_backend if obs_mode == "pointcloud" else "none")
@@ -83,3 +87,26 @@ def bench_batched(task_id: str, obs_mode: str, num_envs: int, steps: int, device
             "mean_env_steps_per_s": throughput,
             "maniskill_steps_per_s": maniskill, "vs_maniskill": env_steps / maniskill, "median_ms": median,
             "failed_envs": int((batched.fem_failed_at >= 0).sum())}
+
+
+def bench_batched_in_tree(tree: str, task_id: str, num_envs: int, steps: int) -> dict:
+    """:func:`bench_batched` (``state``, CPU, one FEM process) in a fresh process whose ``dom_tasks`` is the one in
+    directory ``tree`` (e.g. :func:`~dom_tasks.softbody.benchmark.extract_revision` of an older revision; this
+    file is loaded by path, so that tree needs no copy of it). RuntimeError with the worker's output if it fails
+    or imported another dom_tasks."""
+    code = ("import importlib.util, json, sys\n"
+            "spec = importlib.util.spec_from_file_location('dom_env_benchmark', sys.argv[1])\n"
+            "bench = importlib.util.module_from_spec(spec)\n"
+            "spec.loader.exec_module(bench)\n"
+            "import dom_tasks\n"
+            "row = bench.bench_batched(sys.argv[2], 'state', int(sys.argv[3]), int(sys.argv[4]), 'cpu', 'none')\n"
+            "print(json.dumps({**row, 'source': dom_tasks.__path__[0]}))")
+    env = {**os.environ, "PYTHONPATH": os.path.abspath(tree)}
+    done = subprocess.run([sys.executable, "-c", code, os.path.abspath(__file__), task_id, str(num_envs), str(steps)],
+                          cwd=tree, env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"the env benchmark of {tree} failed (exit {done.returncode}):\n{done.stderr[-4000:]}")
+    row = json.loads(done.stdout.strip().splitlines()[-1])
+    if os.path.realpath(row["source"]) != os.path.realpath(os.path.join(tree, "dom_tasks")):
+        raise RuntimeError(f"the env benchmark of {tree} imported dom_tasks from {row['source']}")
+    return row
