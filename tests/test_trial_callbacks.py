@@ -77,7 +77,8 @@ def test_a_trial_calls_the_hooks_in_order_and_logs_what_it_logs_without_them():
     for key, plain in logs[0].items():
         np.testing.assert_array_equal(plain, logs[1][key], err_msg=key)
     step = [("start", "features"), ("start", "network"), ("end", "network"), ("end", "features"),
-            ("start", "filter"), ("end", "filter"), ("start", "controller"), ("end", "controller"),
+            ("start", "filter"), ("end", "filter"), ("start", "jacobian"), ("end", "jacobian"),
+            ("start", "controller"), ("end", "controller"),
             ("start", "env_step"), ("end", "env_step")]
     expected = [("trial_start", 2), ("start", "calibration"), ("end", "calibration")]
     for index in range(3):

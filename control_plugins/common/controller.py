@@ -47,6 +47,9 @@ class ControlObservation:
         p_star: target features ``(3n,)``, metres.
         stage: task stage index, 0-based: a non-negative ``int`` (numpy integers are taken as ``int``; ``bool``,
             floats and strings are refused).
+        jacobian: ``(3n, 12)`` m/rad, the exact ``d p / d q`` of the features' material at this step (the FEM's:
+            ``SpongeTaskEnv.feature_jacobian``), an oracle the runner gives only to a controller that sets
+            ``needs_exact_jacobian``; None otherwise.
     """
 
     t: float
@@ -55,6 +58,7 @@ class ControlObservation:
     p: np.ndarray
     p_star: np.ndarray
     stage: int = 0
+    jacobian: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         require("t", self.t, is_finite(self.t) and self.t >= 0, "finite and >= 0 s")
@@ -68,6 +72,12 @@ class ControlObservation:
             raise ValueError(f"p must have shape (3n,) with n >= 1, got {p.shape}")
         object.__setattr__(self, "p", p)
         object.__setattr__(self, "p_star", _vector("p_star", self.p_star, p.shape[0]))
+        if self.jacobian is not None:
+            jacobian = np.asarray(self.jacobian, dtype=np.float64)
+            if jacobian.shape != (p.shape[0], NUM_JOINTS) or not np.isfinite(jacobian).all():
+                raise ValueError(f"jacobian must be a finite ({p.shape[0]}, {NUM_JOINTS}) array (d p / d q of these "
+                                 f"features), got shape {jacobian.shape}")
+            object.__setattr__(self, "jacobian", jacobian)
 
     @property
     def error(self) -> np.ndarray:
@@ -80,10 +90,14 @@ class Controller(abc.ABC):
 
     A controller that estimates a Jacobian sets ``needs_calibration = True``; the runner then records
     random motions near the start (:func:`control_plugins.common.calibration.collect_calibration`) and calls
-    :meth:`calibrate` once per trial, before the first :meth:`reset`.
+    :meth:`calibrate` once per trial, before the first :meth:`reset`. One that acts through the exact Jacobian
+    (an oracle, in simulation only) sets ``needs_exact_jacobian = True``; the runner then gives it in every
+    :attr:`ControlObservation.jacobian`. One that holds an estimate says what it is in :meth:`jacobian_estimate`,
+    which the runner scores against the exact one.
     """
 
     needs_calibration: bool = False
+    needs_exact_jacobian: bool = False
 
     def prepare(self) -> None:  # noqa: B027  (optional hook, no-op by default)
         """Load and check everything the controller reads from disk (a trained model, a checkpoint).
@@ -110,6 +124,11 @@ class Controller(abc.ABC):
         if not np.isfinite(q_dot).all():
             raise RuntimeError(f"{type(self).__name__} returned a non-finite q_dot: {q_dot}")
         return q_dot
+
+    def jacobian_estimate(self, obs: ControlObservation) -> np.ndarray | None:
+        """The controller's estimate of ``d p / d q`` ``(3n, 12)`` m/rad at ``obs`` as it stands (what its next
+        command acts through; nothing is learnt by asking); None where it holds none (the default)."""
+        return None
 
     def diagnostics(self) -> ControllerDiagnostics:
         """What the runner logs of the last :meth:`act` (its bound, violations, notice); by default nothing:

@@ -120,7 +120,7 @@ class GMLCController(EstimatorController):
             self.min_motion = float(np.sqrt(np.mean(ratio**2)))
 
     def start_episode(self) -> None:
-        if self.min_motion is None:
+        if self.min_motion is None and not self.needs_exact_jacobian:
             raise RuntimeError("gmlc needs calibrate(data) (or an explicit min_motion) before the first episode")
         self._window.clear()
         self._previous = None
@@ -129,15 +129,17 @@ class GMLCController(EstimatorController):
         self._previous = None
 
     def compute(self, obs: ControlObservation) -> np.ndarray:
-        theta = self.estimator_features(obs)
         error = limit_keypoint_errors(obs.error, self.error_limit)
-        if self._previous is not None:
-            self._adapt(obs, theta, error)
-        jacobian = self.estimator.jacobian(theta)
+        if self.needs_exact_jacobian:  # the law alone, through the FEM's Jacobian: nothing to learn
+            jacobian = self.step_jacobian(obs).jacobian
+        else:
+            theta = self.estimator_features(obs)
+            if self._previous is not None:
+                self._adapt(obs, theta, error)
+            jacobian = self.estimator.jacobian(theta)
+            self._previous = (theta, obs.q, obs.p)
         damping = self.lambda_gain * float(np.linalg.norm(error))
-        q_dot = box_damped_least_squares(jacobian, -self.gain * error, damping, self.speed_limit)
-        self._previous = (theta, obs.q, obs.p)
-        return q_dot
+        return box_damped_least_squares(jacobian, -self.gain * error, damping, self.speed_limit)
 
     def _adapt(self, obs: ControlObservation, theta: np.ndarray, error: np.ndarray) -> None:
         """Learn from the motion since the last step (window term) and from the task error, like the authors

@@ -12,7 +12,8 @@ from control_plugins.registry import register
 
 @register("pinv_p")
 class PseudoInversePController(EstimatorController):
-    """``q_dot = sat(-J_hat^+ K e)``: no bounds, no adaptation (``J_hat`` stays at its calibrated ``W(0)``).
+    """``q_dot = sat(-J_hat^+ K e)``: no bounds, no adaptation (``J_hat`` stays at its calibrated ``W(0)``; or the
+    exact Jacobian, ``jacobian="exact"``).
 
     What PPC is compared with: the same estimator, damping and speed limit, without the transient
     variable, the time-varying gain and the adaptive law.
@@ -29,7 +30,6 @@ class PseudoInversePController(EstimatorController):
         self.gain = float(gain)
 
     def compute(self, obs: ControlObservation) -> np.ndarray:
-        theta = self.estimator_features(obs)
-        jacobian = self.estimator.jacobian(theta)
+        jacobian = self.step_jacobian(obs).jacobian
         q_dot, _ = saturate_speed(-damped_pinv(jacobian, self.damping) @ (self.gain * obs.error), self.speed_limit)
         return q_dot

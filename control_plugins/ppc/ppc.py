@@ -151,8 +151,8 @@ class PPCController(EstimatorController):
         self._learning = True
 
     def compute(self, obs: ControlObservation) -> np.ndarray:
-        theta = self.estimator_features(obs)
-        if self.prediction_step > 0 and self._previous is not None:
+        theta = (step := self.step_jacobian(obs)).theta  # None with the exact Jacobian: nothing to learn
+        if theta is not None and self.prediction_step > 0 and self._previous is not None:
             prev_theta, prev_q, prev_p = self._previous
             self.estimator.prediction_update(prev_theta, obs.q - prev_q, obs.p - prev_p, self.prediction_step,
                                              self.min_motion)
@@ -164,13 +164,14 @@ class PPCController(EstimatorController):
         z = transient_variable(clipped.error, bounds)
         eta = eta_gain(bounds, self.k_eta)
         feature_velocity = (self.k1 + eta) * obs.error + self.kz * z
-        jacobian = self.estimator.jacobian(theta)
-        q_dot, saturated = saturate_speed(-damped_pinv(jacobian, self.damping) @ feature_velocity, self.speed_limit)
+        q_dot, saturated = saturate_speed(-damped_pinv(step.jacobian, self.damping) @ feature_velocity,
+                                          self.speed_limit)
         self._learning = self._learning and not clipped.clipped.any()  # off for the rest of the stage once clipped
-        self.estimator.adapt(theta, q_dot, z if self._learning else np.zeros_like(z), obs.dt, self.adapt_gain,
-                             self.leak)
-        if not np.isfinite(self.estimator.weights).all():
-            raise RuntimeError("RBFNN weights became non-finite; lower adapt_gain or prediction_step")
+        if theta is not None:
+            self.estimator.adapt(theta, q_dot, z if self._learning else np.zeros_like(z), obs.dt, self.adapt_gain,
+                                 self.leak)
+            if not np.isfinite(self.estimator.weights).all():
+                raise RuntimeError("RBFNN weights became non-finite; lower adapt_gain or prediction_step")
         self._previous = (theta, obs.q, obs.p)
         self._record(clipped.violated, clipped.clipped, saturated, z, bounds.upper, notice)
         return q_dot
@@ -214,5 +215,6 @@ class PPCController(EstimatorController):
         self.stats["frozen_steps"] += int(not self._learning)
         self._diagnostics = PPCDiagnostics(
             bound=upper, bound_violations=violations, notice=notice, clipped=int(clipped.sum()),
-            saturated=bool(saturated), z=z, widened=int(self._widened.sum()), adapting=self._learning,
+            saturated=bool(saturated), z=z, widened=int(self._widened.sum()),
+            adapting=self._learning and not self.needs_exact_jacobian,
             mu0=self._stage_bounds.mu0.copy())

@@ -111,13 +111,15 @@ def rollout(
 ) -> Rollout:
     """Run ``controller`` on ``plant`` from ``q0`` toward ``p_star`` for ``steps`` periods of ``dt`` s (stage 0;
     the caller has calibrated it). Joints integrate exactly: ``q += dt q_dot``; features are ``f(q)``, read by
-    the controller with ``feature_noise[k]`` (``(steps, 3n)`` m) added when given (``error`` stays the true one)."""
+    the controller with ``feature_noise[k]`` (``(steps, 3n)`` m) added when given (``error`` stays the true one);
+    a controller that acts through the exact Jacobian gets the plant's (:meth:`DualArmStripPlant.jacobian`)."""
     controller.reset({"stage": 0})
     q = np.asarray(q0, dtype=np.float64)
     qs, errors, commands, norms = [q], [plant.features(q) - p_star], [], []
     for k in range(steps):
         noise = 0.0 if feature_noise is None else feature_noise[k]
-        obs = ControlObservation(t=k * dt, dt=dt, q=q, p=plant.features(q) + noise, p_star=p_star)
+        obs = ControlObservation(t=k * dt, dt=dt, q=q, p=plant.features(q) + noise, p_star=p_star,
+                                 jacobian=plant.jacobian(q) if controller.needs_exact_jacobian else None)
         q_dot = controller.act(obs)
         estimator = getattr(controller, "estimator", None)
         norms.append(np.linalg.norm(estimator.weights) if estimator is not None else np.nan)

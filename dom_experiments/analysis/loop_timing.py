@@ -12,6 +12,8 @@ log and the trial's checks); the calibration's steps are no loop steps. The stag
   farthest-point sampling (:mod:`dom_experiments.loop.clouds`, phases of the same names);
 * ``network``: the perception plugin's call (phase ``network``);
 * ``control``: the feature filter and the controller's ``act`` (phases ``filter`` and ``controller``);
+* ``jacobian``: the env's exact Jacobian (phase ``jacobian``: on the steps that score the controller's estimate,
+  every ``jacobian_every``-th, or every step for a controller that acts through it);
 * ``rest``: the step's wall time less all those (gym wrappers, the reading's ROI selection, logging, conversions).
 
 Besides, ``step`` is the step's wall time and ``step_cpu`` the process's CPU time in it (all threads): on a machine
@@ -27,10 +29,10 @@ import numpy as np
 
 from dom_experiments.loop.callbacks import TrialCallback
 
-STAGES = ("physx", "fem", "render", "cloud", "voxel", "outliers", "fps", "network", "control", "rest")
+STAGES = ("physx", "fem", "render", "cloud", "voxel", "outliers", "fps", "network", "control", "jacobian", "rest")
 
 _STAGE_OF_PHASE = {"cloud": "cloud", "voxel": "voxel", "outliers": "outliers", "fps": "fps", "network": "network",
-                   "filter": "control", "controller": "control"}
+                   "filter": "control", "controller": "control", "jacobian": "jacobian"}
 """The phases timed by the clock, and the stage each counts to (``env_step`` is split by the env's timings)."""
 
 

@@ -17,11 +17,14 @@ FILTER_COORDINATES = 3
 
 
 def trial_figures(log: dict[str, np.ndarray], out_dir: Path, title: str) -> list[Path]:
-    """Write ``error_norm.png``, ``trajectories.png`` and ``axis_errors.png`` into ``out_dir``, and ``filter.png``
-    (raw against filtered features) when the log's ``p_raw`` differs from its ``p`` (a feature filter ran)."""
+    """Write ``error_norm.png``, ``trajectories.png`` and ``axis_errors.png`` into ``out_dir``, ``filter.png``
+    (raw against filtered features) when the log's ``p_raw`` differs from its ``p`` (a feature filter ran), and
+    ``jacobian.png`` (the controller's Jacobian estimate against the exact one) when steps were scored."""
     figures = [("error_norm", _error_norm), ("trajectories", _trajectories), ("axis_errors", _axis_errors)]
     if "p_raw" in log and not np.array_equal(log["p_raw"], log["p"]):
         figures.append(("filter", _filter))
+    if np.isfinite(log.get("jacobian_error", np.array([np.nan]))).any():
+        figures.append(("jacobian", _jacobian))
     paths = [draw(log, out_dir / f"{name}.png", title) for name, draw in figures]
     plt.close("all")
     return paths
@@ -85,6 +88,26 @@ def _axis_errors(log, path: Path, title: str) -> Path:
             ax.plot(log["t"], -bound[:, 0, a], "k--", lw=1.0)
         ax.set_ylabel(f"e_{AXES[a]} (cm)")
     axes[0].set_title(f"{title}: per-axis errors")
+    axes[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    return path
+
+
+def _jacobian(log, path: Path, title: str) -> Path:
+    """The scores of the controller's Jacobian estimate against the exact one on the steps scored."""
+    scored = np.isfinite(log["jacobian_error"])
+    t = log["t"][scored]
+    fig, axes = plt.subplots(3, 1, figsize=(6, 5.6), sharex=True)
+    for ax, key, label in zip(axes, ("jacobian_error", "jacobian_angle_deg", "jacobian_signs"),
+                              ("|J_hat - J|_F / |J|_F", "largest principal\nangle (deg)", "rows of the\nright sign"),
+                              strict=True):
+        ax.plot(t, log[key][scored], "o-", ms=2.5, lw=1.0)
+        ax.set_ylabel(label)
+        for switch in np.flatnonzero(np.diff(log["stage"])):
+            ax.axvline(log["t"][switch + 1], color="grey", lw=0.8, ls=":")
+    axes[2].set_ylim(-0.05, 1.05)
+    axes[0].set_title(f"{title}: Jacobian estimate vs the FEM's exact one", fontsize=9)
     axes[-1].set_xlabel("time (s)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -31,6 +31,10 @@ def trial_metrics(log: dict[str, np.ndarray], threshold: float) -> dict[str, flo
       a filter).
     * ``fem_failures``: failed FEM solves (0 or 1: the env ends the episode on one); ``outcome``:
       ``"failed"`` if there was one (then neither success holds), else ``"success"`` or ``"no_success"``.
+    * with Jacobian scores (the controller's estimate against the exact one, :mod:`dom_experiments.loop.jacobian_score`;
+      logs whose controller held an estimate): ``jacobian_error_start`` (the first step's: the calibrated estimate,
+      eq. 16), ``jacobian_error_median``, ``jacobian_angle_median_deg`` and ``jacobian_signs_median`` over the
+      steps scored.
     """
     t, norm = log["t"], log["error_norm"]
     dt = t[1] - t[0] if len(t) > 1 else 0.1
@@ -59,7 +63,20 @@ def trial_metrics(log: dict[str, np.ndarray], threshold: float) -> dict[str, flo
         "final_stage": int(log["stage"][-1]),
         "bound_violations": int(log["violations"].sum()),
         "controller_notices": [str(n) for n in log.get("notices", ())],
+        **_jacobian_metrics(log),
     }
+
+
+def _jacobian_metrics(log: dict[str, np.ndarray]) -> dict[str, float]:
+    """The Jacobian scores' metrics (see :func:`trial_metrics`); none where no step was scored."""
+    errors = np.asarray(log.get("jacobian_error", ()), dtype=np.float64)
+    scored = np.flatnonzero(np.isfinite(errors))
+    if len(scored) == 0:
+        return {}
+    return {"jacobian_error_start": float(errors[scored[0]]),
+            "jacobian_error_median": float(np.median(errors[scored])),
+            "jacobian_angle_median_deg": float(np.median(log["jacobian_angle_deg"][scored])),
+            "jacobian_signs_median": float(np.median(log["jacobian_signs"][scored]))}
 
 
 def failed_metrics(message: str) -> dict[str, float | bool | int | str]:
@@ -76,6 +93,10 @@ LOOP_KEYS = ("steps", "steady_state_error_cm", "true_steady_state_error_cm", "co
 """Keys, beside :data:`RECORDED_KEYS`, of a trial that ran its closed loop (not one that failed before it)."""
 
 
+JACOBIAN_KEYS = ("jacobian_error_start", "jacobian_error_median", "jacobian_angle_median_deg", "jacobian_signs_median")
+"""The Jacobian scores' metrics of a trial whose controller held an estimate (:func:`trial_metrics`)."""
+
+
 def read_metrics(path: Path) -> dict:
     """A trial's ``metrics.json``; ``ValueError`` naming the file if it does not parse or lacks a key that
     :func:`summarize` and the tables read (:data:`RECORDED_KEYS`, and :data:`LOOP_KEYS` unless the trial failed
@@ -90,7 +111,8 @@ def summarize(metrics: list[dict]) -> dict[str, dict[str, float]]:
     """Over the trials that ran (not the crashed ones): the mean and std of each numeric metric over those
     that did not fail (NaNs ignored), the success rates over all of them (a failed trial counts as no
     success), and ``fem_failed``, how many failed; {} if none. The feature filter's metrics
-    (``raw_steady_state_error_cm``, ``filter_lag_s``) are summarised over the trials that have them."""
+    (``raw_steady_state_error_cm``, ``filter_lag_s``) and the Jacobian scores' (:data:`JACOBIAN_KEYS`) are
+    summarised over the trials that have them."""
     if not metrics:
         return {}
     finished = [m for m in metrics if m.get("outcome") != "failed"]
@@ -101,7 +123,7 @@ def summarize(metrics: list[dict]) -> dict[str, dict[str, float]]:
         finite = values[np.isfinite(values)]
         summary[key] = {"mean": float(finite.mean()) if len(finite) else float("nan"),
                         "std": float(finite.std()) if len(finite) else float("nan"), "n": int(len(finite))}
-    for key in ("raw_steady_state_error_cm", "filter_lag_s"):  # logs since the filter stage have them
+    for key in ("raw_steady_state_error_cm", "filter_lag_s", *JACOBIAN_KEYS):  # the trials that have them
         values = np.array([m[key] for m in finished if key in m], dtype=float)
         finite = values[np.isfinite(values)]
         if len(finite):

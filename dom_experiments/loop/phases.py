@@ -14,11 +14,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from contextlib import AbstractContextManager, nullcontext
 
-TRIAL_PHASES = ("calibration", "features", "filter", "controller", "env_step")
+TRIAL_PHASES = ("calibration", "features", "filter", "jacobian", "controller", "env_step")
 """The trial's phases: ``calibration`` (the calibration motions, once, before the loop; only for a controller or
 filter that needs them); then, each loop step in this order, ``features`` (the perception's reading,
-``reader.features``), ``filter`` (the feature filter), ``controller`` (``controller.act``), ``env_step``
-(``env.step``)."""
+``reader.features``), ``filter`` (the feature filter), ``jacobian`` (the env's exact Jacobian, on the steps that
+score the controller's estimate or for a controller that acts through it; empty on the others), ``controller``
+(``controller.act``), ``env_step`` (``env.step``)."""
 
 READING_PHASES = ("cloud", "voxel", "outliers", "fps", "network")
 """The phases of a reading, inside ``features``: ``cloud`` (the sponge's points taken from the camera cloud,

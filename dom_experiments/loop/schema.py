@@ -80,6 +80,8 @@ class ExperimentSchema:
         force_contract: run cloud settings that contradict the perception checkpoint's input contract anyway.
         stage_switch: a stage ends on the perceived feature error (``perceived``, the paper's protocol) or on the
             ground truth (``ground_truth``).
+        jacobian_every: control steps between scorings of the controller's Jacobian estimate against the FEM's exact
+            one (:mod:`dom_experiments.loop.jacobian_score`; 0: never).
         resume: a run directory to resume: finished trials are kept, the others run.
         threads: torch CPU threads of ``tools/run.py``: with more, any other job on the machine stalls the loop
             (``tools/bench_loop.py``).
@@ -103,6 +105,7 @@ class ExperimentSchema:
     force_task_mismatch: bool = False
     force_contract: bool = False
     stage_switch: str = "perceived"
+    jacobian_every: int = 10
     resume: Optional[str] = None  # noqa: UP045
     threads: int = 1
     real: Optional[Any] = None  # noqa: UP045

@@ -15,6 +15,7 @@ from dom_experiments.loop.callbacks import CallbackList, TrialCallback
 from dom_experiments.loop.failures import FemFailure, fem_failure
 from dom_experiments.loop.features import FeatureReader
 from dom_experiments.loop.filters import FilterConfig, ramp_lag, trial_filter
+from dom_experiments.loop.jacobian_score import JacobianScore, score_jacobian
 from dom_tasks.common.checks import is_finite, is_integer, require
 from dom_tasks.tasks.options import STAGE_SWITCHES, StageSwitch
 
@@ -22,7 +23,8 @@ SETTLED_M = 1e-3
 """m: a trial may end early only once its error norm varies by less than this over ``hold_s``."""
 
 LOG_KEYS = ("t", "q", "q_dot", "p", "p_raw", "p_star", "e", "error_norm", "true_error_norm", "bound", "stage",
-            "violations", "success", "perceived_success", "fem_failure")
+            "violations", "success", "perceived_success", "fem_failure", "jacobian_error", "jacobian_angle_deg",
+            "jacobian_signs")
 
 
 @dataclass
@@ -40,7 +42,10 @@ class TrialLog:
     ``perceived_success (T,)`` the paper's protocol, which has no ground truth: the *perceived* feature error
     (``error_norm``) below the threshold in the last stage, plus the same task check; ``fem_failure (T,)`` the FEM
     solve of the step commanded on this row failed (then it is the last row: the env refused the step and ended
-    the episode). Besides the columns, ``notices (M,)``: what the controller reported on the way
+    the episode); ``jacobian_error``, ``jacobian_angle_deg``, ``jacobian_signs (T,)``: the controller's Jacobian
+    estimate against the exact one on the steps scored (every ``jacobian_every``-th, from the first: the first is the
+    calibrated estimate), NaN on the others (:mod:`dom_experiments.loop.jacobian_score`). Besides the columns,
+    ``notices (M,)``: what the controller reported on the way
     (its diagnostics' ``notice``, e.g. PPC widening its bounds for a stage that starts outside them), each prefixed
     with its time; ``filter_lag_s ()``: the feature filter's lag, s, on a ramp from rest
     (:func:`~dom_experiments.loop.filters.ramp_lag`; 0 for ``filter=none``).
@@ -81,6 +86,9 @@ class TrialConfig:
         filter: the feature filter between perception and controller
             (:class:`~dom_experiments.loop.filters.FilterConfig`; the default passes the features through
             unchanged).
+        jacobian_every: steps between scorings of the controller's Jacobian estimate against the exact one (the
+            env's ``feature_jacobian``, 20-40 ms a call on the CPU); 0: never. Nothing is scored where the
+            controller holds no estimate or the env has no exact Jacobian (a real robot).
     """
 
     seed: int
@@ -90,9 +98,11 @@ class TrialConfig:
     calibration_hold_steps: int = 1
     stage_switch: StageSwitch = "perceived"
     filter: FilterConfig = field(default_factory=FilterConfig)
+    jacobian_every: int = 10
 
     def __post_init__(self):
-        for name, minimum in (("seed", 0), ("calibration_samples", 1), ("calibration_hold_steps", 1)):
+        for name, minimum in (("seed", 0), ("calibration_samples", 1), ("calibration_hold_steps", 1),
+                              ("jacobian_every", 0)):
             value = getattr(self, name)
             require(name, value, is_integer(value), "an integer")
             require(name, value, value >= minimum, f">= {minimum}")
@@ -107,14 +117,15 @@ class TrialConfig:
     @classmethod
     def from_experiment(cls, cfg: Mapping, index: int) -> TrialConfig:
         """Trial ``index`` (seed ``cfg["seed"] + index``) of a resolved experiment config (``seed``,
-        ``duration_s``, ``hold_s``, ``calibration.samples``, ``calibration.hold_steps``, ``stage_switch``, and
-        ``filter``: absent means none)."""
+        ``duration_s``, ``hold_s``, ``calibration.samples``, ``calibration.hold_steps``, ``stage_switch``,
+        and ``filter`` and ``jacobian_every``: absent (a run recorded before them) means none, as its trials had)."""
         seed = cfg["seed"]
         seed = seed + index if is_integer(seed) else seed  # else refused below
         return cls(seed=seed, duration_s=cfg["duration_s"], hold_s=cfg["hold_s"],
                    calibration_samples=cfg["calibration"]["samples"],
                    calibration_hold_steps=cfg["calibration"]["hold_steps"], stage_switch=cfg["stage_switch"],
-                   filter=FilterConfig.from_mapping(cfg.get("filter")))
+                   filter=FilterConfig.from_mapping(cfg.get("filter")),
+                   jacobian_every=cfg.get("jacobian_every", 0))
 
 
 def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialConfig, progress: bool = True,
@@ -137,6 +148,10 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
     if task.task_options.stage_switch != stage_switch:
         raise ValueError(f"stage_switch={stage_switch!r} needs the env made with stage_switch={stage_switch!r}, "
                          f"not {task.task_options.stage_switch!r}")
+    exact_jacobian = getattr(task, "feature_jacobian", None)  # the FEM's: sim envs only
+    if controller.needs_exact_jacobian and exact_jacobian is None:
+        raise ValueError(f"{type(controller).__name__} acts through the exact Jacobian (jacobian=exact), which "
+                         f"{type(task).__name__} does not have (the FEM's d p / d q: a sim env only)")
     hooks = CallbackList(callbacks)
     hooks.on_trial_start(env, config)
     reader.extractor.reseed(seed)
@@ -166,8 +181,13 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
             p_raw = reader.features(obs, info, phase=hooks.phase)
         with hooks.phase("filter"):
             p = feature_filter.reset(p_raw) if step == 0 else feature_filter.update(p_raw)
+        scored = exact_jacobian is not None and config.jacobian_every > 0 and step % config.jacobian_every == 0
+        with hooks.phase("jacobian"):
+            exact = exact_jacobian() if scored or controller.needs_exact_jacobian else None
         control = ControlObservation(t=(step - stage_start) * dt, dt=dt, q=info["q"][0].numpy(), p=p,
-                                     p_star=targets[stage], stage=stage)
+                                     p_star=targets[stage], stage=stage,
+                                     jacobian=exact if controller.needs_exact_jacobian else None)
+        score = _score(controller, control, exact, log) if scored else None
         with hooks.phase("controller"):
             q_dot = controller.act(control)
         report = controller.diagnostics()
@@ -180,7 +200,7 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
                    bound=_logged_bound(report, p), stage=stage, violations=report.bound_violations,
                    success=bool(info["success"][0]),
                    perceived_success=stage == last_stage and error_norm < threshold and _task_check(task, info),
-                   fem_failure=False)
+                   fem_failure=False, **_score_columns(score))
         if stage_switch == "perceived" and stage < last_stage and error_norm < threshold:
             task.advance_stage()
         with hooks.phase("env_step"):
@@ -202,6 +222,28 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
     arrays = log.arrays()
     hooks.on_trial_end(arrays)
     return arrays
+
+
+def _score(controller: Controller, control: ControlObservation, exact: np.ndarray,
+           log: TrialLog) -> JacobianScore | None:
+    """The controller's estimate at ``control`` (before it acts) against ``exact``; None where it holds no estimate,
+    or where the features are not the rows of the exact Jacobian (said once in the log's notices)."""
+    estimate = controller.jacobian_estimate(control)
+    if estimate is None:
+        return None
+    if estimate.shape != exact.shape:
+        notice = (f"Jacobian not scored: the controller's estimate is {estimate.shape}, the exact Jacobian of the "
+                  f"ROI material {exact.shape}")
+        if notice not in log.notices:
+            log.notices.append(notice)
+        return None
+    return score_jacobian(estimate, exact)
+
+
+def _score_columns(score: JacobianScore | None) -> dict[str, float]:
+    """The log's Jacobian columns of a step: ``score``'s, NaN where it was not scored."""
+    values = (np.nan,) * 3 if score is None else score
+    return dict(zip(("jacobian_error", "jacobian_angle_deg", "jacobian_signs"), values, strict=True))
 
 
 def _logged_bound(report: ControllerDiagnostics, p: np.ndarray) -> np.ndarray:

@@ -51,6 +51,10 @@ class TableRow:
         successes, perceived_successes: trials that succeeded by the ground truth / by the paper's protocol (of
             ``ran``; a failed trial is no success).
         violations: bound violations per trial (mean, std).
+        calibration_jacobian_error, jacobian_error: the controller's Jacobian estimate against the FEM's exact
+            one, ``|J_hat - J|_F / |J|_F``: at the trial's first step (the calibrated estimate, eq. 16) and the
+            trial's median (over the trials whose controller held an estimate: their ``n``;
+            :mod:`dom_experiments.loop.jacobian_score`).
         paper: Table III's real-robot result for the task and controller, if the paper has one.
     """
 
@@ -69,6 +73,8 @@ class TableRow:
     successes: int
     perceived_successes: int
     violations: Stat
+    calibration_jacobian_error: Stat
+    jacobian_error: Stat
     paper: PaperResult | None
 
 
@@ -109,7 +115,9 @@ def table_rows(spec: StudySpec, study_dir: Path) -> list[TableRow]:
             true_error_cm=_stat(summary, "true_steady_state_error_cm"),
             convergence_s=_stat(summary, "convergence_time_s"), successes=sum(bool(r.get("success")) for r in ran),
             perceived_successes=sum(bool(r.get("perceived_success")) for r in ran),
-            violations=_stat(summary, "bound_violations"), paper=paper_result(task, controller)))
+            violations=_stat(summary, "bound_violations"),
+            calibration_jacobian_error=_stat(summary, "jacobian_error_start"),
+            jacobian_error=_stat(summary, "jacobian_error_median"), paper=paper_result(task, controller)))
     return rows
 
 
@@ -164,12 +172,12 @@ def method_label(row: TableRow) -> str:
 def markdown_table(spec: StudySpec, rows: list[TableRow]) -> str:
     """Table III's shape: per task and method, dom's simulated results beside the paper's real-robot ones."""
     head = ("| task | method | steady-state error (cm) | true error (cm) | convergence (s) | success | "
-            "success, paper protocol | violations / trial | FEM failed | crashed | pending "
-            "| paper: error (cm) | paper: time (s) | paper: success |")
+            "success, paper protocol | violations / trial | J_hat error, start -> median | FEM failed | crashed "
+            "| pending | paper: error (cm) | paper: time (s) | paper: success |")
     same = "".join(f"; {key}={values[0]}" for key, values in spec.axes
                    if len(values) == 1 and key not in METHOD_KEYS)
     lines = [f"Study {spec.name}: {len(rows)} cells x {spec.seeds} seeds (from {spec.seed}){same}; "
-             f"overrides: {' '.join(spec.overrides) or 'none'}", "", head, "|" + " --- |" * 14]
+             f"overrides: {' '.join(spec.overrides) or 'none'}", "", head, "|" + " --- |" * 15]
     for r in rows:
         p = r.paper
         paper = ("| - | - | - |" if p is None else
@@ -179,19 +187,22 @@ def markdown_table(spec: StudySpec, rows: list[TableRow]) -> str:
         lines.append(f"| {task_label(r.task)} | {method_label(r)} | {_pm(r.error_cm, 2)} | "
                      f"{_pm(r.true_error_cm, 2)} | {time} | {_rate(r.successes, r.ran)} | "
                      f"{_rate(r.perceived_successes, r.ran)} | "
-                     f"{_pm(r.violations, 1)} | {r.fem_failed} | {r.crashed} | {r.pending} {paper}")
+                     f"{_pm(r.violations, 1)} | {_jacobian(r)} | {r.fem_failed} | {r.crashed} | {r.pending} {paper}")
     lines += ["", "dom: simulation, mean +- std over the trials that ran (a FEM-failed trial is left out of the error "
               "and time means and is no success; convergence over the trials that converged, n). success: the "
               "ground-truth ROI error below the task's threshold (and Task A's marker seen); paper protocol: the "
-              "perceived feature error instead. paper: Table III of the paper, the real robot with Key-Grid "
-              f"perception, {PAPER_TRIALS} trials each."]
+              "perceived feature error instead. J_hat error: the controller's Jacobian estimate against the FEM's "
+              "exact one, |J_hat - J|_F / |J|_F, at the first step (the calibrated estimate) -> the trial's median, "
+              "means over the trials (- where the controller holds none). paper: Table III of the paper, the real "
+              f"robot with Key-Grid perception, {PAPER_TRIALS} trials each."]
     return "\n".join(lines) + "\n"
 
 
 CSV_COLUMNS = ("cell", "task", "method", "controller", "trials", "ran", "pending", "crashed", "fem_failed",
                "error_cm_mean", "error_cm_std", "true_error_cm_mean", "true_error_cm_std", "convergence_s_mean",
                "convergence_s_std", "convergence_n", "success_rate", "perceived_success_rate", "violations_mean",
-               "paper_error_cm", "paper_error_std_cm", "paper_time_s", "paper_time_std_s", "paper_success_rate")
+               "calibration_jacobian_error_mean", "jacobian_error_mean", "jacobian_error_std", "paper_error_cm",
+               "paper_error_std_cm", "paper_time_s", "paper_time_std_s", "paper_success_rate")
 """Columns of ``table.csv`` (units in their names; rates are fractions of ``ran``)."""
 
 
@@ -206,10 +217,15 @@ def csv_table(rows: list[TableRow]) -> str:
                          r.fem_failed,
                          *_csv(r.error_cm), *_csv(r.true_error_cm), *_csv(r.convergence_s), r.convergence_s.n,
                          _fraction(r.successes, r.ran), _fraction(r.perceived_successes, r.ran),
-                         _csv(r.violations)[0],
+                         _csv(r.violations)[0], _csv(r.calibration_jacobian_error)[0], *_csv(r.jacobian_error),
                          *(("",) * 5 if p is None else (p.error_cm, p.error_std_cm, p.time_s, p.time_std_s,
                                                          p.success_rate))])
     return out.getvalue()
+
+
+def _jacobian(row: TableRow) -> str:
+    start, median = row.calibration_jacobian_error, row.jacobian_error
+    return "-" if median.n == 0 else f"{start.mean:.2f} -> {median.mean:.2f}"
 
 
 def _csv(stat: Stat) -> tuple[str | float, str | float]:
