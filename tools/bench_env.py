@@ -18,7 +18,9 @@ observation (in ``pointcloud`` mode the Warp ray cast of all envs' top camera), 
 (the processes the batched env's FEM solves are spread over, ``BatchedSpongeEnv(fem_workers=...)``); env-steps/s
 is envs times steps per second, beside the ManiSkill env's steps/s (the same obs mode) of the steps in between and their
 ratio; ``mean`` is the batched env's env-steps/s over the whole run (steps that refactorise included), the
-throughput a trainer sees. ``--baseline REV`` first measures the batched env (``state``, one FEM process) of that
+throughput a trainer sees; ``refresh`` the env factorisations a step made on average, ``shards`` (with
+``--fem-workers`` > 1) the mean of a step's shard solve times and of the slowest one's, ms (a step waits for the
+slowest). ``--baseline REV`` first measures the batched env (``state``, one FEM process) of that
 revision (a ``git archive`` of its ``dom_tasks``, in a process of its own, with this checkout's measurement) for
 each task and size, and prints the ratio of this checkout's throughput to it. Prints the tables (medians, ms)
 and, with ``--json``, writes them (never over an existing file). On a GPU:
@@ -73,7 +75,7 @@ def main() -> None:
     print(f"\nbatched env ({args.device}), each step followed by a ManiSkill env step (the same obs mode, CPU)\n"
           f"{'task':20s} {'obs':10s} {'envs':>5s} {'fem procs':>9s} {'env-steps/s':>11s} {'mean':>7s} "
           f"{'ManiSkill/s':>11s} {'ratio':>6s} {'step':>8s} {'kinematics':>10s} {'fem':>8s} {'rest':>6s} {'obs':>7s} "
-          f"{'failed':>6s}  "
+          f"{'failed':>6s} {'refresh':>7s} {'shards':>11s}  "
           "(median ms per step of all envs)")
     for r in batched:
         m = r["median_ms"]
@@ -81,7 +83,8 @@ def main() -> None:
               f"{r['env_steps_per_s']:11.1f} "
               f"{r['mean_env_steps_per_s']:7.1f} "
               f"{r['maniskill_steps_per_s']:11.1f} {r['vs_maniskill']:5.2f}x {m['step']:8.1f} {m['kinematics']:10.2f} "
-              f"{m['fem']:8.1f} {m['rest']:6.2f} {m['observation']:7.2f} {r['failed_envs']:6d}")
+              f"{m['fem']:8.1f} {m['rest']:6.2f} {m['observation']:7.2f} {r['failed_envs']:6d} "
+              f"{r['refreshes_per_step']:7.2f} {r['shard_ms']['mean']:5.0f}/{r['shard_ms']['slowest']:<5.0f}")
     for (task, size), base in baselines.items():
         for r in (r for r in batched if (r["task"], r["num_envs"], r["obs_mode"]) == (task, size, "state")):
             r["baseline"] = {"revision": args.baseline, **base}

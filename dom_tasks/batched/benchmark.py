@@ -60,7 +60,10 @@ def bench_batched(task_id: str, obs_mode: str, num_envs: int, steps: int, device
     of the ManiSkill env (the same mode, CPU; ``render_backend`` for ``pointcloud``) so that both see the same
     load: env-steps/s of each, their ratio, and the medians of the batched env's :class:`StepTimings
     <dom_tasks.batched.StepTimings>`, ms (the first step of each, which factorises afresh after the reset, left
-    out). The solves' wall-time budget is off in both."""
+    out). The solves' wall-time budget is off in both. Also, over the same steps: ``refreshes_per_step``, the env
+    factorisations a step made (``SolveStatus.factorizations``), and with ``fem_workers`` > 1 ``shard_ms``, each
+    step's shard solve times, their mean and the slowest's (the step waits for it), averaged over the steps (NaN
+    where the env has none to say)."""
     budget = dict(fem_time_budget_s=None)  # a solve slowed by the load must not end the benchmark
     workers = {} if fem_workers == 1 else dict(fem_workers=fem_workers)  # (an older tree's env has no such option)
     batched = BatchedSpongeEnv(task_id, num_envs=num_envs, device=device, obs_mode=obs_mode, **workers, **budget)
@@ -68,7 +71,7 @@ def bench_batched(task_id: str, obs_mode: str, num_envs: int, steps: int, device
     single = gym.make(task_id, obs_mode=obs_mode, sim_backend="physx_cpu", **budget,
                       render_backend=render_backend if obs_mode == "pointcloud" else "none")
     single.reset(seed=0)
-    rows = []
+    rows, refreshes, shards = [], [], []
     for step in range(steps + 1):
         action = pattern(step, num_envs)
         start = time.perf_counter()
@@ -77,6 +80,8 @@ def bench_batched(task_id: str, obs_mode: str, num_envs: int, steps: int, device
         single.step(action[0])
         rows.append({"step": middle - start, "maniskill_step": time.perf_counter() - middle,
                      **batched.step_timings._asdict()})
+        refreshes.append(getattr(batched.fem_status, "factorizations", np.nan))  # (an older tree's status: none)
+        shards.append(getattr(batched.sim, "shard_wall_times", np.full(1, np.nan)))
     single.close()
     median = {key: 1e3 * float(np.median([r[key] for r in rows[1:]])) for key in rows[0]}
     env_steps = 1e3 * num_envs / median["step"]
@@ -86,6 +91,9 @@ def bench_batched(task_id: str, obs_mode: str, num_envs: int, steps: int, device
             "env_steps_per_s": env_steps,
             "mean_env_steps_per_s": throughput,
             "maniskill_steps_per_s": maniskill, "vs_maniskill": env_steps / maniskill, "median_ms": median,
+            "refreshes_per_step": float(np.mean(refreshes[1:])),
+            "shard_ms": {"mean": 1e3 * float(np.mean(shards[1:])),
+                         "slowest": 1e3 * float(np.mean(np.max(shards[1:], axis=1)))},
             "failed_envs": int((batched.fem_failed_at >= 0).sum())}
 
 

@@ -42,6 +42,8 @@ class ShardedSoftBodySim:
     Attributes:
         mesh, device, num_envs, num_nodes, num_tets, settings: as given.
         bounds: (workers + 1,) int, the shards' first envs and ``num_envs``.
+        shard_wall_times: (workers,) s, each shard's part of the last solve (its SolveStatus.wall_time): the
+            solve waits for the slowest.
     """
 
     def __init__(self, mesh: TetMesh, material: NeoHookeanMaterial | None = None, device: str = "cpu",
@@ -63,6 +65,7 @@ class ShardedSoftBodySim:
         self._shards = [shard.remote(mesh, material, device, int(size), gravity, obstacles,
                                      settings if settings.time_budget is None else
                                      _share(settings, size / num_envs)) for size in sizes]
+        self.shard_wall_times = np.zeros(workers)
         self._positions = wp.zeros(num_envs * self.num_nodes, dtype=wp.vec3d, device=device)
         self._grasp_poses = np.zeros((num_envs, 0, 7))
         self._gather(ray.get([s.state.remote() for s in self._shards]))
@@ -85,7 +88,8 @@ class ShardedSoftBodySim:
     def solve(self, grasp_poses) -> SolveStatus:
         """As :meth:`SoftBodySim.solve <dom_tasks.softbody.sim.SoftBodySim.solve>`, the shards side by side.
         The status: per env as each shard's; ``iterations``, ``linear_iterations``, ``substeps`` and ``tries``
-        the most of a shard; ``wall_time`` the whole call's; ``message`` each shard's, naming its envs."""
+        the most of a shard; ``factorizations`` their sum; ``wall_time`` the whole call's; ``message`` each
+        shard's, naming its envs."""
         start = time.perf_counter()
         poses = np.asarray(grasp_poses, dtype=np.float64)
         if poses.shape[:1] != (self.num_envs,):
@@ -93,6 +97,7 @@ class ShardedSoftBodySim:
                              f"got {poses.shape}")
         results = self._ray.get([s.solve.remote(poses[lo:hi]) for s, lo, hi in self._slices()])
         statuses = [status for status, _ in results]
+        self.shard_wall_times = np.array([status.wall_time for status in statuses])
         self._gather([state for _, state in results])
         message = "; ".join(f"envs {lo}-{hi - 1}: {status.message}" for status, (_, lo, hi)
                             in zip(statuses, self._slices(), strict=True) if status.message)
@@ -102,7 +107,8 @@ class ShardedSoftBodySim:
                            iterations=max(s.iterations for s in statuses),
                            linear_iterations=max(s.linear_iterations for s in statuses),
                            substeps=max(s.substeps for s in statuses), wall_time=time.perf_counter() - start,
-                           message=message, tries=max(s.tries for s in statuses))
+                           message=message, tries=max(s.tries for s in statuses),
+                           factorizations=sum(s.factorizations for s in statuses))
 
     def reset(self, env_ids=None, positions=None) -> None:
         """As :meth:`SoftBodySim.reset <dom_tasks.softbody.sim.SoftBodySim.reset>`, in the shards that hold

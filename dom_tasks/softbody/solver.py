@@ -71,6 +71,11 @@ class QuasiStaticSolver:
         self.forget()
         load_kernels(model.device, self._linear)  # now (seconds on a cold kernel cache), not in a timed solve
 
+    @property
+    def factorizations(self) -> int:
+        """Env factorisations of the Hessian so far (0 with a linear solver that keeps none)."""
+        return getattr(self._linear, "factorizations", 0)
+
     def forget(self) -> None:
         """Make the next solve factorise a fresh Hessian (if the linear solver keeps one) and start from the
         state as it is, without the warm start."""
@@ -133,6 +138,7 @@ class QuasiStaticSolver:
         if settings.signed_rotations:
             check_turns(start, target)
         self.solve_count += 1
+        factorizations = self.factorizations
         if settings.injects_failure(self.solve_count):
             return self._injected_failure(state, start_time)
         if self._num_grasps != model.num_grasps:
@@ -173,7 +179,8 @@ class QuasiStaticSolver:
         return SolveStatus(converged=converged, residual=residual, min_volume_ratio=min_ratio.copy(),
                            iterations=sum(t.iterations for t in tries),
                            linear_iterations=sum(t.linear_iterations for t in tries), substeps=substeps,
-                           wall_time=time.perf_counter() - start_time, message=message, tries=len(tries))
+                           wall_time=time.perf_counter() - start_time, message=message, tries=len(tries),
+                           factorizations=self.factorizations - factorizations)
 
     def _try(self, x: wp.array, start: np.ndarray, target: np.ndarray, substeps: int, envs: np.ndarray,
              deadline: float, initial: EnergyAt | None = None) -> TryResult:

@@ -26,6 +26,8 @@ class SolveStatus:
             :attr:`SolverSettings.fail_after`).
         tries: how many times the solve was tried (the first try and the retries with more sub-steps of
             the envs that had failed; 0 for an injected failure).
+        factorizations: env blocks of the Hessian assembled and factorised afresh (a linear solver that keeps a
+            factorisation, refreshed when an env's convergence slows; 0 for the others).
     """
 
     converged: np.ndarray
@@ -37,6 +39,7 @@ class SolveStatus:
     wall_time: float
     message: str = ""
     tries: int = 1
+    factorizations: int = 0
 
     @property
     def all_converged(self) -> bool:

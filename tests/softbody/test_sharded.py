@@ -46,6 +46,8 @@ def test_shards_reach_the_equilibria_of_one_sim_of_all_envs_and_reset_only_their
         assert status.all_converged and status.converged.shape == (ENVS,), status.message
         np.testing.assert_allclose(sharded.positions, one.positions, rtol=0, atol=1e-9)  # m
         np.testing.assert_allclose(status.residual, expected.residual, rtol=1e-3, atol=1e-12)
+        assert status.factorizations == expected.factorizations > 0 if step == 1 else True  # the first: all fresh
+        assert sharded.shard_wall_times.shape == (2,) and 0 < sharded.shard_wall_times.max() <= status.wall_time
     np.testing.assert_array_equal(sharded.grasp_poses, one.grasp_poses)
     np.testing.assert_array_equal(sharded.positions_torch().numpy(), sharded.positions)
     moved = sharded.positions
