@@ -137,7 +137,12 @@ def test_a_recorded_scripted_path_reaches_the_target_and_a_logged_path_replays(e
     reader = FeatureReader(perception.make("oracle", num_keypoints=len(recording.start.material_points)), env)
     summary = consistency(recording, reader, control_plugins.make({"name": "ppc", "bounds": "task_a"}),
                           progress=False).summary()
-    assert summary["vs_material"] < 1e-9 and summary["slide_mm"] < 1e-3 and summary["target_mm"] < 1.0
+    for waypoint in recording.waypoints:  # the FEM's exact Jacobian recorded at each waypoint
+        assert waypoint.exact.shape == (recording.start.roi.shape[0], NUM_JOINTS)
+    # the oracle reads the material itself: its probed Jacobian is the probes' central differences of the material,
+    # and its gap to the exact one is theirs (measured 1.5-1.7 % with one-period probes: the arms and the sponge)
+    assert summary["vs_material"] == pytest.approx(summary["material_fd"], abs=1e-5)
+    assert 0 < summary["material_fd"] < 0.05 and summary["slide_mm"] < 1e-3 and summary["target_mm"] < 1.0
     save_recording(tmp_path / "recording.npz", recording, {"seed": 3})  # the env's reset info, target clouds too
     stored = load_recording(tmp_path / "recording.npz").recording
     clouds = [stored.reset_info["target_clouds"], recording.reset_info["target_clouds"]]

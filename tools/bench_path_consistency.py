@@ -9,7 +9,8 @@ pointnet2_fast=models/perception/pointnet2_fast_slit_open.pt ...] [--seed 7] [--
 path to the target, or with ``--log`` a trial's own commands replayed — into ``--recording`` when given (a rerun
 with the same arguments reads it back); the experiment overrides, e.g. ``calibration.hold_steps=5``, choose the
 calibration and the controller as ``tools/run.py`` would. Then per perception and waypoint it prints the feature
-Jacobian's relative error to the material's and to the controller's, the share of feature coordinates moving the
+Jacobian's relative error to the material's (the FEM's exact one, recorded at each waypoint) and to the
+controller's, the probes' own error on the material (``material_fd``), the share of feature coordinates moving the
 same way, the gain, how much of the motion to the next waypoint a linear map explains, the keypoints' slide over
 the material, the loop readings' step jitter and (scripted path) the reading at the target against the target
 features. Writes JSON with ``--json``.
@@ -39,8 +40,8 @@ from dom_experiments.config import compose_experiment, perception_overrides
 from dom_experiments.loop.features import FeatureReader
 from dom_experiments.loop.runner import make_env, make_extractor
 
-COLUMNS = ("vs_material", "noise", "rows_material", "vs_controller", "rows_controller", "gain", "explained",
-           "slide_mm", "material_mm")
+COLUMNS = ("vs_material", "material_fd", "noise", "rows_material", "vs_controller", "rows_controller", "gain",
+           "explained", "slide_mm", "material_mm")
 
 
 def main() -> None:

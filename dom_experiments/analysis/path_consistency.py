@@ -9,13 +9,17 @@ the same frames (:func:`consistency`), so they are compared on identical sponge 
 waypoint:
 
 * ``J_p`` the local feature Jacobian ``(3n, 12)`` m/rad from the probes (each probe reading the mean of
-  ``probe_resamples`` farthest-point subsets, to take the sampling jitter out), ``J_m`` the same for the
-  material ROI points the features were matched to at the start, and ``J_hat`` the controller's estimate after
+  ``probe_resamples`` farthest-point subsets, to take the sampling jitter out), ``J_m`` the material ROI points'
+  exact one (the FEM's, ``SpongeTaskEnv.feature_jacobian``, recorded at the waypoint; a recording made before
+  it has the probes' central differences of the material instead), and ``J_hat`` the controller's estimate after
   the calibration the trial runs (its RBF network at the waypoint's ``[q; p]``; the adaptive law changes it
   online, which this does not follow);
 * ``vs_material``/``vs_controller``: ``||J_p - J||_F / ||J||_F`` for ``J = J_m`` / ``J_hat``, and the share of
   feature coordinates whose row of ``J_p`` points the same way as the other's (cosine > 0);
 * ``gain``: ``||J_p||_F / ||J_m||_F`` (features that move less than the material have a gain below 1);
+* ``material_fd``: the probes' central differences of the material against ``J_m``, ``||J_fd - J_m||_F /
+  ||J_m||_F``: what the probing itself costs (the arms' motion over ``+-delta``, the sponge's non-linearity),
+  the floor under ``vs_material`` (the oracle's ``vs_material`` is it);
 * ``noise``: the part of ``vs_material`` that the probe readings' own noise explains, ``||J_a - J_b||_F /
   (2 ||J_m||_F)`` for ``J_a``, ``J_b`` from the two halves of the subsets (their mean is ``J_p``): a
   ``vs_material`` well above it is systematic;
@@ -39,7 +43,7 @@ the structure and an identity (JSON) inside (:mod:`dom_experiments.storage.array
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -75,11 +79,13 @@ class Frame:
 
 @dataclass(frozen=True)
 class Waypoint:
-    """The probes at path step ``index``: ``plus[j]`` / ``minus[j]`` after joint ``j`` moved up / down."""
+    """The probes at path step ``index``: ``plus[j]`` / ``minus[j]`` after joint ``j`` moved up / down; ``exact``
+    the material ROI's exact Jacobian ``(3n, 12)`` m/rad at the step (None: a recording made before it)."""
 
     index: int
     plus: list[Frame]
     minus: list[Frame]
+    exact: np.ndarray | None = None
 
 
 @dataclass
@@ -213,8 +219,10 @@ def record_path(env, path: ScriptedPath | LoggedPath, seed: int, waypoints: int 
     env.reset(seed=seed)
     probes = []
     for i in range(len(frames)):
+        exact = task.feature_jacobian() if i in indices else None  # before the probes move the arms
         if i in indices:
-            probes.append(probe_joints(frames[i], i, probe_steps, task.task_options.joint_speed_clip, step))
+            waypoint = probe_joints(frames[i], i, probe_steps, task.task_options.joint_speed_clip, step)
+            probes.append(replace(waypoint, exact=exact))
         if i < len(commands):
             while task.stage < stages[i]:
                 task.advance_stage()
@@ -270,6 +278,7 @@ class WaypointReport:
     rows_controller: float
     gain: float
     noise: float
+    material_fd: float
     explained: float
     slide_mm: float
     material_mm: float
@@ -288,7 +297,8 @@ class ConsistencyReport:
         path's step jitter and the mean target distance."""
         rows = self.waypoints
         out = {key: float(np.mean([getattr(r, key) for r in rows]))
-               for key in ("vs_material", "rows_material", "vs_controller", "rows_controller", "gain", "noise")}
+               for key in ("vs_material", "rows_material", "vs_controller", "rows_controller", "gain", "noise",
+                           "material_fd")}
         out["explained"] = float(np.mean([r.explained for r in rows[:-1]]))
         out["slide_mm"] = float(max(r.slide_mm for r in rows))
         out["material_mm"] = float(max(r.material_mm for r in rows))
@@ -342,17 +352,19 @@ def consistency(recording: PathRecording, reader: FeatureReader, controller: Est
         frame = recording.path[waypoint.index]
         mean_reading = read_halves(frame).mean(axis=0)
         jac_halves = central_jacobian(waypoint, read_halves)  # (2, 3n, 12)
-        jac_p, jac_m = jac_halves.mean(axis=0), central_jacobian(waypoint, lambda f: f.roi)
+        jac_fd = central_jacobian(waypoint, lambda f: f.roi)
+        jac_p, jac_m = jac_halves.mean(axis=0), jac_fd if waypoint.exact is None else waypoint.exact
         estimator = controller.estimator
         jac_hat = estimator.jacobian(estimator.features(np.concatenate([frame.q, single[waypoint.index]])))
         slide = np.linalg.norm(mean_reading.reshape(-1, 3) - (frame.nodes[anchors] + offsets), axis=1)
         material = np.linalg.norm((frame.roi - start.roi).reshape(-1, 3), axis=1)
         noise = float(np.linalg.norm(jac_halves[0] - jac_halves[1]) / (2 * np.linalg.norm(jac_m)))
-        measured.append((waypoint.index, frame, mean_reading, jac_p, jac_m, jac_hat, slide, material, noise))
+        measured.append((waypoint.index, frame, mean_reading, jac_p, jac_m, jac_hat, slide, material, noise,
+                         _relative(jac_fd, jac_m)))
     bar.close()
 
     reports = []
-    for k, (i, frame, reading, jac_p, jac_m, jac_hat, slide, material, noise) in enumerate(measured):
+    for k, (i, frame, reading, jac_p, jac_m, jac_hat, slide, material, noise, material_fd) in enumerate(measured):
         explained = float("nan")
         if k + 1 < len(measured):
             _, next_frame, next_reading, *_ = measured[k + 1]
@@ -362,7 +374,8 @@ def consistency(recording: PathRecording, reader: FeatureReader, controller: Est
         reports.append(WaypointReport(
             index=int(i), t=i * dt, vs_material=_relative(jac_p, jac_m), rows_material=_rows_agree(jac_p, jac_m),
             vs_controller=_relative(jac_p, jac_hat), rows_controller=_rows_agree(jac_p, jac_hat),
-            gain=float(np.linalg.norm(jac_p) / np.linalg.norm(jac_m)), noise=noise, explained=explained,
+            gain=float(np.linalg.norm(jac_p) / np.linalg.norm(jac_m)), noise=noise, material_fd=material_fd,
+            explained=explained,
             slide_mm=1e3 * float(slide.mean()), material_mm=1e3 * float(material.mean())))
     second = np.diff(single, n=2, axis=0)
     jitter = 1e3 * float(np.sqrt(np.mean(second**2)) / np.sqrt(6.0)) if len(second) else float("nan")
