@@ -53,6 +53,12 @@ def main() -> None:
                         help="the batched env's FEM processes (each at most the env count)")
     parser.add_argument("--baseline", default=None, help="a revision whose batched env to measure first")
     args = parser.parse_args()
+    if max(args.fem_workers) > 1:  # one Ray for all sizes, with a CPU for each shard of the largest
+        import os
+
+        import ray
+
+        ray.init(num_cpus=max(*args.fem_workers, os.cpu_count() or 1), include_dashboard=False)
     baselines = {}
     if args.baseline:
         with tempfile.TemporaryDirectory() as tree:

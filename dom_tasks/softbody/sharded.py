@@ -11,7 +11,9 @@ envs, to the solver's tolerance. They are the same bit for bit where both split 
 sub-steps (a batch takes the most any of its envs needs).
 
 Ray: the running one if ``ray.init`` was called (a cluster included), else a local one started here, sized for
-this machine's cores.
+this machine's cores (or the workers, if more). Each shard claims one Ray CPU; where the Ray has too few CPUs
+for the workers, or its CPUs stay taken (by other actors, a study's workers) for :data:`SCHEDULE_TIMEOUT_S`, the
+construction raises and says so: it never waits for ever.
 """
 
 from __future__ import annotations
@@ -30,6 +32,9 @@ from dom_tasks.softbody.mesh import TetMesh
 from dom_tasks.softbody.settings import SolverSettings
 from dom_tasks.softbody.sim import SoftBodySim
 from dom_tasks.softbody.status import SolveStatus
+
+SCHEDULE_TIMEOUT_S = 120.0
+"""s: how long the shards may wait for Ray to start them (their first call) before the construction gives up."""
 
 
 class ShardedSoftBodySim:
@@ -55,6 +60,10 @@ class ShardedSoftBodySim:
 
         if not ray.is_initialized():
             ray.init(num_cpus=max(workers, os.cpu_count() or 1), include_dashboard=False, log_to_driver=True)
+        cpus = ray.cluster_resources().get("CPU", 0)
+        if cpus < workers:
+            raise ValueError(f"workers={workers} needs a Ray CPU each; the running Ray has {cpus:g} (start it with "
+                             f"ray.init(num_cpus={workers}) or more, or use fewer workers)")
         self.settings = settings = settings or SolverSettings()
         self.mesh, self.device, self.num_envs = mesh, device, num_envs
         self.num_nodes, self.num_tets = mesh.num_nodes, mesh.num_tets
@@ -68,7 +77,14 @@ class ShardedSoftBodySim:
         self.shard_wall_times = np.zeros(workers)
         self._positions = wp.zeros(num_envs * self.num_nodes, dtype=wp.vec3d, device=device)
         self._grasp_poses = np.zeros((num_envs, 0, 7))
-        self._gather(ray.get([s.state.remote() for s in self._shards]))
+        try:
+            self._gather(ray.get([s.state.remote() for s in self._shards], timeout=SCHEDULE_TIMEOUT_S))
+        except ray.exceptions.GetTimeoutError as error:
+            for shard in self._shards:
+                ray.kill(shard)
+            free = ray.available_resources().get("CPU", 0)
+            raise RuntimeError(f"Ray did not start the {workers} shards in {SCHEDULE_TIMEOUT_S:g} s: {free:g} of its "
+                               f"{cpus:g} CPUs are free (other actors hold the rest)") from error
 
     @property
     def num_grasps(self) -> int:

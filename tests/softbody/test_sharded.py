@@ -74,10 +74,12 @@ def test_a_failed_solve_in_one_shard_is_that_envs_and_its_message_names_them():
     np.testing.assert_array_equal(sharded.positions[2], before[2])  # kept exactly, as a SoftBodySim keeps it
 
 
-def test_shard_counts_out_of_range_are_refused():
+def test_shard_counts_out_of_range_or_beyond_the_rays_cpus_are_refused():
     for workers in (0, ENVS + 1, 1.5):
         with pytest.raises(ValueError, match="workers"):
             ShardedSoftBodySim(MESH, num_envs=ENVS, workers=workers)
+    with pytest.raises(ValueError, match="the running Ray has 2"):  # the fixture's Ray: 2 CPUs
+        ShardedSoftBodySim(MESH, num_envs=ENVS, workers=3)
 
 
 def test_the_batched_env_steps_the_same_with_its_fem_over_two_processes():
@@ -94,3 +96,13 @@ def test_the_batched_env_steps_the_same_with_its_fem_over_two_processes():
     np.testing.assert_allclose(observations[1].numpy(), observations[0].numpy(), rtol=0, atol=0)
     with pytest.raises(ValueError, match="fem_workers"):
         BatchedSpongeEnv("DOM-SlitOpen-v1", num_envs=2, fem_workers=3)
+
+
+def test_shards_that_ray_cannot_start_are_reported_not_waited_for(monkeypatch):
+    import dom_tasks.softbody.sharded as sharded
+
+    holder = ShardedSoftBodySim(MESH, num_envs=2, workers=2)  # both of the fixture Ray's CPUs
+    monkeypatch.setattr(sharded, "SCHEDULE_TIMEOUT_S", 2.0)
+    with pytest.raises(RuntimeError, match="did not start the 1 shards in 2 s: 0 of its 2 CPUs are free"):
+        ShardedSoftBodySim(MESH, num_envs=1, workers=1)
+    del holder
