@@ -132,6 +132,10 @@ PRESETS = {
     "keygrid_gmlc": PIPELINE + ["controller=gmlc"],
     "keygrid_gdoom": PIPELINE + ["controller=gdoom"],
     "oracle": [],
+    "oracle_exact": ["controller.jacobian=exact"],
+    "oracle_gmlc": ["controller=gmlc"],
+    "keygrid_exact": PIPELINE + ["controller.damping=0.05", "controller.kz=1e-4", "controller.prediction_step=0.5",
+                                 "controller.jacobian=exact"],
 }
 
 

@@ -182,3 +182,26 @@ def test_gdoom_refuses_a_loop_that_does_not_match_its_model(plant, trained):
                                              p_star=plant.features(plant.start))
     with pytest.raises(ValueError, match="dt"):
         controller.act(obs)
+
+
+def test_gdooms_jacobian_estimate_is_its_model_differentiated_and_scores_against_the_plants(plant, trained):
+    """The model's d p / d q: its next displacement's central differences in the command, over dt; trained on the
+    analytic plant's random motions, it is near the plant's own Jacobian at the start."""
+    from dom_experiments.loop.jacobian_score import score_jacobian
+
+    controller = GDOOMController(checkpoint=str(trained[1]))
+    controller.reset({"stage": 0})
+    p = plant.features(plant.start)
+    obs = control_plugins.ControlObservation(t=0.0, dt=DT, q=plant.start, p=p, p_star=p)
+    estimate = controller.jacobian_estimate(obs)
+    model, n, step = controller.model, len(p) // 3, 3e-3
+
+    def displacement(q_dot):
+        with torch.no_grad():
+            return model(torch.as_tensor(p, dtype=torch.float32).view(1, n, 3), torch.zeros(1, n, 3),
+                         torch.as_tensor(plant.start, dtype=torch.float32)[None],
+                         torch.as_tensor(q_dot, dtype=torch.float32)[None]).numpy().reshape(-1)
+
+    central = np.stack([(displacement(step * e) - displacement(-step * e)) / (2 * step * DT) for e in np.eye(12)], 1)
+    assert np.linalg.norm(estimate - central) < 0.02 * np.linalg.norm(central)  # (a ReLU network: kinks)
+    assert score_jacobian(estimate, plant.jacobian(plant.start)).relative_error < 0.5

@@ -72,16 +72,9 @@ class GDOOMController(Controller):
         self.planner.reset()
 
     def compute(self, obs: ControlObservation) -> np.ndarray:
-        if self.model is None:
-            raise RuntimeError("gdoom: call reset(info) before act() (it loads the checkpoint)")
-        n = self.model.config.num_keypoints
-        if obs.p.shape[0] != 3 * n:
-            raise ValueError(f"gdoom's model {self.checkpoint} is for {n} keypoints, got p of length {obs.p.shape[0]}")
-        if not np.isclose(obs.dt, self.model.config.dt):
-            raise ValueError(f"gdoom's model steps by dt = {self.model.config.dt} s, the loop runs at {obs.dt} s")
-        last_dp = np.zeros_like(obs.p) if self._previous_p is None else obs.p - self._previous_p
+        p, last_dp, q = self._state(obs)
         self._previous_p = obs.p
-        p, last_dp, q = (torch.as_tensor(v, dtype=torch.float32) for v in (obs.p, last_dp, obs.q))
+        n = self.model.config.num_keypoints
 
         def predict(q_dots: torch.Tensor) -> torch.Tensor:
             batch = q_dots.shape[0]
@@ -92,3 +85,31 @@ class GDOOMController(Controller):
         with torch.inference_mode():
             command = self.planner.plan(predict, torch.as_tensor(obs.p_star, dtype=torch.float32))
         return command.numpy().astype(np.float64)
+
+    def jacobian_estimate(self, obs: ControlObservation) -> np.ndarray | None:
+        """The model's ``d p / d q`` ``(3n, 12)`` m/rad at ``obs``: its next displacement differentiated in the
+        command at rest, ``d f / d q_dot / dt`` (what one step of a small command does, by the model's own
+        account); None before the model is loaded."""
+        if self.model is None:
+            return None
+        p, last_dp, q = (v[None] for v in self._state(obs))
+        n, dt = self.model.config.num_keypoints, self.model.config.dt
+
+        def displacement(q_dot: torch.Tensor) -> torch.Tensor:
+            return self.model(p.view(1, n, 3), last_dp.view(1, n, 3), q, q_dot[None]).reshape(3 * n)
+
+        jacobian = torch.autograd.functional.jacobian(displacement, torch.zeros(q.shape[1]))
+        return jacobian.numpy().astype(np.float64) / dt
+
+    def _state(self, obs: ControlObservation) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``p``, the last displacement and ``q`` of ``obs`` as the model reads them (float32 tensors), after
+        checking that the model fits the observation."""
+        if self.model is None:
+            raise RuntimeError("gdoom: call reset(info) before act() (it loads the checkpoint)")
+        n = self.model.config.num_keypoints
+        if obs.p.shape[0] != 3 * n:
+            raise ValueError(f"gdoom's model {self.checkpoint} is for {n} keypoints, got p of length {obs.p.shape[0]}")
+        if not np.isclose(obs.dt, self.model.config.dt):
+            raise ValueError(f"gdoom's model steps by dt = {self.model.config.dt} s, the loop runs at {obs.dt} s")
+        last_dp = np.zeros_like(obs.p) if self._previous_p is None else obs.p - self._previous_p
+        return tuple(torch.as_tensor(v, dtype=torch.float32) for v in (obs.p, last_dp, obs.q))
