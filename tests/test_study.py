@@ -158,6 +158,8 @@ def test_the_table_is_the_cells_own_metrics(killed_and_resumed):
             assert (stat.mean, stat.std, stat.n) == pytest.approx((np.mean(values), np.std(values), 2))
         assert row.successes == sum(m["success"] for m in metrics)
         assert row.perceived_successes == sum(m["perceived_success"] for m in metrics)
+        low, high = row.success_interval  # Wilson: inside [0, 1], about the rate, never empty
+        assert 0 <= low < row.successes / row.ran + 1e-12 and row.successes / row.ran - 1e-12 < high <= 1 and low < high
         summary = json.loads((study_dir / row.cell / "summary.json").read_text())["summary"]
         assert row.error_cm.mean == summary["steady_state_error_cm"]["mean"]
     table = paths[0].read_text()
@@ -241,3 +243,12 @@ def test_joining_a_cluster_is_said_before_it_happens_and_its_nodes_right_after(m
     caplog.clear()
     execution._init_ray(ExecutionOptions(workers=2))
     assert calls[-1][1]["num_cpus"] == 2 and "cluster" not in caplog.text
+
+
+def test_the_success_interval_is_wilsons():
+    from dom_experiments.study.aggregate import success_interval
+
+    assert success_interval(4, 5) == pytest.approx((0.3755, 0.9638), abs=1e-4)  # the textbook values
+    low, high = success_interval(20, 20)
+    assert high == 1.0 and low == pytest.approx(0.8389, abs=1e-4)  # 20/20 is not certainty
+    assert all(np.isnan(success_interval(0, 0)))

@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import yaml
+from scipy.stats import binomtest
 
 from dom_experiments.loop.metrics import read_metrics, summarize
 from dom_experiments.loop.runner import EXPERIMENT_FILE, crashed_result, trial_dir
@@ -49,7 +50,8 @@ class TableRow:
         error_cm, true_error_cm: steady-state error of the perceived features and of the ground truth, cm.
         convergence_s: convergence time, s (over the trials that converged: its ``n``).
         successes, perceived_successes: trials that succeeded by the ground truth / by the paper's protocol (of
-            ``ran``; a failed trial is no success).
+            ``ran``; a failed trial is no success); ``success_interval``: the 95 % Wilson score interval of the
+            ground-truth success rate (:func:`success_interval`; NaN, NaN where none ran).
         violations: bound violations per trial (mean, std).
         calibration_jacobian_error, jacobian_error: the controller's Jacobian estimate against the FEM's exact
             one, ``|J_hat - J|_F / |J|_F``: at the trial's first step (the calibrated estimate, eq. 16) and the
@@ -72,6 +74,7 @@ class TableRow:
     convergence_s: Stat
     successes: int
     perceived_successes: int
+    success_interval: tuple[float, float]
     violations: Stat
     calibration_jacobian_error: Stat
     jacobian_error: Stat
@@ -113,8 +116,10 @@ def table_rows(spec: StudySpec, study_dir: Path) -> list[TableRow]:
             crashed=len(results) - len(ran), fem_failed=sum(r.get("outcome") == "failed" for r in ran),
             error_cm=_stat(summary, "steady_state_error_cm"),
             true_error_cm=_stat(summary, "true_steady_state_error_cm"),
-            convergence_s=_stat(summary, "convergence_time_s"), successes=sum(bool(r.get("success")) for r in ran),
+            convergence_s=_stat(summary, "convergence_time_s"), successes=(successes := sum(bool(r.get("success"))
+                                                                                           for r in ran)),
             perceived_successes=sum(bool(r.get("perceived_success")) for r in ran),
+            success_interval=success_interval(successes, len(ran)),
             violations=_stat(summary, "bound_violations"),
             calibration_jacobian_error=_stat(summary, "jacobian_error_start"),
             jacobian_error=_stat(summary, "jacobian_error_median"), paper=paper_result(task, controller)))
@@ -151,6 +156,16 @@ def _pm(stat: Stat, digits: int) -> str:
     return "-" if stat.n == 0 else f"{stat.mean:.{digits}f} +- {stat.std:.{digits}f}"
 
 
+def success_interval(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
+    """The Wilson score interval of a success rate, ``(low, high)`` fractions (NaN, NaN for no trials): SciPy's
+    ``binomtest(successes, trials).proportion_ci(method="wilson")``, which stays inside [0, 1] and is not empty
+    at 0/n or n/n, as the normal approximation is."""
+    if trials == 0:
+        return (math.nan, math.nan)
+    interval = binomtest(successes, trials).proportion_ci(confidence_level=confidence, method="wilson")
+    return (float(interval.low), float(interval.high))
+
+
 def _rate(count: int, n: int) -> str:
     return "-" if n == 0 else f"{count}/{n} ({100 * count / n:.0f} %)"
 
@@ -185,12 +200,13 @@ def markdown_table(spec: StudySpec, rows: list[TableRow]) -> str:
                  f"{100 * p.success_rate:.0f} % |")
         time = "-" if r.convergence_s.n == 0 else f"{_pm(r.convergence_s, 1)} (n={r.convergence_s.n})"
         lines.append(f"| {task_label(r.task)} | {method_label(r)} | {_pm(r.error_cm, 2)} | "
-                     f"{_pm(r.true_error_cm, 2)} | {time} | {_rate(r.successes, r.ran)} | "
+                     f"{_pm(r.true_error_cm, 2)} | {time} | {_rate(r.successes, r.ran)}{_interval(r)} | "
                      f"{_rate(r.perceived_successes, r.ran)} | "
                      f"{_pm(r.violations, 1)} | {_jacobian(r)} | {r.fem_failed} | {r.crashed} | {r.pending} {paper}")
     lines += ["", "dom: simulation, mean +- std over the trials that ran (a FEM-failed trial is left out of the error "
               "and time means and is no success; convergence over the trials that converged, n). success: the "
-              "ground-truth ROI error below the task's threshold (and Task A's marker seen); paper protocol: the "
+              "ground-truth ROI error below the task's threshold (and Task A's marker seen), with its 95 % Wilson "
+              "score interval in brackets; paper protocol: the "
               "perceived feature error instead. J_hat error: the controller's Jacobian estimate against the FEM's "
               "exact one, |J_hat - J|_F / |J|_F, at the first step (the calibrated estimate) -> the trial's median, "
               "means over the trials (- where the controller holds none). paper: Table III of the paper, the real "
@@ -200,7 +216,8 @@ def markdown_table(spec: StudySpec, rows: list[TableRow]) -> str:
 
 CSV_COLUMNS = ("cell", "task", "method", "controller", "trials", "ran", "pending", "crashed", "fem_failed",
                "error_cm_mean", "error_cm_std", "true_error_cm_mean", "true_error_cm_std", "convergence_s_mean",
-               "convergence_s_std", "convergence_n", "success_rate", "perceived_success_rate", "violations_mean",
+               "convergence_s_std", "convergence_n", "success_rate", "success_rate_low", "success_rate_high",
+               "perceived_success_rate", "violations_mean",
                "calibration_jacobian_error_mean", "jacobian_error_mean", "jacobian_error_std", "paper_error_cm",
                "paper_error_std_cm", "paper_time_s", "paper_time_std_s", "paper_success_rate")
 """Columns of ``table.csv`` (units in their names; rates are fractions of ``ran``)."""
@@ -216,11 +233,18 @@ def csv_table(rows: list[TableRow]) -> str:
         writer.writerow([r.cell, r.task, r.method, r.controller, r.trials, r.ran, r.pending, r.crashed,
                          r.fem_failed,
                          *_csv(r.error_cm), *_csv(r.true_error_cm), *_csv(r.convergence_s), r.convergence_s.n,
-                         _fraction(r.successes, r.ran), _fraction(r.perceived_successes, r.ran),
+                         _fraction(r.successes, r.ran),
+                         *("" if r.ran == 0 else round(v, 6) for v in r.success_interval),
+                         _fraction(r.perceived_successes, r.ran),
                          _csv(r.violations)[0], _csv(r.calibration_jacobian_error)[0], *_csv(r.jacobian_error),
                          *(("",) * 5 if p is None else (p.error_cm, p.error_std_cm, p.time_s, p.time_std_s,
                                                          p.success_rate))])
     return out.getvalue()
+
+
+def _interval(row: TableRow) -> str:
+    low, high = row.success_interval
+    return "" if row.ran == 0 else f" [{100 * low:.0f}, {100 * high:.0f}]"
 
 
 def _jacobian(row: TableRow) -> str:
