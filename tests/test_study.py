@@ -252,3 +252,35 @@ def test_the_success_interval_is_wilsons():
     low, high = success_interval(20, 20)
     assert high == 1.0 and low == pytest.approx(0.8389, abs=1e-4)  # 20/20 is not certainty
     assert all(np.isnan(success_interval(0, 0)))
+
+
+def test_rows_of_a_task_are_paired_by_seed_with_mcnemar_and_wilcoxon(tmp_path):
+    """Two methods on the same five seeds: the discordant successes and the error differences decide."""
+    from dom_experiments.loop.runner import trial_dir
+    from dom_experiments.study.aggregate import TableRow
+    from dom_experiments.study.paired import paired_comparisons
+
+    spec = StudySpec(name="pairs", axes=(("controller", ("ppc", "gmlc")),), seeds=5, seed=0,
+                     overrides=("task=slit_open",))
+    outcomes = {"ppc": ([True] * 5, [0.1, 0.2, 0.1, 0.3, 0.2]), "gmlc": ([True, False, False, False, True],
+                                                                      [0.5, 1.2, 1.1, 1.5, 0.6])}
+    rows = []
+    for cell in spec.cells():
+        successes, errors = outcomes[cell.label("controller")]
+        for index in range(spec.seeds):
+            trial = trial_dir(tmp_path / cell.name, index, spec.seed + index)
+            trial.mkdir(parents=True)
+            (trial / "metrics.json").write_text(json.dumps({
+                "seed": index, "outcome": "success" if successes[index] else "no_success", "fem_failures": 0,
+                "success": successes[index], "perceived_success": successes[index], "steps": 10,
+                "steady_state_error_cm": errors[index], "true_steady_state_error_cm": errors[index],
+                "convergence_time_s": 1.0, "bound_violations": 0}))
+        rows.append(TableRow(cell=cell.name, task="slit_open", method=cell.label("controller"),
+                             controller=cell.label("controller"), trials=5, ran=5, pending=0, crashed=0, fem_failed=0,
+                             error_cm=None, true_error_cm=None, convergence_s=None, successes=sum(successes),
+                             perceived_successes=sum(successes), success_interval=(0.0, 1.0), violations=None,
+                             calibration_jacobian_error=None, jacobian_error=None, paper=None))
+    (pair,) = paired_comparisons(spec, tmp_path, rows)
+    assert (pair.seeds, pair.only_first, pair.only_second) == (5, 3, 0)
+    assert pair.success_p == pytest.approx(0.25)  # 3 discordant seeds all one way: 2 / 2**3
+    assert pair.error_difference_cm == pytest.approx(-1.0) and pair.error_p == pytest.approx(0.0625)  # 5 of one sign

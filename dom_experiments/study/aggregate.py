@@ -261,16 +261,20 @@ def _fraction(count: int, n: int) -> str | float:
 
 
 def write_tables(study_dir: Path) -> tuple[list[TableRow], list[Path]]:
-    """Aggregate the study in ``study_dir`` (read-only on its cells) and write ``table.md``, ``table.csv``,
-    ``table.json`` and ``table.png`` into it; returns the rows and the files written."""
+    """Aggregate the study in ``study_dir`` (read-only on its cells) and write ``table.md`` (with the rows of each
+    task paired by seed: :mod:`dom_experiments.study.paired`), ``table.csv``, ``table.json`` and ``table.png`` into
+    it; returns the rows and the files written."""
     from dom_experiments.study.figure import study_figure
+    from dom_experiments.study.paired import markdown_pairs, paired_comparisons
 
     spec = read_study(study_dir)
     rows = table_rows(spec, study_dir)
+    pairs = paired_comparisons(spec, study_dir, rows)
     paths = [study_dir / name for name in ("table.md", "table.csv", "table.json")]
-    write_text(paths[0], markdown_table(spec, rows))
+    write_text(paths[0], markdown_table(spec, rows) + ("\n" + markdown_pairs(pairs) if pairs else ""))
     write_text(paths[1], csv_table(rows))
-    write_json(paths[2], {"study": spec.record(), "rows": [_json(asdict(r)) for r in rows]})
+    write_json(paths[2], {"study": spec.record(), "rows": [_json(asdict(r)) for r in rows],
+                          "pairs": [_json(p._asdict()) for p in pairs]})
     paths.append(study_figure(spec, rows, study_dir / "table.png"))
     return rows, paths
 
@@ -279,6 +283,8 @@ def _json(value):
     """NaN -> None, so that table.json is strict JSON."""
     if isinstance(value, dict):
         return {k: _json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json(v) for v in value]
     if isinstance(value, float) and math.isnan(value):
         return None
     return value
