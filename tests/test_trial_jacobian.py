@@ -44,3 +44,15 @@ def test_no_scores_when_switched_off_and_the_exact_jacobian_drives_the_controlle
     exact = trial(env, control_plugins.make({"name": "pinv_p", "jacobian": "exact"}))
     assert np.isnan(exact["jacobian_error"]).all()  # it holds no estimate
     assert exact["error_norm"][-1] < exact["error_norm"][0]  # toward the target through the FEM's Jacobian
+
+
+def test_a_jacobian_the_env_cannot_give_leaves_the_step_unscored_and_says_so(env, monkeypatch):
+    task = env.unwrapped
+
+    def unstable():
+        raise RuntimeError("the free block is not positive definite")
+
+    monkeypatch.setattr(task, "feature_jacobian", unstable)
+    log = trial(env, control_plugins.make({"name": "pinv_p"}), jacobian_every=5)
+    assert np.isnan(log["jacobian_error"]).all() and len(log["t"]) == 11  # the trial ran to its end
+    assert [n for n in log["notices"] if "not positive definite" in n] and "t = 0.0 s" in log["notices"][0]

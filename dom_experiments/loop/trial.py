@@ -183,7 +183,9 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
             p = feature_filter.reset(p_raw) if step == 0 else feature_filter.update(p_raw)
         scored = exact_jacobian is not None and config.jacobian_every > 0 and step % config.jacobian_every == 0
         with hooks.phase("jacobian"):
-            exact = exact_jacobian() if scored or controller.needs_exact_jacobian else None
+            exact = _exact_jacobian(exact_jacobian, controller, log, t) if scored or controller.needs_exact_jacobian \
+                else None
+        scored = scored and exact is not None
         control = ControlObservation(t=(step - stage_start) * dt, dt=dt, q=info["q"][0].numpy(), p=p,
                                      p_star=targets[stage], stage=stage,
                                      jacobian=exact if controller.needs_exact_jacobian else None)
@@ -222,6 +224,20 @@ def run_trial(env, reader: FeatureReader, controller: Controller, config: TrialC
     arrays = log.arrays()
     hooks.on_trial_end(arrays)
     return arrays
+
+
+def _exact_jacobian(exact_jacobian, controller: Controller, log: TrialLog, t: float) -> np.ndarray | None:
+    """The env's exact Jacobian. Where it is only scored (the controller acts through its own estimate), a
+    Jacobian the env cannot give (a free block not positive definite, an unstable equilibrium) leaves the step
+    unscored and says so in the log's notices, rather than ending the trial; a controller that acts through it
+    gets the error."""
+    if controller.needs_exact_jacobian:
+        return exact_jacobian()
+    try:
+        return exact_jacobian()
+    except (RuntimeError, ValueError) as error:
+        log.notices.append(f"t = {t:.1f} s: Jacobian not scored: {error}")
+        return None
 
 
 def _score(controller: Controller, control: ControlObservation, exact: np.ndarray,
