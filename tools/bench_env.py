@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import tempfile
 
 import dom_tasks.envs
@@ -54,8 +55,6 @@ def main() -> None:
     parser.add_argument("--baseline", default=None, help="a revision whose batched env to measure first")
     args = parser.parse_args()
     if max(args.fem_workers) > 1:  # one Ray for all sizes, with a CPU for each shard of the largest
-        import os
-
         import ray
 
         ray.init(num_cpus=max(*args.fem_workers, os.cpu_count() or 1), include_dashboard=False)

@@ -4,11 +4,10 @@ processes."""
 
 import numpy as np
 import pytest
+import ray
 
 from dom_tasks.softbody import SoftBodySim, SolverSettings, voxel_sponge
 from dom_tasks.softbody.sharded import ShardedSoftBodySim
-
-ray = pytest.importorskip("ray")
 
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
 MESH = voxel_sponge((0.12, 0.04, 0.03), 0.01)
