@@ -2,6 +2,7 @@
 trip, and the ``rl`` controller's actions."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -14,11 +15,18 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 import control_plugins
 from control_plugins import ControlObservation
-from control_plugins.rl.checkpoint import PolicyMetadata, load_checkpoint, restore_training, save_checkpoint
+from control_plugins.rl.checkpoint import (
+    PolicyMetadata,
+    load_checkpoint,
+    load_metadata,
+    restore_training,
+    save_checkpoint,
+)
 from dom_experiments.config import CONFIG_DIR, register_resolvers
 from dom_experiments.rl_training.batched_env import make_batched_policy_env
 from dom_experiments.rl_training.curves import read_curves
 from dom_experiments.rl_training.env import make_feature_env
+from dom_experiments.rl_training.reward import PolicyReward
 from dom_experiments.rl_training.training import train_policy
 from dom_tasks.agents import flat_qpos
 
@@ -37,7 +45,7 @@ def train_config(overrides):
 
 @pytest.fixture(scope="module")
 def env():
-    env = make_feature_env("DOM-SlitOpen-v1", STATE, "oracle", max_episode_steps=32)
+    env = make_feature_env("DOM-SlitOpen-v1", STATE, "features", PolicyReward(), "oracle", max_episode_steps=32)
     yield env
     env.close()
 
@@ -79,7 +87,7 @@ def test_env_passes_sb3_checker_and_reward_is_minus_the_observed_feature_error(e
 def test_the_batched_policy_env_gives_the_maniskill_wrappers_observations(env):
     """Same seed, same unit actions: the batched env's policy observations are the ManiSkill wrapper's (the
     kinematic arms' gap to PhysX's drives aside), its episodes end and restart with the stage clock at 0."""
-    batched = make_batched_policy_env("DOM-SlitOpen-v1", 2, STATE, seed=5, max_episode_steps=4)
+    batched = make_batched_policy_env("DOM-SlitOpen-v1", 2, STATE, 5, "features", PolicyReward(), max_episode_steps=4)
     assert batched.observation_space.shape == (50,) and batched.get_attr("speed_limit") == [SPEED, SPEED]
     first = batched.reset()
     np.testing.assert_allclose(first[0], env.reset(seed=5)[0], atol=1e-6)
@@ -100,10 +108,77 @@ def test_the_batched_policy_env_gives_the_maniskill_wrappers_observations(env):
     assert obs[0][48:].tolist() == [0.0, 0.0] and not np.allclose(obs[0], got), "restarted, the clock at 0"
 
 
+def test_the_error_layout_is_the_feature_error_the_joints_and_the_stage_on_both_envs(env):
+    """Goal-conditioned observations ``[e = p - p*, q, stage]`` (no clock), the batched env's as the ManiSkill
+    wrapper's, whose ``features`` layout holds the parts."""
+    batched = make_batched_policy_env("DOM-SlitOpen-v1", 1, STATE, 5, "error", PolicyReward(), max_episode_steps=8)
+    wrapper = make_feature_env("DOM-SlitOpen-v1", STATE, "error", PolicyReward(), "oracle", max_episode_steps=8)
+    assert batched.observation_space.shape == wrapper.observation_space.shape == (31,)
+    full, got, wrapped = env.reset(seed=5)[0], batched.reset()[0], wrapper.reset(seed=5)[0]
+    rng = np.random.default_rng(8)
+    for _ in range(4):
+        np.testing.assert_allclose(got[:18], full[:18].astype(np.float64) - full[18:36], atol=2e-4)  # e, m
+        np.testing.assert_allclose(got[18:30], full[36:48], atol=1e-3)  # q, rad
+        assert got[30] == full[48] == 0
+        np.testing.assert_allclose(wrapped, got, atol=2e-4)
+        action = rng.uniform(-1, 1, 12)
+        batched.step_async(action[None])
+        got = batched.step_wait()[0][0]
+        full, wrapped = env.step(action)[0], wrapper.step(action)[0]
+    assert np.linalg.norm(got[:18]) > 0.01, "a real error, not zeros"
+    wrapper.close()
+
+
+@pytest.mark.parametrize("terminate", [True, False])
+def test_success_ends_an_episode_only_when_asked_and_each_successful_step_earns_the_bonus(terminate):
+    """``target_scale=0``: the start is the target, so every step is a success. Terminating, the episode ends at the
+    first; not, it runs to its time limit (3 steps) and each step's reward is ``-w e + bonus``, on both envs."""
+    reward = PolicyReward(error_weight=2.0, success_bonus=0.5, terminate_on_success=terminate)
+    kwargs = {**STATE, "target_scale": 0.0}
+    batched = make_batched_policy_env("DOM-SlitOpen-v1", 1, kwargs, 0, "error", reward, max_episode_steps=3)
+    wrapper = make_feature_env("DOM-SlitOpen-v1", kwargs, "error", reward, "oracle", max_episode_steps=3)
+    batched.reset(), wrapper.reset(seed=0)
+    for step in range(1, 4):
+        batched.step_async(np.zeros((1, 12)))
+        _, rewards, dones, infos = batched.step_wait()
+        _, wrapped, terminated, truncated, info = wrapper.step(np.zeros(12))
+        assert infos[0]["is_success"] and info["is_success"]
+        assert rewards[0] == pytest.approx(-2.0 * infos[0]["error_norm"] + 0.5, abs=1e-6)
+        assert wrapped == pytest.approx(-2.0 * info["error_norm"] + 0.5, abs=1e-9)
+        assert dones[0] == (terminate or step == 3) and terminated == terminate and truncated == (step == 3)
+        if terminate:
+            break
+    wrapper.close()
+
+
+def test_the_progress_term_rewards_each_steps_fall_in_the_error_on_both_envs():
+    """``progress_weight`` k alone: each step's reward is k (error before - error after), so an episode's rewards
+    telescope to k (first error - last error); the batched env's as the ManiSkill wrapper's."""
+    reward = PolicyReward(error_weight=0.0, progress_weight=10.0, success_bonus=0.0)
+    batched = make_batched_policy_env("DOM-SlitOpen-v1", 1, STATE, 4, "error", reward, max_episode_steps=8)
+    wrapper = make_feature_env("DOM-SlitOpen-v1", STATE, "error", reward, "oracle", max_episode_steps=8)
+    first = float(np.linalg.norm(batched.reset()[0][:18]))
+    wrapped_before = wrapper.reset(seed=4)[1]["error_norm"]
+    assert wrapped_before == pytest.approx(first, abs=1e-6)
+    before, total = first, 0.0
+    for _ in range(5):
+        action = np.r_[-np.ones(6), np.ones(6)]  # the arms' first joints: the sponge deforms
+        batched.step_async(action[None])
+        _, rewards, _, infos = batched.step_wait()
+        _, wrapped, _, _, info = wrapper.step(action)
+        after = infos[0]["error_norm"]
+        assert rewards[0] == pytest.approx(10.0 * (before - after), abs=1e-5)
+        assert wrapped == pytest.approx(10.0 * (wrapped_before - info["error_norm"]), abs=1e-5)
+        assert wrapped == pytest.approx(rewards[0], abs=5e-4)  # the kinematic arms' gap to PhysX's drives
+        before, wrapped_before, total = after, info["error_norm"], total + float(rewards[0])
+    assert abs(first - after) > 1e-3 and total == pytest.approx(10.0 * (first - after), abs=1e-4)
+    wrapper.close()
+
+
 def test_ending_an_episode_on_a_failed_solve_costs_the_rest_of_it():
     """A failed FEM solve ends the episode; its reward charges the error for every step left to the time limit, so
     that breaking the solver never pays more than staying."""
-    batched = make_batched_policy_env("DOM-SlitOpen-v1", 1, STATE, seed=3, max_episode_steps=10)
+    batched = make_batched_policy_env("DOM-SlitOpen-v1", 1, STATE, 3, "features", PolicyReward(), max_episode_steps=10)
     batched.reset()
     for _ in range(3):
         batched.step_async(np.full((1, 12), 0.5))
@@ -160,6 +235,23 @@ def test_checkpoint_round_trip_gives_the_same_actions(env, tmp_path):
     np.testing.assert_allclose(other_venv.normalize_obs(observations), venv.normalize_obs(observations))
 
 
+def test_a_checkpoint_names_its_observation_layout_and_one_without_it_reads_features(ppo_run, tmp_path):
+    """The policy's layout is in policy.json (the ``rl`` controller builds that observation); a checkpoint written
+    before the layout was recorded was trained on ``features``; an unknown layout is refused, naming the known."""
+    final = ppo_run[1]
+    assert load_metadata(final).observation == "error" and load_metadata(final).observation_size == 31
+    old = tmp_path / "old"
+    shutil.copytree(final, old)
+    meta = json.loads((old / "policy.json").read_text())
+    meta.pop("observation")
+    (old / "policy.json").write_text(json.dumps(meta))
+    assert load_metadata(old).observation == "features"
+    meta["observation"] = "pixels"
+    (old / "policy.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match=r"observation layout 'pixels' \(known: \['error', 'features'\]\)"):
+        load_metadata(old)
+
+
 def test_ppo_smoke_run_trains_checkpoints_and_resumes(ppo_run):
     run_dir, final, first = ppo_run
     meta = json.loads((final / "policy.json").read_text())
@@ -174,6 +266,12 @@ def test_ppo_smoke_run_trains_checkpoints_and_resumes(ppo_run):
     np.testing.assert_array_equal(curves.train_steps, 16 * np.arange(1, 5))
     np.testing.assert_array_equal(curves.eval_steps, [32, 64])
     assert np.all(curves.eval_return < 0) and np.all(curves.eval_success == 0)
+    assert curves.train_seeds[0] == 0 and curves.eval_seeds[0, 0] == 10_000, "the first resets' seeds, recorded"
+    assert np.all(curves.train_seeds >= 0) and np.all(curves.eval_seeds >= 0)
+    assert np.all((curves.train_error > 0.01) & (curves.train_error < 0.5)), "true errors, m"
+    assert curves.eval_error.shape == (2, 1) and np.all(np.isfinite(curves.eval_error))
+    assert np.all(np.diff(curves.train_wall_s) >= 0) and curves.train_wall_s[-1] > curves.train_wall_s[1], \
+        "the resumed session's wall time continues the first's"
 
 
 def test_resuming_with_other_settings_is_refused(ppo_run):
@@ -183,13 +281,14 @@ def test_resuming_with_other_settings_is_refused(ppo_run):
 
 
 def test_sac_smoke_run_keeps_its_replay_buffer(env, tmp_path):
-    cfg = train_config(["env=maniskill", "algo=sac", "total_timesteps=16", "sac.learning_starts=8", "sac.batch_size=8",
+    cfg = train_config(["env=maniskill", "algo=sac", "observation=features", "total_timesteps=16",
+                        "sac.learning_starts=8", "sac.batch_size=8",
                         "sac.buffer_size=1000", "checkpoint_every=16", "eval.every=16"])
     final = train_policy(cfg, tmp_path)
     assert json.loads((final / "policy.json").read_text())["algo"] == "sac"
     step = tmp_path / "checkpoints" / "step_000000016"
     assert (step / "replay_buffer.npz").exists() and not (final / "replay_buffer.npz").exists()
-    action = load_checkpoint(final).action(np.zeros(50, dtype=np.float32))
+    action = load_checkpoint(final).action(np.zeros(50, dtype=np.float32))  # the features layout's
     assert action.shape == (12,) and np.abs(action).max() <= 1
 
     venv = VecNormalize(DummyVecEnv([lambda: env]))

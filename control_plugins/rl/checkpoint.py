@@ -4,9 +4,10 @@ Layout of a checkpoint directory (written by :func:`save_checkpoint`; read by :f
 :func:`restore_training` for resuming)::
 
     policy.json          format tag and version, algo, num_timesteps, speed_limit (rad/s), observation_size,
-                         action_size, env_id, perception, the policy's keyword arguments (plain JSON: the policy
-                         class is the algo's ``MlpPolicy``), the normalisation settings (norm_obs, norm_reward,
-                         clip_obs, clip_reward, gamma, epsilon), n_updates, whether a replay buffer is saved
+                         action_size, env_id, perception, observation (the layout; absent: ``"features"``), the
+                         policy's keyword arguments (plain JSON: the policy class is the algo's ``MlpPolicy``), the
+                         normalisation settings (norm_obs, norm_reward, clip_obs, clip_reward, gamma, epsilon),
+                         n_updates, whether a replay buffer is saved
     policy.pt            ``torch.save`` of plain containers of tensors: the model's state dicts
                          (``model.get_parameters()``: the policy and its optimizer(s)) and the torch variables SB3
                          keeps beside them (SAC's ``log_ent_coef``); read with ``weights_only=True``
@@ -25,7 +26,7 @@ empty, truncated or of another kind raises ``FileNotFoundError`` / ``ValueError`
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, fields
+from dataclasses import MISSING, asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +40,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.utils import get_device
 from stable_baselines3.common.vec_env import VecNormalize
 
+from control_plugins.rl.features import OBSERVATION_LAYOUTS
 from dom_tasks.common.atomic_files import write_atomically
 from dom_tasks.common.checks import is_integer, is_positive
 from dom_tasks.common.joints import NUM_JOINTS
@@ -69,6 +71,9 @@ class PolicyMetadata:
     env_id: str
     perception: str
     action_size: int = NUM_JOINTS
+    observation: str = "features"
+    """The observation layout (:data:`control_plugins.rl.features.OBSERVATION_LAYOUTS`); checkpoints written
+    before it was recorded were all trained on ``"features"``."""
 
 
 @dataclass(frozen=True)
@@ -337,7 +342,8 @@ def read_record(directory: str | Path) -> CheckpointRecord:
     if value.get("version") != VERSION:
         raise refuse(f"version {value.get('version')!r}")
     try:
-        metadata = PolicyMetadata(**{f.name: value[f.name] for f in fields(PolicyMetadata)})
+        metadata = PolicyMetadata(**{f.name: value[f.name] if f.default is MISSING else value.get(f.name, f.default)
+                                     for f in fields(PolicyMetadata)})
         settings = NormalizationSettings(**value["normalization"])
         record = CheckpointRecord(metadata, dict(value["policy_kwargs"]), settings, int(value["n_updates"]),
                                   bool(value["replay_buffer"]))
@@ -348,6 +354,8 @@ def read_record(directory: str | Path) -> CheckpointRecord:
     sizes = (metadata.observation_size, metadata.action_size)
     if not all(is_integer(size) and size > 0 for size in sizes):
         raise refuse(f"observation_size {sizes[0]!r}, action_size {sizes[1]!r} (expected positive integers)")
+    if metadata.observation not in OBSERVATION_LAYOUTS:
+        raise refuse(f"observation layout {metadata.observation!r} (known: {list(OBSERVATION_LAYOUTS)})")
     speed = metadata.speed_limit
     if not is_positive(speed):
         raise refuse(f"speed_limit {speed!r} (expected a positive number of rad/s)")

@@ -1,10 +1,11 @@
 """The ``rl`` controller: a policy trained by ``tools/train_rl.py``, acting through the Controller interface.
 
 ``python tools/run.py controller=rl controller.checkpoint=<run dir>/best`` evaluates it like any controller.
-The policy sees :func:`control_plugins.rl.features.policy_observation` of the runner's observation,
-normalised with the training run's VecNormalize statistics; its unit action is scaled by the speed limit it
-was trained with, so ``|q_dot| <= speed_limit`` per joint. The checkpoint is read by :meth:`RLController.prepare`
-(or, if that was not called, at the first :meth:`RLController.act`), not when the controller is built.
+The policy sees :func:`control_plugins.rl.features.policy_observation` of the runner's observation in the layout
+its checkpoint names, normalised with the training run's VecNormalize statistics; its unit action is scaled by the
+speed limit it was trained with, so ``|q_dot| <= speed_limit`` per joint. The checkpoint is read by
+:meth:`RLController.prepare` (or, if that was not called, at the first :meth:`RLController.act`), not when the
+controller is built.
 """
 
 from __future__ import annotations
@@ -48,5 +49,5 @@ class RLController(Controller):
 
     def compute(self, obs: ControlObservation) -> np.ndarray:
         self.prepare()
-        action = self.policy.action(policy_observation(obs), self.deterministic)
+        action = self.policy.action(policy_observation(obs, self.policy.metadata.observation), self.deterministic)
         return joint_velocities(action, self.policy.metadata.speed_limit)

@@ -11,6 +11,7 @@ from typing import Any, Optional
 
 from dom_experiments.config.plugin_schema import SCHEMA_GROUP
 from dom_experiments.loop.schema import TaskSchema
+from dom_experiments.rl_training.reward import PolicyReward
 
 
 @dataclass
@@ -54,6 +55,9 @@ class TrainRLToolSchema:
         env: ``batched``: ``n_envs`` sponges in one process (oracle features, kinematic arms); ``maniskill``: one
             ManiSkill env per process, any perception (SubprocVecEnv).
         algo: ``ppo`` or ``sac``.
+        observation: the policy's observation layout (:data:`control_plugins.rl.features.OBSERVATION_LAYOUTS`):
+            ``error`` (goal-conditioned ``[e, q, stage]``) or ``features`` (``[p, p*, q, stage, t]``).
+        reward: :class:`~dom_experiments.rl_training.reward.PolicyReward` (weights, whether success ends an episode).
         seed: the policy's and the training envs' seed.
         total_timesteps: environment steps in total (a resumed run continues up to this).
         n_envs: envs stepped together (``env=maniskill``: one process each).
@@ -76,7 +80,9 @@ class TrainRLToolSchema:
     task: TaskSchema = field(default_factory=TaskSchema)
     perception: Any = "???"
     env: str = "batched"
-    algo: str = "ppo"
+    algo: str = "sac"
+    observation: str = "error"
+    reward: PolicyReward = field(default_factory=PolicyReward)
     seed: int = 0
     total_timesteps: int = 200_000
     n_envs: int = 8

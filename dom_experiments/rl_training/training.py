@@ -30,16 +30,19 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from mani_skill.utils.registration import REGISTERED_ENVS
 from stable_baselines3.common.callbacks import EvalCallback, EveryNTimesteps
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor, VecNormalize
 
 from control_plugins.rl import checkpoint as rl_checkpoint
 from control_plugins.rl.checkpoint import ALGORITHMS, PolicyMetadata
+from control_plugins.rl.features import OBSERVATION_LAYOUTS
 from dom_experiments.rl_training.batched_env import make_batched_policy_env
 from dom_experiments.rl_training.callbacks import SaveCheckpointCallback, save_model_checkpoint
 from dom_experiments.rl_training.curves import best_eval_return, learning_curve_figure, session_dirs
 from dom_experiments.rl_training.env import make_feature_env
+from dom_experiments.rl_training.reward import PolicyReward
 from dom_experiments.storage.files import write_text
 from dom_tasks.common.checks import require, require_integer
 
@@ -52,8 +55,9 @@ ENVS = ("batched", "maniskill")
 """The environments ``cfg["env"]`` chooses between (see the module)."""
 EVAL_SEED_OFFSET = 10_000
 """Evaluation episodes use seeds ``seed + EVAL_SEED_OFFSET + i``, apart from the training envs' seeds."""
-MONITOR_KEYS = ("is_success", "fem_failure")
-"""Per training episode in the Monitor logs, beside return, length and time."""
+MONITOR_KEYS = ("is_success", "fem_failure", "seed", "error_norm")
+"""Per training and evaluation episode in the Monitor logs, beside return, length and time: the last step's success,
+failed solve and true error (m), and the episode's seed (the record that held-out seeds were never trained on)."""
 STEP_DIR = re.compile(r"^step_(\d+)$")
 
 
@@ -61,7 +65,8 @@ def train_policy(cfg: Mapping[str, Any], run_dir: str | Path) -> Path:
     """Train per ``cfg`` (the resolved ``configs/train_rl.yaml``) into ``run_dir``; returns ``final/``.
 
     ``cfg`` keys: ``env`` (one of :data:`ENVS`), ``task`` and ``perception`` groups, ``algo`` (``ppo`` |
-    ``sac``) with its SB3 keyword arguments under ``cfg[algo]``, ``seed``, ``total_timesteps``, ``n_envs``,
+    ``sac``) with its SB3 keyword arguments under ``cfg[algo]``, ``observation`` (the layout), ``reward``
+    (:class:`~dom_experiments.rl_training.reward.PolicyReward`'s fields), ``seed``, ``total_timesteps``, ``n_envs``,
     ``env_kwargs`` (override the task's), ``max_episode_steps``, ``normalize`` (VecNormalize's norm_obs,
     norm_reward, clip_obs, clip_reward), ``checkpoint_every``, ``save_replay_buffer``, ``eval`` (every, episodes,
     deterministic), ``device``, ``verbose``.
@@ -71,6 +76,8 @@ def train_policy(cfg: Mapping[str, Any], run_dir: str | Path) -> Path:
     if algo not in ALGORITHMS:
         raise ValueError(f"algo must be one of {sorted(ALGORITHMS)}, got {algo!r}")
     require("env", cfg["env"], cfg["env"] in ENVS, f"one of {ENVS}")
+    require("observation", cfg["observation"], cfg["observation"] in OBSERVATION_LAYOUTS,
+            f"one of {OBSERVATION_LAYOUTS}")
     if cfg["env"] == "batched" and cfg["perception"]["name"] != "oracle":
         raise ValueError(f"env=batched gives the oracle's features; perception={cfg['perception']['name']} needs "
                          "env=maniskill (the camera and the perception plugin in each env's process)")
@@ -92,7 +99,8 @@ def train_policy(cfg: Mapping[str, Any], run_dir: str | Path) -> Path:
         model = _load(cfg, resume, train_env, tensorboard) if resume else _new(cfg, train_env, tensorboard)
         metadata = PolicyMetadata(algo=algo, num_timesteps=start, speed_limit=train_env.get_attr("speed_limit")[0],
                                   observation_size=train_env.observation_space.shape[0],
-                                  env_id=cfg["task"]["env_id"], perception=cfg["perception"]["name"])
+                                  env_id=cfg["task"]["env_id"], perception=cfg["perception"]["name"],
+                                  observation=cfg["observation"])
         callbacks = _callbacks(cfg, run_dir, session, metadata, eval_env, model.num_timesteps)
         remaining = cfg["total_timesteps"] - model.num_timesteps
         if remaining > 0:
@@ -104,7 +112,8 @@ def train_policy(cfg: Mapping[str, Any], run_dir: str | Path) -> Path:
     finally:
         train_env.close()
         eval_env.close()
-    learning_curve_figure(run_dir, f"{cfg['task']['name']} / {cfg['perception']['name']} / {algo.upper()}")
+    learning_curve_figure(run_dir, f"{cfg['task']['name']} / {cfg['perception']['name']} / {algo.upper()}",
+                          REGISTERED_ENVS[cfg["task"]["env_id"]].cls.task_spec.success_threshold)
     return final
 
 
@@ -125,11 +134,12 @@ def latest_checkpoint(run_dir: str | Path) -> Path | None:
 def _vec_env(cfg: Mapping[str, Any], n_envs: int, seed: int, monitor_dir: Path, fem_workers: int = 1) -> VecEnv:
     monitor_dir.mkdir(parents=True, exist_ok=True)
     task_kwargs = {**cfg["task"]["env_kwargs"], **cfg["env_kwargs"]}
+    reward = PolicyReward(**cfg["reward"])
     if cfg["env"] == "batched":
-        env = make_batched_policy_env(cfg["task"]["env_id"], n_envs, task_kwargs, seed, cfg["max_episode_steps"],
-                                      fem_workers)
+        env = make_batched_policy_env(cfg["task"]["env_id"], n_envs, task_kwargs, seed, cfg["observation"], reward,
+                                      cfg["max_episode_steps"], fem_workers)
         return VecMonitor(env, str(monitor_dir / "0.monitor.csv"), info_keywords=MONITOR_KEYS)
-    env_kwargs = dict(env_id=cfg["task"]["env_id"], env_kwargs=task_kwargs,
+    env_kwargs = dict(env_id=cfg["task"]["env_id"], env_kwargs=task_kwargs, layout=cfg["observation"], reward=reward,
                       perception_cfg=cfg["perception"], max_episode_steps=cfg["max_episode_steps"])
     return make_vec_env(make_feature_env, n_envs, seed, env_kwargs=env_kwargs, monitor_dir=str(monitor_dir),
                         monitor_kwargs=dict(info_keywords=MONITOR_KEYS),

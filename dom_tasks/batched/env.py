@@ -17,14 +17,14 @@ leaves out: rigid-body dynamics of the arms (the ManiSkill env's PhysX drives tr
 alone decide success, as in the ManiSkill env with ``render_backend="none"``); ``obs_mode="pointcloud"``
 ray-casts the top camera's view of the sponges instead (:mod:`dom_tasks.batched.camera`).
 
-Per env, as in the ManiSkill env: ``terminated`` = success or a failed FEM solve, ``truncated`` = the task's
-``max_episode_steps`` reached; nothing resets by itself (``reset(env_ids=...)`` does; the SB3 and
-gymnasium adapters reset finished envs). A failed solve (after the solver's retries, within
-``fem_max_substeps`` and the time budget) refuses that env's step: its joints go back to where they were,
-its sponge stays as it was, ``info["fail"]`` is True and ``info["fem_message"]`` holds the solver's message;
-a further ``step`` raises RuntimeError naming the envs until they are reset. An env that was never reset has
-no episode: ``step`` and ``advance_stage`` raise ``gymnasium.error.ResetNeeded`` naming it (as gymnasium's order
-enforcing refuses the ManiSkill env's step before its reset).
+Per env, as in the ManiSkill env: ``terminated`` = success or a failed FEM solve (a failed solve only, with
+``terminate_on_success=False``), ``truncated`` = the task's ``max_episode_steps`` reached; nothing resets by
+itself (``reset(env_ids=...)`` does; the SB3 and gymnasium adapters reset finished envs). A failed solve (after
+the solver's retries, within ``fem_max_substeps`` and the time budget) refuses that env's step: its joints go back
+to where they were, its sponge stays as it was, ``info["fail"]`` is True and ``info["fem_message"]`` holds the
+solver's message; a further ``step`` raises RuntimeError naming the envs until they are reset. An env that was
+never reset has no episode: ``step`` and ``advance_stage`` raise ``gymnasium.error.ResetNeeded`` naming it (as
+gymnasium's order enforcing refuses the ManiSkill env's step before its reset).
 """
 
 from __future__ import annotations
@@ -88,6 +88,8 @@ class BatchedSpongeEnv:
         fem_workers: processes the envs' FEM solves are spread over (1: this one; more:
             :class:`~dom_tasks.softbody.sharded.ShardedSoftBodySim`, one Ray actor per shard of the envs, each on
             a core of its own; what that gains is in docs/softbody.md).
+        terminate_on_success: end an episode at its first successful step (the ManiSkill env's episodes); False:
+            only a failed solve or the time limit ends it (an RL policy that must learn to stay there).
         **task_options: :class:`~dom_tasks.tasks.options.SpongeTaskOptions` fields (as ``gym.make`` takes them;
             ``fem_device``, if given, must be ``device``). ``fem_time_budget_s`` is per env: the solve of all
             envs gets ``num_envs`` times it.
@@ -113,7 +115,7 @@ class BatchedSpongeEnv:
 
     def __init__(self, task: str, num_envs: int = 1, device: str = "cpu", obs_mode: str = "state",
                  reward_mode: str = "dense", max_episode_steps: int | None = None, target_cache_size: int = 4096,
-                 fem_workers: int = 1, **task_options):
+                 fem_workers: int = 1, terminate_on_success: bool = True, **task_options):
         if task not in REGISTERED_ENVS or not issubclass(REGISTERED_ENVS[task].cls, SpongeTaskEnv):
             tasks = [uid for uid, spec in REGISTERED_ENVS.items() if issubclass(spec.cls, SpongeTaskEnv)]
             raise ValueError(f"task must be one of {tasks}, got {task!r}")
@@ -135,6 +137,9 @@ class BatchedSpongeEnv:
         self.task_id, spec = task, task_class.task_spec
         self.num_envs, self.device = num_envs, torch.device(device)
         self.obs_mode, self.reward_mode = obs_mode, reward_mode
+        if not isinstance(terminate_on_success, bool):
+            raise ValueError(f"terminate_on_success must be True or False, got {terminate_on_success!r}")
+        self.terminate_on_success = terminate_on_success
         self.max_episode_steps = spec.max_episode_steps if max_episode_steps is None else max_episode_steps
         self.geometry = geometry = place_task_sponge(spec, options.mesh_pitch)
         self.task_core = TaskCore(spec, options, geometry.roi, task_class.success_bonus, num_envs)
@@ -269,7 +274,7 @@ class BatchedSpongeEnv:
         obs = observe(self, info)
         observed = time.perf_counter()
         reward = self.task_core.reward(info, normalized=self.reward_mode == "normalized_dense")
-        terminated = info["success"] | info["fail"]
+        terminated = info["success"] | info["fail"] if self.terminate_on_success else info["fail"].clone()
         truncated = self.elapsed_steps >= self.max_episode_steps
         end = time.perf_counter()
         self.step_timings = StepTimings(kinematics_done - start, fem_done - kinematics_done,

@@ -4,7 +4,8 @@ Public API: :class:`BatchedSB3VecEnv`. Observations and rewards are numpy (float
 (success, failed FEM solve) or is truncated (the task's episode length) is reset in the same step, its last
 observation in ``infos[i]["terminal_observation"]`` and ``infos[i]["TimeLimit.truncated"]`` set as SB3's
 ``DummyVecEnv`` does. Each env's info: ``is_success``, ``fail``, ``stage``, ``error_norm`` (m),
-``clipped_actions``, ``joint_limit_hits`` and, after a failed solve, ``fem_message``.
+``clipped_actions``, ``joint_limit_hits``, ``seed`` (the episode's: its targets were drawn from it) and, after a
+failed solve, ``fem_message``.
 """
 
 from __future__ import annotations
@@ -51,11 +52,13 @@ class BatchedSB3VecEnv(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise RuntimeError("step_wait before step_async")
+        seeds = [None if targets is None else targets.seed for targets in self.env.targets]  # this step's episodes
         step = step_and_reset(self.env, self._actions)
         self._actions = None
         infos: list[dict[str, Any]] = []
         for index in range(self.num_envs):
             info = {key: step.info[key][index].item() for key in INFO_KEYS}
+            info["seed"] = seeds[index]
             info["is_success"] = bool(step.info["success"][index])
             if info["fail"]:
                 info["fem_message"] = step.info["fem_message"][index]
