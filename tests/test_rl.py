@@ -26,6 +26,7 @@ from dom_experiments.config import CONFIG_DIR, register_resolvers
 from dom_experiments.rl_training.batched_env import make_batched_policy_env
 from dom_experiments.rl_training.curves import read_curves
 from dom_experiments.rl_training.env import make_feature_env
+from dom_experiments.rl_training.export import export_policy, trained_seeds
 from dom_experiments.rl_training.reward import PolicyReward
 from dom_experiments.rl_training.training import train_policy
 from dom_tasks.agents import flat_qpos
@@ -33,6 +34,7 @@ from dom_tasks.agents import flat_qpos
 register_resolvers()
 STATE = dict(obs_mode="state", sim_backend="physx_cpu", render_backend="none")
 SPEED = 0.03  # rad/s, the tasks' joint speed clip
+TASK_REWARD = PolicyReward(progress_weight=0.0, terminate_on_success=True)  # the task's own dense reward and episodes
 TINY = ["n_envs=1", "max_episode_steps=16", "checkpoint_every=32", "eval.every=32", "eval.episodes=1", "verbose=0"]
 
 
@@ -45,7 +47,7 @@ def train_config(overrides):
 
 @pytest.fixture(scope="module")
 def env():
-    env = make_feature_env("DOM-SlitOpen-v1", STATE, "features", PolicyReward(), "oracle", max_episode_steps=32)
+    env = make_feature_env("DOM-SlitOpen-v1", STATE, "features", TASK_REWARD, "oracle", max_episode_steps=32)
     yield env
     env.close()
 
@@ -87,7 +89,7 @@ def test_env_passes_sb3_checker_and_reward_is_minus_the_observed_feature_error(e
 def test_the_batched_policy_env_gives_the_maniskill_wrappers_observations(env):
     """Same seed, same unit actions: the batched env's policy observations are the ManiSkill wrapper's (the
     kinematic arms' gap to PhysX's drives aside), its episodes end and restart with the stage clock at 0."""
-    batched = make_batched_policy_env("DOM-SlitOpen-v1", 2, STATE, 5, "features", PolicyReward(), max_episode_steps=4)
+    batched = make_batched_policy_env("DOM-SlitOpen-v1", 2, STATE, 5, "features", TASK_REWARD, max_episode_steps=4)
     assert batched.observation_space.shape == (50,) and batched.get_attr("speed_limit") == [SPEED, SPEED]
     first = batched.reset()
     np.testing.assert_allclose(first[0], env.reset(seed=5)[0], atol=1e-6)
@@ -178,7 +180,7 @@ def test_the_progress_term_rewards_each_steps_fall_in_the_error_on_both_envs():
 def test_ending_an_episode_on_a_failed_solve_costs_the_rest_of_it():
     """A failed FEM solve ends the episode; its reward charges the error for every step left to the time limit, so
     that breaking the solver never pays more than staying."""
-    batched = make_batched_policy_env("DOM-SlitOpen-v1", 1, STATE, 3, "features", PolicyReward(), max_episode_steps=10)
+    batched = make_batched_policy_env("DOM-SlitOpen-v1", 1, STATE, 3, "features", TASK_REWARD, max_episode_steps=10)
     batched.reset()
     for _ in range(3):
         batched.step_async(np.full((1, 12), 0.5))
@@ -274,6 +276,24 @@ def test_ppo_smoke_run_trains_checkpoints_and_resumes(ppo_run):
         "the resumed session's wall time continues the first's"
 
 
+def test_an_exported_policy_holds_its_checkpoint_record_and_every_seed_it_used(ppo_run, tmp_path):
+    run_dir, final, _ = ppo_run
+    exported = export_policy(run_dir, tmp_path / "slit_open", "final")
+    assert sorted(p.name for p in exported.iterdir()) == ["learning_curve.png", "policy", "train_rl.yaml",
+                                                           "training.json"]
+    record = json.loads((exported / "training.json").read_text())
+    assert record["policy_steps"] == record["environment_steps"] == 64 and record["wall_time_s"] > 0
+    assert [s["start_steps"] for s in record["sessions"]] == [0, 32] and len(record["sessions"][0]["commit"]) == 40
+    assert all(s["end_steps"] == end for s, end in zip(record["sessions"], (32, 64), strict=True))
+    assert trained_seeds(exported) == set(read_curves(run_dir).train_seeds) | set(read_curves(run_dir).eval_seeds.flat)
+    assert {0, 10_000} <= trained_seeds(exported)
+    observation = np.zeros(31, dtype=np.float32)
+    assert np.array_equal(load_checkpoint(exported / "policy").action(observation),
+                          load_checkpoint(final).action(observation))
+    with pytest.raises(FileExistsError, match="remove it first"):
+        export_policy(run_dir, exported, "final")
+
+
 def test_resuming_with_other_settings_is_refused(ppo_run):
     run_dir, _, _ = ppo_run
     with pytest.raises(ValueError, match="differs in ppo"):
@@ -291,7 +311,7 @@ def test_sac_smoke_run_keeps_its_replay_buffer(env, tmp_path):
     action = load_checkpoint(final).action(np.zeros(50, dtype=np.float32))  # the features layout's
     assert action.shape == (12,) and np.abs(action).max() <= 1
 
-    venv = VecNormalize(DummyVecEnv([lambda: env]))
+    venv = VecNormalize(DummyVecEnv([lambda: env]), gamma=cfg["sac"]["gamma"])
     sac_kwargs = {k: cfg["sac"][k] for k in ("buffer_size", "learning_starts", "batch_size", "policy_kwargs")}
     resumed = SAC("MlpPolicy", venv, device="cpu", **sac_kwargs)
     restore_training(step, resumed, venv)

@@ -8,6 +8,7 @@ there. Per control step that ends at ground-truth ROI error ``||e_true||`` (m) a
 and a step that ends its episode on a failed FEM solve is charged the rest of the episode at the error it failed
 at (:func:`failed_solve_reward`). The env's own dense reward is the same with both weights 1 (the sponge tasks'
 ``compute_dense_reward``) and ``progress_weight`` 0; the wrappers compute it here so the weights are config.
+The default ``progress_weight`` 100 makes a 1 mm fall of the error worth 0.1, the error term's size at 10 cm.
 
 ``progress_weight`` rewards each step's own effect. A 10 Hz step at the speed limit moves the features ~1 mm, so
 under the error term alone the actions' returns differ by ~1e-3 per step against values of ~5 (a 100-step episode
@@ -44,7 +45,7 @@ class PolicyReward:
     """
 
     error_weight: float = 1.0
-    progress_weight: float = 0.0
+    progress_weight: float = 100.0
     success_bonus: float = 1.0
     terminate_on_success: bool = False
 

@@ -63,9 +63,13 @@ class TrainRLToolSchema:
         n_envs: envs stepped together (``env=maniskill``: one process each).
         fem_workers: ``env=batched``: processes the envs' FEM solves are spread over (Ray actors, a core each; 2 on
             a 2-core machine: docs/softbody.md measures it). A resumed run may change it.
-        max_episode_steps: control steps per episode; None = the task's (Task A: 400 = 40 s).
+        max_episode_steps: control steps per episode; None = the task's (Task A: 400 = 40 s). 100 (10 s): oracle PPC
+            converges on Task A in 3-4 s, and the policy has no clock, so it acts the same in a longer trial; the
+            two-stage tasks B and C need more (``max_episode_steps=250``).
         env_kwargs: overrides of the task's env_kwargs for training speed: no rendering (``obs_mode=state``,
-            ``render_backend=none``), so success counts the features only (Task A's marker check needs the camera).
+            ``render_backend=none``), so success counts the features only (Task A's marker check needs the camera),
+            and the coarse sponge (``mesh_pitch=0.02``: 240 nodes instead of 1,395, docs/softbody.md measures it);
+            the policy is evaluated on the default sponge (docs/rl.md).
         normalize: :class:`NormalizeSchema`.
         checkpoint_every: environment steps between checkpoints.
         save_replay_buffer: SAC: keep the replay buffer in ``checkpoints/`` (for resuming).
@@ -74,7 +78,9 @@ class TrainRLToolSchema:
         verbose: SB3's verbosity.
         torch_threads: the policy's torch threads (the envs take the other cores).
         resume: a run directory to continue.
-        ppo, sac: the algorithm's SB3 keyword arguments.
+        ppo, sac: the algorithm's SB3 keyword arguments. SAC's ``gamma`` 0.95 (a 20-step horizon: the progress
+            term gives each step its effect) and ``gradient_steps`` 8 per step of the ``n_envs`` envs (an update
+            for every 2 transitions); docs/rl.md measures the choices.
     """
 
     task: TaskSchema = field(default_factory=TaskSchema)
@@ -84,11 +90,12 @@ class TrainRLToolSchema:
     observation: str = "error"
     reward: PolicyReward = field(default_factory=PolicyReward)
     seed: int = 0
-    total_timesteps: int = 200_000
-    n_envs: int = 8
+    total_timesteps: int = 100_000
+    n_envs: int = 16
     fem_workers: int = 1
-    max_episode_steps: Optional[int] = None  # noqa: UP045  (OmegaConf reads typing.Optional)
-    env_kwargs: dict[str, Any] = field(default_factory=lambda: {"obs_mode": "state", "render_backend": "none"})
+    max_episode_steps: Optional[int] = 100  # noqa: UP045  (OmegaConf reads typing.Optional)
+    env_kwargs: dict[str, Any] = field(default_factory=lambda: {"obs_mode": "state", "render_backend": "none",
+                                                                "mesh_pitch": 0.02})
     normalize: NormalizeSchema = field(default_factory=NormalizeSchema)
     checkpoint_every: int = 10_000
     save_replay_buffer: bool = True
@@ -102,7 +109,7 @@ class TrainRLToolSchema:
         "gae_lambda": 0.95, "clip_range": 0.2, "ent_coef": 0.0, "policy_kwargs": _net_arch()})
     sac: dict[str, Any] = field(default_factory=lambda: {
         "learning_rate": 3.0e-4, "buffer_size": 200_000, "learning_starts": 1000, "batch_size": 256, "tau": 0.005,
-        "gamma": 0.99, "train_freq": 1, "gradient_steps": 1, "policy_kwargs": _net_arch()})
+        "gamma": 0.95, "train_freq": 1, "gradient_steps": 8, "policy_kwargs": _net_arch()})
 
 
 def store_schemas() -> None:

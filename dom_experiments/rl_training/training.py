@@ -6,7 +6,8 @@ A run directory holds::
     checkpoints/step_<N>/            every ``checkpoint_every`` steps and at the end (see rl_checkpoint)
     best/                            the checkpoint with the best mean evaluation return so far
     final/                           the checkpoint at the end of training
-    sessions/<k>_from_<N>/           per launch: monitor/ (training episodes), eval/evaluations.npz
+    sessions/<k>_from_<N>/           per launch: session.json (command, commit, start and end), monitor/ (training
+                                     episodes), eval/ (evaluation episodes: 0.monitor.csv, evaluations.npz)
     tensorboard/                     SB3's TensorBoard logs
     learning_curve.png
 
@@ -25,7 +26,9 @@ from __future__ import annotations
 
 import logging
 import re
+import sys
 from collections.abc import Mapping
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
@@ -43,7 +46,8 @@ from dom_experiments.rl_training.callbacks import SaveCheckpointCallback, save_m
 from dom_experiments.rl_training.curves import best_eval_return, learning_curve_figure, session_dirs
 from dom_experiments.rl_training.env import make_feature_env
 from dom_experiments.rl_training.reward import PolicyReward
-from dom_experiments.storage.files import write_text
+from dom_experiments.storage.files import write_json, write_text
+from dom_experiments.storage.provenance import source_state
 from dom_tasks.common.checks import require, require_integer
 
 log = logging.getLogger(__name__)
@@ -59,6 +63,8 @@ MONITOR_KEYS = ("is_success", "fem_failure", "seed", "error_norm")
 """Per training and evaluation episode in the Monitor logs, beside return, length and time: the last step's success,
 failed solve and true error (m), and the episode's seed (the record that held-out seeds were never trained on)."""
 STEP_DIR = re.compile(r"^step_(\d+)$")
+SESSION_RECORD = "session.json"
+"""Per session: the command, the source commit (and whether the checkout was dirty), start and end (UTC, steps)."""
 
 
 def train_policy(cfg: Mapping[str, Any], run_dir: str | Path) -> Path:
@@ -90,6 +96,7 @@ def train_policy(cfg: Mapping[str, Any], run_dir: str | Path) -> Path:
     resume = latest_checkpoint(run_dir)
     start = 0 if resume is None else int(STEP_DIR.match(resume.name).group(1))
     session = run_dir / "sessions" / f"{len(session_dirs(run_dir)):03d}_from_{start:09d}"
+    record = _start_session(session, start)
     envs = _vec_env(cfg, cfg["n_envs"], cfg["seed"], session / "monitor", cfg["fem_workers"])
     train_env = VecNormalize(envs, gamma=cfg[algo].get("gamma", 0.99), **cfg["normalize"])
     eval_env = VecNormalize(_vec_env(cfg, 1, cfg["seed"] + EVAL_SEED_OFFSET, session / "eval"),
@@ -108,6 +115,7 @@ def train_policy(cfg: Mapping[str, Any], run_dir: str | Path) -> Path:
                 model.learn(remaining, callback=callbacks, reset_num_timesteps=resume is None, tb_log_name=algo)
             finally:  # keep what was learnt when interrupted, too
                 save_model_checkpoint(_step_dir(run_dir, model.num_timesteps), model, metadata, _replay(cfg))
+                write_json(session / SESSION_RECORD, {**record, "ended": _now(), "end_steps": model.num_timesteps})
         final = save_model_checkpoint(run_dir / "final", model, metadata)
     finally:
         train_env.close()
@@ -176,6 +184,20 @@ def _callbacks(cfg, run_dir: Path, session: Path, metadata: PolicyMetadata, eval
 def _replay(cfg: Mapping[str, Any]) -> bool:
     """Whether checkpoints hold the replay buffer (SAC, for resuming)."""
     return cfg["algo"] == "sac" and cfg["save_replay_buffer"]
+
+
+def _start_session(session: Path, start: int) -> dict[str, Any]:
+    """Write ``session.json`` (the launch: command, source commit, start time and step) and return it."""
+    source = source_state()
+    record = {"command": " ".join(sys.argv), "commit": source.commit, "dirty": source.dirty, "started": _now(),
+              "start_steps": start}
+    session.mkdir(parents=True, exist_ok=True)
+    write_json(session / SESSION_RECORD, record)
+    return record
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
 
 def _step_dir(run_dir: Path, steps: int) -> Path:
