@@ -1,8 +1,10 @@
 """RL baseline: the feature env's reward and observations, PPO/SAC smoke training and resuming, checkpoint round
 trip, and the ``rl`` controller's actions."""
 
+import importlib.util
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,7 +26,7 @@ from control_plugins.rl.checkpoint import (
 )
 from dom_experiments.config import CONFIG_DIR, register_resolvers
 from dom_experiments.rl_training.batched_env import make_batched_policy_env
-from dom_experiments.rl_training.curves import read_curves
+from dom_experiments.rl_training.curves import read_curves, summarize_run
 from dom_experiments.rl_training.env import make_feature_env
 from dom_experiments.rl_training.export import export_policy, trained_seeds
 from dom_experiments.rl_training.reward import PolicyReward
@@ -32,6 +34,10 @@ from dom_experiments.rl_training.training import train_policy
 from dom_tasks.agents import flat_qpos
 
 register_resolvers()
+ROOT = Path(__file__).resolve().parents[1]
+TOOL = importlib.util.spec_from_file_location("rl_curves", ROOT / "tools" / "rl_curves.py")
+rl_curves = importlib.util.module_from_spec(TOOL)
+TOOL.loader.exec_module(rl_curves)
 STATE = dict(obs_mode="state", sim_backend="physx_cpu", render_backend="none")
 SPEED = 0.03  # rad/s, the tasks' joint speed clip
 TASK_REWARD = PolicyReward(progress_weight=0.0, terminate_on_success=True)  # the task's own dense reward and episodes
@@ -292,6 +298,18 @@ def test_an_exported_policy_holds_its_checkpoint_record_and_every_seed_it_used(p
                           load_checkpoint(final).action(observation))
     with pytest.raises(FileExistsError, match="remove it first"):
         export_policy(run_dir, exported, "final")
+
+
+def test_runs_are_compared_by_their_evaluations(ppo_run, tmp_path, capsys):
+    run_dir = ppo_run[0]
+    summary = summarize_run("ppo", run_dir)
+    assert (summary.first_success_steps, summary.final_success, summary.steps) == (None, 0.0, 64)
+    assert summary.final_error_m == pytest.approx(read_curves(run_dir).eval_error[-1].mean())
+    rl_curves.main([f"ppo={run_dir}", f"again={run_dir}", "--out", str(tmp_path / "cmp.png"), "--task", "slit_open"])
+    printed = capsys.readouterr().out
+    assert (tmp_path / "cmp.png").stat().st_size > 0 and "| ppo | never | 0 % |" in printed and "| again |" in printed
+    with pytest.raises(SystemExit):
+        rl_curves.main([str(run_dir), "--out", str(tmp_path / "x.png")])  # no LABEL=
 
 
 def test_resuming_with_other_settings_is_refused(ppo_run):

@@ -182,3 +182,57 @@ def _monitor_rows(path: Path) -> list[dict[str, str]]:
     with open(path, newline="") as file:
         file.readline()  # the JSON header line
         return list(csv.DictReader(file))
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """One run's evaluations in a line: ``first_success_steps`` the environment steps of the first evaluation whose
+    episodes all succeeded (None: never), ``final_success`` and ``final_error_m`` (mean) of the last evaluation,
+    ``steps`` and ``wall_s`` of the run so far."""
+
+    label: str
+    first_success_steps: int | None
+    final_success: float
+    final_error_m: float
+    steps: int
+    wall_s: float
+
+
+def summarize_run(label: str, run_dir: str | Path) -> RunSummary:
+    """The :class:`RunSummary` of ``run_dir``."""
+    curves = read_curves(run_dir)
+    if not len(curves.eval_steps):
+        raise ValueError(f"{run_dir} has no evaluation yet")
+    all_succeeded = np.flatnonzero(curves.eval_success.mean(axis=1) == 1.0)
+    return RunSummary(label, int(curves.eval_steps[all_succeeded[0]]) if len(all_succeeded) else None,
+                      float(curves.eval_success[-1].mean()), float(np.nanmean(curves.eval_error[-1])),
+                      int(curves.eval_steps[-1]), float(curves.eval_wall_s[-1]))
+
+
+def comparison_figure(runs: dict[str, str | Path], path: str | Path, title: str,
+                      threshold_m: float | None = None) -> Path:
+    """Draw the evaluations of several runs (``label -> run directory``) into ``path``: success rate (top) and
+    mean true error (bottom) against environment steps (left) and wall time (right)."""
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex="col", sharey="row")
+    for label, run_dir in runs.items():
+        curves = read_curves(run_dir)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            error = np.nanmean(curves.eval_error, axis=1)
+        for col, x in enumerate((curves.eval_steps, curves.eval_wall_s / 3600)):
+            line, = axes[0, col].plot(x, 100 * curves.eval_success.mean(axis=1), "o-", ms=3, label=label)
+            axes[1, col].plot(x, 100 * error, "o-", ms=3, color=line.get_color())
+    for col, label in enumerate(("environment steps", "wall time (h)")):
+        if threshold_m is not None:
+            axes[1, col].axhline(100 * threshold_m, color="tab:red", ls=":", label="success threshold")
+        axes[0, col].set(ylim=(-5, 105))
+        axes[1, col].set(xlabel=label, yscale="log")
+    axes[0, 0].set(ylabel="evaluation success (%)", title=title)
+    axes[1, 0].set(ylabel="evaluation true error (cm)")
+    axes[0, 0].legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
