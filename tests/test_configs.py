@@ -134,6 +134,8 @@ PRESETS = {
     "oracle": [],
     "oracle_exact": ["controller.jacobian=exact"],
     "oracle_gmlc": ["controller=gmlc"],
+    "oracle_rl": ["controller=rl", "controller.checkpoint=models/rl/${task.name}/policy"],
+    "keygrid_rl": PIPELINE + ["controller=rl", "controller.checkpoint=models/rl/${task.name}/policy"],
     "keygrid_exact": PIPELINE + ["controller.damping=0.05", "controller.kz=1e-4", "controller.prediction_step=0.5",
                                  "controller.jacobian=exact"],
 }
