@@ -318,11 +318,13 @@ def test_resuming_with_other_settings_is_refused(ppo_run):
         train_policy(train_config(["algo=ppo", "total_timesteps=256"]), run_dir)
 
 
-def test_sac_smoke_run_keeps_its_replay_buffer(env, tmp_path):
+def test_sac_smoke_run_keeps_its_replay_buffer(env, tmp_path, capfd):
     cfg = train_config(["env=maniskill", "algo=sac", "observation=features", "total_timesteps=16",
                         "sac.learning_starts=8", "sac.batch_size=8",
                         "sac.buffer_size=1000", "checkpoint_every=16", "eval.every=16"])
     final = train_policy(cfg, tmp_path)
+    bar = capfd.readouterr().err
+    assert "train_rl: 100%" in bar and "16/16" in bar, "the progress bar reached the total"
     assert json.loads((final / "policy.json").read_text())["algo"] == "sac"
     step = tmp_path / "checkpoints" / "step_000000016"
     assert (step / "replay_buffer.npz").exists() and not (final / "replay_buffer.npz").exists()

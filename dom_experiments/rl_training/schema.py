@@ -75,7 +75,8 @@ class TrainRLToolSchema:
         save_replay_buffer: SAC: keep the replay buffer in ``checkpoints/`` (for resuming).
         eval: :class:`EvalSchema`.
         device: torch device of the policy.
-        verbose: SB3's verbosity.
+        verbose: SB3's verbosity (1 prints its tables; the progress bar is apart).
+        progress: a progress bar of the environment steps, with the recent episodes' success rate.
         torch_threads: the policy's torch threads (the envs take the other cores).
         resume: a run directory to continue.
         ppo, sac: the algorithm's SB3 keyword arguments. SAC's ``gamma`` 0.95 (a 20-step horizon: the progress
@@ -101,7 +102,8 @@ class TrainRLToolSchema:
     save_replay_buffer: bool = True
     eval: EvalSchema = field(default_factory=EvalSchema)
     device: str = "cpu"
-    verbose: int = 1
+    verbose: int = 0
+    progress: bool = True
     torch_threads: int = 1
     resume: Optional[str] = None  # noqa: UP045
     ppo: dict[str, Any] = field(default_factory=lambda: {

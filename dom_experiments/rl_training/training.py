@@ -42,7 +42,7 @@ from control_plugins.rl import checkpoint as rl_checkpoint
 from control_plugins.rl.checkpoint import ALGORITHMS, PolicyMetadata
 from control_plugins.rl.features import OBSERVATION_LAYOUTS
 from dom_experiments.rl_training.batched_env import make_batched_policy_env
-from dom_experiments.rl_training.callbacks import SaveCheckpointCallback, save_model_checkpoint
+from dom_experiments.rl_training.callbacks import ProgressCallback, SaveCheckpointCallback, save_model_checkpoint
 from dom_experiments.rl_training.curves import best_eval_return, learning_curve_figure, session_dirs
 from dom_experiments.rl_training.env import make_feature_env
 from dom_experiments.rl_training.reward import PolicyReward
@@ -178,7 +178,7 @@ def _callbacks(cfg, run_dir: Path, session: Path, metadata: PolicyMetadata, eval
     evaluation.best_mean_reward = best_eval_return(run_dir)  # a resumed run keeps its best
     every = EveryNTimesteps(cfg["checkpoint_every"], periodic)
     every.last_time_trigger = start  # counts from the resumed step
-    return [every, evaluation]
+    return [every, evaluation, *([ProgressCallback(cfg["total_timesteps"], start)] if cfg["progress"] else [])]
 
 
 def _replay(cfg: Mapping[str, Any]) -> bool:
