@@ -1,0 +1,110 @@
+"""The D435-class depth-noise model (:mod:`dom_tasks.scene.depth_noise`): its axial noise, flying pixels, holes and
+quantisation on synthetic depth images, and its seeding."""
+
+import numpy as np
+import pytest
+
+from dom_tasks.scene.depth_noise import DepthNoiseOptions, add_depth_noise, depth_noise_rng
+
+FOCAL = 300.0
+"""px, the synthetic images' focal length."""
+QUIET = dict(hole_fraction=0.0, edge_hole_fraction=0.0, flying_probability=0.0)
+"""Options that leave only the axial noise and the quantisation."""
+
+
+def noisy(depth, seed=0, **options):
+    return add_depth_noise(depth, FOCAL, DepthNoiseOptions(**options), depth_noise_rng(seed, 0))
+
+
+def step_image(near=0.2, far=0.3, shape=(60, 80)):
+    """A depth step: the left half at ``near`` m, the right half at ``far`` m."""
+    depth = np.full(shape, far)
+    depth[:, : shape[1] // 2] = near
+    return depth
+
+
+@pytest.mark.parametrize("scale", [1.0, 2.0])
+def test_the_axial_noise_grows_with_depth_squared_as_intels_model_and_with_the_scale(scale):
+    options = DepthNoiseOptions(scale=scale, depth_unit=1e-5, **QUIET)  # 10 um: the z16 counts reach 0.65 m
+    for depth in (0.3, 0.6):
+        frame = noisy(np.full((200, 200), depth), scale=scale, depth_unit=1e-5, **QUIET)
+        expected = scale * depth**2 * 0.08 / (FOCAL * 0.05)
+        assert options.sigma(depth, FOCAL) == pytest.approx(expected)
+        assert np.std(frame.depth - depth) == pytest.approx(expected, rel=0.1)
+        assert abs(np.mean(frame.depth - depth)) < 0.05 * expected
+        assert not frame.flying.any() and not frame.holes.any()
+
+
+def test_flying_pixels_occur_only_next_to_depth_edges_and_lie_between_the_two_sides():
+    depth = step_image()
+    frame = noisy(depth, subpixel=1e-6, hole_fraction=0.0, edge_hole_fraction=0.0, flying_probability=0.5)
+    edge_columns = np.zeros(depth.shape, bool)
+    edge_columns[:, 39:41] = True  # the two columns either side of the step
+    assert frame.flying.any() and not (frame.flying & ~edge_columns).any()
+    assert 0.35 < frame.flying[edge_columns].mean() < 0.65
+    flown = frame.depth[frame.flying]
+    assert ((flown >= 0.2) & (flown <= 0.3)).all() and len(np.unique(flown)) > 10
+    np.testing.assert_array_equal(frame.depth[~frame.flying], depth[~frame.flying])  # the rest: quantised only
+    gentle = np.add.outer(np.zeros(60), 0.2 + 0.005 * np.arange(80))  # 5 mm a pixel: under the 10 mm threshold
+    assert not noisy(gentle, flying_probability=1.0).flying.any()
+
+
+def test_the_hole_fractions_match_their_parameters_and_the_scale():
+    flat = np.full((300, 300), 0.25)
+    for scale in (1.0, 0.5):
+        frame = noisy(flat, scale=scale, hole_fraction=0.1)
+        assert frame.holes.mean() == pytest.approx(0.1 * scale, rel=0.05)
+        assert (frame.z16[frame.holes] == 0).all() and (frame.z16[~frame.holes] > 0).all()
+    step = step_image(shape=(400, 80))
+    frame = noisy(step, hole_fraction=0.0, edge_hole_fraction=0.3)
+    assert frame.holes[:, 39:41].mean() == pytest.approx(0.3, rel=0.1)
+    assert not frame.holes[:, :39].any() and not frame.holes[:, 41:].any()
+    assert not (frame.holes & frame.flying).any()
+
+
+def test_depths_are_z16_counts_of_the_depth_unit():
+    depth = np.array([[0.25046, 0.0, 0.2]])
+    for unit, counts in ((0.001, [250, 0, 200]), (0.0001, [2505, 0, 2000])):
+        frame = noisy(depth, scale=0.0, depth_unit=unit)
+        assert frame.z16.dtype == np.uint16
+        np.testing.assert_array_equal(frame.z16, [counts])
+        np.testing.assert_array_equal(frame.depth, np.array([counts]) * unit)
+    assert noisy(np.full((1, 1), 70.0), scale=0.0).z16[0, 0] == 0  # past the z16 range: no depth
+    frame = noisy(np.full((50, 50), 0.4))  # noise on: still whole counts of 1 mm
+    np.testing.assert_allclose(frame.depth * 1000, np.rint(frame.depth * 1000), atol=1e-9)
+
+
+def test_the_same_seed_gives_the_same_frame_and_another_seed_another():
+    depth = step_image()
+    first, again, other = noisy(depth, seed=7), noisy(depth, seed=7), noisy(depth, seed=8)
+    for name in ("z16", "flying", "holes"):
+        np.testing.assert_array_equal(getattr(first, name), getattr(again, name))
+    assert not np.array_equal(first.z16, other.z16)
+    assert not np.array_equal(first.z16, add_depth_noise(depth, FOCAL, DepthNoiseOptions(),
+                                                         depth_noise_rng(7, 1)).z16)  # another step
+    assert not np.array_equal(first.z16, add_depth_noise(depth, FOCAL, DepthNoiseOptions(),
+                                                         depth_noise_rng(7, 0, stage=0)).z16)  # a target frame
+
+
+def test_points_move_along_their_rays_to_the_noisy_depth():
+    depth = step_image()
+    frame = noisy(depth)
+    points = np.random.default_rng(0).normal(size=(*depth.shape, 3)) * depth[..., None]
+    moved = frame.moved(points, depth)
+    kept = frame.z16 > 0
+    np.testing.assert_allclose(np.cross(moved[kept], points[kept]), 0.0, atol=1e-12)  # on the same rays
+    np.testing.assert_allclose(moved[kept], points[kept] * (frame.depth / depth)[kept][:, None])
+    assert (moved[~kept] == 0).all()
+
+
+def test_bad_options_and_images_are_refused_naming_what_is_allowed():
+    with pytest.raises(ValueError, match=r"DepthNoiseOptions: scale must be a finite number >= 0, got -1"):
+        DepthNoiseOptions(scale=-1)
+    with pytest.raises(ValueError, match=r"hole_fraction must be a probability in \[0, 1\], got 1.5"):
+        DepthNoiseOptions(hole_fraction=1.5)
+    with pytest.raises(ValueError, match="depth_unit must be a finite number > 0"):
+        DepthNoiseOptions(depth_unit=0)
+    with pytest.raises(ValueError, match=r"depth must be a finite \(H, W\) image of depths >= 0 m"):
+        noisy(np.full(5, 0.2))
+    with pytest.raises(ValueError, match="focal_px must be a finite focal length > 0 px"):
+        add_depth_noise(np.full((2, 2), 0.2), 0.0, DepthNoiseOptions(), depth_noise_rng(0, 0))
