@@ -1,10 +1,14 @@
 """The D435-class depth-noise model (:mod:`dom_tasks.scene.depth_noise`): its axial noise, flying pixels, holes and
-quantisation on synthetic depth images, and its seeding."""
+quantisation on synthetic depth images, its seeding, and the Warp ray cast with it."""
 
 import numpy as np
 import pytest
+import torch
 
+from dom_tasks.scene.camera import top_camera_config
 from dom_tasks.scene.depth_noise import DepthNoiseOptions, add_depth_noise, depth_noise_rng
+from dom_tasks.scene.raycast_camera import PinholeCamera, RaycastCamera
+from dom_tasks.softbody import voxel_sponge
 
 FOCAL = 300.0
 """px, the synthetic images' focal length."""
@@ -108,3 +112,27 @@ def test_bad_options_and_images_are_refused_naming_what_is_allowed():
         noisy(np.full(5, 0.2))
     with pytest.raises(ValueError, match="focal_px must be a finite focal length > 0 px"):
         add_depth_noise(np.full((2, 2), 0.2), 0.0, DepthNoiseOptions(), depth_noise_rng(0, 0))
+
+
+def test_the_ray_cast_sees_the_table_and_noises_its_whole_depth_image():
+    mesh = voxel_sponge((0.12, 0.08, 0.03), pitch=0.02)
+    config = top_camera_config((0.0, 0.0, 0.0), 0.3, 160, 120)
+    camera = RaycastCamera(mesh, PinholeCamera.from_config(config), num_envs=2)
+    frame = camera.cast(np.stack([mesh.vertices, mesh.vertices + [0.01, 0.0, 0.0]]))
+    hit = frame.hit.view(2, 120, 160)
+    np.testing.assert_array_equal(frame.scene_depth[hit], frame.depth[hit])
+    np.testing.assert_allclose(frame.scene_depth[~hit], 0.3, atol=1.001e-3)  # the table plane z = 0, 0.3 m below
+    options = DepthNoiseOptions(scale=2.0)
+    rngs = [depth_noise_rng(5, 0), depth_noise_rng(6, 0)]
+    noised = camera.add_noise(frame, options, rngs)
+    again = camera.add_noise(frame, options, [depth_noise_rng(5, 0), depth_noise_rng(6, 0)])
+    for name in ("depth", "points", "hit", "scene_depth"):
+        assert torch.equal(getattr(noised, name), getattr(again, name))
+    assert (noised.hit <= frame.hit).all() and noised.hit.sum() < frame.hit.sum()
+    assert not torch.equal(noised.points[noised.hit], frame.points[noised.hit])
+    origin = torch.as_tensor(camera.camera.cam2world[:3, 3], dtype=torch.float32)
+    before, after = frame.points[noised.hit] - origin, noised.points[noised.hit] - origin
+    np.testing.assert_allclose(torch.linalg.cross(before, after) / before.norm(dim=1)[:, None] ** 2, 0, atol=1e-5)
+    kept = noised.scene_depth > 0
+    assert (noised.scene_depth - frame.scene_depth)[kept].abs().max() > 0.01  # edge pixels flown (3 cm edges)
+    assert (noised.points[~noised.hit] == 0).all() and (noised.depth[~hit] == 0).all()

@@ -5,9 +5,12 @@
 each :meth:`~RaycastCamera.cast`, and casts one ray per pixel of a pinhole camera (:class:`PinholeCamera`, made
 from the ManiSkill top camera's config by :meth:`PinholeCamera.from_config`) in one kernel launch over
 (env, pixel), on ``"cpu"`` or ``"cuda:N"`` alike. The result (:class:`RaycastFrame`) holds per env the depth
-image, the world points and which pixels see the sponge; :meth:`RaycastFrame.cloud` is what
+image, the world points and which pixels see the sponge, and the depth of whatever each pixel sees first (the
+sponge, an occluder or the table plane); :meth:`RaycastFrame.cloud` is what
 :func:`~dom_tasks.scene.camera.capture_object_cloud` returns for the sponge (world points (M, 3) m, in the
-image's row-major pixel order, so the cloud preparation keeps the same points).
+image's row-major pixel order, so the cloud preparation keeps the same points). :meth:`RaycastCamera.add_noise`
+gives the frame a D435-class camera would (:mod:`dom_tasks.scene.depth_noise`, on that whole depth image, so the
+sponge's edge pixels fly towards the table or the arms as they do in the rendered camera's image).
 
 What hides the sponge: the sponge itself (the first surface hit), the near and far clip planes (on depth, as
 the rasteriser clips), and the :class:`~dom_tasks.scene.occluders.Occluders` passed to ``cast``, boxes and
@@ -27,6 +30,7 @@ Task B's block is modelled but hid no sponge pixel either (it stands inside the 
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass
 
@@ -35,7 +39,8 @@ import torch
 import warp as wp
 from scipy.spatial.transform import Rotation
 
-from dom_tasks.common.checks import require_integer
+from dom_tasks.common.checks import require, require_integer
+from dom_tasks.scene.depth_noise import DepthNoiseOptions, add_depth_noise
 from dom_tasks.scene.occluders import Occluders, ray_shape_entry
 from dom_tasks.softbody.mesh import TetMesh
 
@@ -109,9 +114,12 @@ class RaycastOptions:
             over 8 subsets against the rendered cloud's: exact positions 3.2 mm, whole millimetres mapped
             otherwise 1.6 mm, mapped as ManiSkill does 1.2 mm, the rendered cloud's own second set of 8 subsets
             0.4 mm). False keeps the positions exact.
+        table_z: m, world height of the table plane that :attr:`RaycastFrame.scene_depth` sees where no sponge or
+            occluder is (dom's table top: z = 0).
     """
 
     whole_millimetres: bool = True
+    table_z: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -123,11 +131,15 @@ class RaycastFrame:
         points: ``(E, H * W, 3)`` float32 world points, m (computed as ManiSkill's point cloud computes them);
             0 where ``hit`` is False.
         hit: ``(E, H * W)`` bool, whether the pixel sees the sponge (its segmentation).
+        scene_depth: ``(E, H, W)`` float32, m along the optical axis to the first surface of any kind (the sponge,
+            an occluder, the table plane; in whole millimetres as ``depth`` is with ``whole_millimetres``); 0
+            where none is between the clip planes. Equal to ``depth`` where ``hit``.
     """
 
     depth: torch.Tensor
     points: torch.Tensor
     hit: torch.Tensor
+    scene_depth: torch.Tensor
 
     def cloud(self, env: int) -> np.ndarray:
         """Env ``env``'s sponge points ``(M, 3)`` float32, world m, in pixel order (as ``capture_object_cloud``)."""
@@ -196,21 +208,46 @@ class RaycastCamera:
         kinds, sizes, world_to_shape, spheres = occluders.warp_arrays(self.device)
         millimetres = wp.zeros((self.num_envs, pixels), dtype=wp.vec3, device=self.device)
         hit = wp.zeros((self.num_envs, pixels), dtype=wp.bool, device=self.device)
+        scene_millimetres = wp.zeros((self.num_envs, pixels), dtype=wp.float32, device=self.device)
         fx, fy, cx, cy = camera.intrinsic[0, 0], camera.intrinsic[1, 1], camera.intrinsic[0, 2], camera.intrinsic[1, 2]
         with self._torch_stream():
             wp.launch(_cast_kernel, dim=(self.num_envs, pixels), device=self.device,
                       inputs=[self._mesh_ids, camera.width, wp.vec4(fx, fy, cx, cy),
                               wp.mat33(camera.cam2world[:3, :3]), wp.vec3(camera.cam2world[:3, 3]), camera.near,
-                              camera.far, self.options.whole_millimetres, occluders.num_shapes, kinds, sizes,
-                              world_to_shape, spheres],
-                      outputs=[millimetres, hit])
+                              camera.far, self.options.whole_millimetres, self.options.table_z,
+                              occluders.num_shapes, kinds, sizes, world_to_shape, spheres],
+                      outputs=[millimetres, hit, scene_millimetres])
         # as ManiSkill's point cloud: OpenGL camera-frame metres, w = 1 on the object, to the world by cam2world_gl
         in_camera = wp.to_torch(millimetres) / 1000.0
         hit = wp.to_torch(hit)
         homogeneous = torch.cat([in_camera, hit[..., None].to(torch.float32)], dim=-1)
         points = (homogeneous @ self._cam2world_gl.transpose(1, 2))[..., :3]
         depth = -in_camera[..., 2].view(self.num_envs, camera.height, camera.width)
-        return RaycastFrame(depth, points, hit)
+        scene_depth = (wp.to_torch(scene_millimetres) / 1000.0).view(self.num_envs, camera.height, camera.width)
+        return RaycastFrame(depth, points, hit, scene_depth)
+
+    def add_noise(self, frame: RaycastFrame, options: DepthNoiseOptions,
+                  rngs: Sequence[np.random.Generator]) -> RaycastFrame:
+        """``frame`` (of this camera) as a D435-class camera would see it: each env's :attr:`RaycastFrame.scene_depth`
+        through :func:`~dom_tasks.scene.depth_noise.add_depth_noise` with ``options`` and its generator of
+        ``rngs`` (one per env), the sponge's points moved along their rays to the noisy depth; pixels that lost
+        their depth see no sponge. On the camera's device, as ``frame``."""
+        require("rngs", len(rngs), len(rngs) == self.num_envs, f"one generator per env ({self.num_envs})")
+        origin = self.camera.cam2world[:3, 3]
+        scene = frame.scene_depth.cpu().numpy()
+        shape = (self.camera.height, self.camera.width)
+        noisy_scene, noisy_points = np.zeros_like(scene), np.zeros(frame.points.shape, np.float32)
+        for env, rng in enumerate(rngs):
+            noisy = add_depth_noise(scene[env], self.camera.intrinsic[0, 0], options, rng)
+            from_camera = frame.points[env].cpu().numpy().astype(np.float64).reshape(*shape, 3) - origin
+            moved = noisy.moved(from_camera, scene[env]).reshape(-1, 3) + origin
+            noisy_scene[env] = noisy.depth
+            noisy_points[env] = np.where(frame.hit[env].cpu().numpy()[:, None], moved, 0.0)
+        device = frame.hit.device
+        scene_depth = torch.from_numpy(noisy_scene).to(device)
+        hit = frame.hit & (scene_depth.view(self.num_envs, -1) > 0)
+        return RaycastFrame(torch.where(hit.view_as(scene_depth), scene_depth, 0.0),
+                            torch.from_numpy(noisy_points).to(device) * hit[..., None], hit, scene_depth)
 
     def _torch_stream(self):
         """On CUDA, Warp's work on torch's current stream (so the torch steps around it are ordered with it)."""
@@ -270,13 +307,14 @@ def _as_torch(positions, device: str) -> torch.Tensor:
 
 @wp.kernel
 def _cast_kernel(meshes: wp.array(dtype=wp.uint64), width: int, focal_centre: wp.vec4, rotation: wp.mat33,
-                 origin: wp.vec3, near: float, far: float, whole_millimetres: bool, num_shapes: int,
+                 origin: wp.vec3, near: float, far: float, whole_millimetres: bool, table_z: float, num_shapes: int,
                  kinds: wp.array(dtype=wp.int32), sizes: wp.array(dtype=wp.vec3),
                  world_to_shape: wp.array2d(dtype=wp.transform), spheres: wp.array2d(dtype=wp.vec4),
                  millimetres: wp.array2d(dtype=wp.vec3),
-                 hit: wp.array2d(dtype=wp.bool)):
+                 hit: wp.array2d(dtype=wp.bool), scene_millimetres: wp.array2d(dtype=float)):
     """Per (env, pixel): the first sponge surface between the clip planes, unless an occluder is nearer; the hit
-    in the OpenGL camera frame, mm, truncated toward zero if ``whole_millimetres``."""
+    in the OpenGL camera frame, mm, truncated toward zero if ``whole_millimetres``; and the depth of the first
+    surface of any kind (the sponge, an occluder, the table plane ``z = table_z``), mm, truncated alike."""
     env, pixel = wp.tid()
     u = float(pixel % width) + 0.5
     v = float(pixel // width) + 0.5
@@ -285,15 +323,26 @@ def _cast_kernel(meshes: wp.array(dtype=wp.uint64), width: int, focal_centre: wp
     stretch = wp.length(along)  # metres along the ray per metre of depth
     direction = along / stretch
     t_near = near * stretch
-    query = wp.mesh_query_ray(meshes[env], origin + t_near * direction, direction, (far - near) * stretch)
-    if not query.result:
-        return
-    t = t_near + query.t
+    t_far = far * stretch
+    query = wp.mesh_query_ray(meshes[env], origin + t_near * direction, direction, t_far - t_near)
+    t = t_far
+    if query.result:
+        t = t_near + query.t
+    seen = t  # the first surface of any kind
     for shape in range(num_shapes):
-        entry = ray_shape_entry(kinds[shape], sizes[shape], world_to_shape[env, shape], spheres[env, shape], origin,
-                                direction, t_near, t)
-        if entry < t:
-            return
+        seen = wp.min(seen, ray_shape_entry(kinds[shape], sizes[shape], world_to_shape[env, shape],
+                                            spheres[env, shape], origin, direction, t_near, seen))
+    if direction[2] < 0.0:
+        t_table = (table_z - origin[2]) / direction[2]
+        if t_table >= t_near and t_table < seen:
+            seen = t_table
+    if seen < t_far:
+        scene = seen / stretch * 1000.0
+        if whole_millimetres:
+            scene = wp.trunc(scene)
+        scene_millimetres[env, pixel] = scene
+    if not query.result or seen < t:
+        return
     opencv = (t / stretch) * in_camera
     opengl = wp.vec3(opencv[0], -opencv[1], -opencv[2]) * 1000.0
     if whole_millimetres:
