@@ -1,14 +1,19 @@
 """The D435-class depth-noise model (:mod:`dom_tasks.scene.depth_noise`): its axial noise, flying pixels, holes and
-quantisation on synthetic depth images, its seeding, and the Warp ray cast with it."""
+quantisation on synthetic depth images, its seeding, and both cameras with it (the Warp ray cast through the
+batched env, the rendered camera through the ManiSkill env) and without it."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
 
-from dom_tasks.scene.camera import top_camera_config
+import dom_tasks.envs  # noqa: F401  (registers the tasks)
+from dom_tasks.batched import BatchedSpongeEnv
+from dom_tasks.scene.camera import CAMERA_UID, capture_object_cloud, top_camera_config
 from dom_tasks.scene.depth_noise import DepthNoiseOptions, add_depth_noise, depth_noise_rng
 from dom_tasks.scene.raycast_camera import PinholeCamera, RaycastCamera
 from dom_tasks.softbody import voxel_sponge
+from dom_tasks.tasks.options import SpongeTaskOptions
 
 FOCAL = 300.0
 """px, the synthetic images' focal length."""
@@ -108,6 +113,13 @@ def test_bad_options_and_images_are_refused_naming_what_is_allowed():
         DepthNoiseOptions(hole_fraction=1.5)
     with pytest.raises(ValueError, match="depth_unit must be a finite number > 0"):
         DepthNoiseOptions(depth_unit=0)
+    with pytest.raises(ValueError, match=r"SpongeTaskOptions: depth_noise must be None, DepthNoiseOptions or a "
+                                         r"mapping of its keys \['scale'"):
+        SpongeTaskOptions(depth_noise={"level": 1})
+    with pytest.raises(ValueError, match="SpongeTaskOptions: DepthNoiseOptions: subpixel must be"):
+        SpongeTaskOptions(depth_noise={"subpixel": -0.1})
+    assert SpongeTaskOptions(depth_noise={"scale": 0.5}).depth_noise == DepthNoiseOptions(scale=0.5)
+    assert SpongeTaskOptions().depth_noise is None
     with pytest.raises(ValueError, match=r"depth must be a finite \(H, W\) image of depths >= 0 m"):
         noisy(np.full(5, 0.2))
     with pytest.raises(ValueError, match="focal_px must be a finite focal length > 0 px"):
@@ -136,3 +148,65 @@ def test_the_ray_cast_sees_the_table_and_noises_its_whole_depth_image():
     kept = noised.scene_depth > 0
     assert (noised.scene_depth - frame.scene_depth)[kept].abs().max() > 0.01  # edge pixels flown (3 cm edges)
     assert (noised.points[~noised.hit] == 0).all() and (noised.depth[~hit] == 0).all()
+
+
+def test_the_batched_env_noises_its_ray_cast_clouds_only_when_chosen():
+    options = dict(obs_mode="pointcloud", mesh_pitch=0.02, camera_width=160, camera_height=120)
+    clean = BatchedSpongeEnv("DOM-SlitOpen-v1", num_envs=2, **options)
+    noise = BatchedSpongeEnv("DOM-SlitOpen-v1", num_envs=2, depth_noise={"scale": 1.0}, **options)
+    obs, _ = clean.reset(seed=[3, 4])
+    noisy_obs, _ = noise.reset(seed=[3, 4])
+    cast = clean.camera.cast(clean.sim.positions_warp, observed_occluders(clean))
+    assert torch.equal(obs["points"], cast.points) and torch.equal(obs["hit"], cast.hit)  # off: the plain cast
+    assert torch.equal(noisy_obs["state"], obs["state"])  # the noise changes only the camera
+    assert noisy_obs["hit"].sum() < obs["hit"].sum()
+    assert not torch.equal(noisy_obs["points"], obs["points"])
+    again, _ = noise.reset(seed=[3, 4])
+    assert torch.equal(again["points"], noisy_obs["points"]) and torch.equal(again["hit"], noisy_obs["hit"])
+    stepped, *_ = noise.step(torch.zeros(2, 12))  # the sponge still, the noise another frame's
+    assert not torch.equal(stepped["points"], noisy_obs["points"])
+
+
+def observed_occluders(env):
+    from dom_tasks.batched.camera import task_occluders
+
+    poses = env.arms.tcp_poses().cpu()
+    return task_occluders(env.task_spec, env.geometry, poses, env.arms.q.cpu())
+
+
+def test_the_maniskill_env_noises_its_rendered_clouds_and_targets_only_when_chosen():
+    options = dict(obs_mode="pointcloud", sim_backend="physx_cpu", render_backend="sapien_cpu", mesh_pitch=0.02,
+                   camera_width=160, camera_height=120)
+    env = gym.make("DOM-SlitOpen-v1", depth_noise={"scale": 1.0}, **options)
+    try:
+        task = env.unwrapped
+        obs, info = env.reset(seed=2)
+        cloud, pixels = task.sponge_cloud(obs), task.sponge_pixels(obs)
+        rendered = capture_object_cloud(task.scene.sensors[CAMERA_UID], task.sponge_render.segmentation_id)
+        assert len(cloud) < len(rendered.points) and set(pixels) < set(rendered.pixels)  # holes
+        at = np.searchsorted(rendered.pixels, pixels)
+        offsets = cloud - rendered.points[at]
+        assert 0 < np.abs(offsets).max() and np.median(np.linalg.norm(offsets, axis=1)) < 0.003
+        eye = task.scene.sensors[CAMERA_UID].get_params()["cam2world_gl"][0, :3, 3].numpy()
+        rays = np.cross(cloud - eye, rendered.points[at] - eye) / np.linalg.norm(cloud - eye, axis=1)[:, None] ** 2
+        assert np.abs(rays).max() < 1e-5  # moved along their rays
+        target = info["target_clouds"][0]
+        again, info_again = env.reset(seed=2)
+        np.testing.assert_array_equal(task.sponge_cloud(again), cloud)
+        np.testing.assert_array_equal(info_again["target_clouds"][0], target)
+        other, _ = env.reset(seed=3)
+        assert not np.array_equal(task.sponge_pixels(other), pixels)
+    finally:
+        env.close()
+    env = gym.make("DOM-SlitOpen-v1", **options)
+    try:
+        task = env.unwrapped
+        obs, info = env.reset(seed=2)
+        rendered = capture_object_cloud(task.scene.sensors[CAMERA_UID], task.sponge_render.segmentation_id)
+        np.testing.assert_array_equal(task.sponge_cloud(obs), rendered.points)  # off: the camera's own cloud
+        np.testing.assert_array_equal(task.sponge_pixels(obs), rendered.pixels)
+        clean_target = info["target_clouds"][0]  # the same target (the noise draws from a stream of its own) ...
+        assert len(target) < len(clean_target)  # ... noised in the noisy env
+        assert np.abs(target.mean(axis=0) - clean_target.mean(axis=0)).max() < 0.002
+    finally:
+        env.close()

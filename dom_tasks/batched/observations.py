@@ -17,7 +17,10 @@ Public API: :data:`OBS_MODES`, :func:`state_layout`, :func:`observe`, :func:`obs
   pixels that see it. Fixed shapes with a mask rather than a list of (M_i, 3) clouds, so that the observation
   has a gymnasium space, stacks in the vector adapters and slices per env like the other modes (as ManiSkill's
   own ``xyzw`` and ``segmentation``); :func:`sponge_cloud` takes one env's (M_i, 3) cloud out of it, the points
-  ``capture_object_cloud`` gives for the ManiSkill env's sponge, in the same pixel order.
+  ``capture_object_cloud`` gives for the ManiSkill env's sponge, in the same pixel order. With the
+  ``depth_noise`` task option the frame is a D435-class camera's (:meth:`RaycastCamera.add_noise
+  <dom_tasks.scene.raycast_camera.RaycastCamera.add_noise>`), each env's noise drawn from the generator of its
+  episode's seed and step (:func:`~dom_tasks.scene.depth_noise.depth_noise_rng`, as the ManiSkill env's).
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ import torch
 
 from dom_tasks.batched.camera import task_occluders
 from dom_tasks.common.joints import NUM_JOINTS
+from dom_tasks.scene.depth_noise import depth_noise_rng
 from dom_tasks.tasks.options import SpongeTaskOptions
 from dom_tasks.tasks.spec import SpongeTaskSpec
 
@@ -56,6 +60,11 @@ def observe(env, info: dict):
         return state
     frame = env.camera.cast(env.sim.positions_warp, task_occluders(env.task_spec, env.geometry, info["tcp_poses"],
                                                                     info["q"]))
+    noise = env.task_options.depth_noise
+    if noise is not None:
+        seeds = [0 if targets is None else targets.seed for targets in env.targets]  # 0: an env never reset
+        rngs = [depth_noise_rng(seed, step) for seed, step in zip(seeds, info["elapsed_steps"].tolist(), strict=True)]
+        frame = env.camera.add_noise(frame, noise, rngs)
     return dict(state=state, points=frame.points.cpu(), hit=frame.hit.cpu())
 
 

@@ -1,4 +1,10 @@
-"""The top-view camera (a RealSense-D435-like view down at the sponge) and the sponge's point cloud."""
+"""The top-view camera (a RealSense-D435-like view down at the sponge) and the sponge's point cloud.
+
+With a depth-noise model (:mod:`dom_tasks.scene.depth_noise`), :func:`add_position_noise` gives the camera's
+images as a D435-class camera would: its depth, read off the rendered positions, noised, and the positions moved
+along their rays to it (pixels that lost their depth see nothing); :func:`capture_object_cloud` and the sponge
+env's ``pointcloud`` observations take it.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +14,8 @@ import numpy as np
 import torch
 from mani_skill.sensors.camera import Camera, CameraConfig
 from mani_skill.utils import sapien_utils
+
+from dom_tasks.scene.depth_noise import DepthNoiseOptions, add_depth_noise
 
 CAMERA_UID = "top"
 
@@ -48,13 +56,17 @@ class ObjectCapture(NamedTuple):
     rgb: np.ndarray
 
 
-def capture_object_cloud(camera: Camera, segmentation_id: int) -> ObjectCapture:
-    """Render ``camera`` now; return the object's world points, their pixels and the RGB frame.
+def capture_object_cloud(camera: Camera, segmentation_id: int, noise: DepthNoiseOptions | None = None,
+                         rng: np.random.Generator | None = None) -> ObjectCapture:
+    """Render ``camera`` now; return the object's world points, their pixels and the RGB frame; with ``noise``, of
+    the depth noised so with generator ``rng`` (:func:`add_position_noise`).
 
     The scene's render state must be up to date (``scene.update_render``) before calling.
     """
     camera.capture()
     images = camera.get_obs(rgb=True, depth=False, position=True, segmentation=True)
+    if noise is not None:
+        images = add_position_noise(images, focal_px(camera), noise, rng)
     position = images["position"].float()
     position[..., :3] /= 1000.0  # millimetres -> metres, OpenGL camera frame
     segmentation = images["segmentation"].reshape(-1)
@@ -63,6 +75,27 @@ def capture_object_cloud(camera: Camera, segmentation_id: int) -> ObjectCapture:
     xyzw = homogeneous @ cam2world.T
     return ObjectCapture(select_points(xyzw, segmentation, segmentation_id),
                          select_pixels(xyzw, segmentation, segmentation_id), images["rgb"][0].cpu().numpy())
+
+
+def focal_px(camera: Camera) -> float:
+    """px, ``camera``'s focal length along the image's x (``fx``; the stereo baseline's axis)."""
+    return float(camera.get_params()["intrinsic_cv"][0, 0, 0])
+
+
+def add_position_noise(images: dict[str, torch.Tensor], focal: float, noise: DepthNoiseOptions,
+                       rng: np.random.Generator) -> dict[str, torch.Tensor]:
+    """A camera's ``images`` (``Camera.get_obs``'s of one env: ``position`` (1, H, W, 3) OpenGL camera frame, mm,
+    ``segmentation`` (1, H, W, 1), others kept) as a D435-class camera would give them: the depth (minus the
+    positions' z, m) through :func:`~dom_tasks.scene.depth_noise.add_depth_noise` with ``noise``, focal length
+    ``focal`` px and ``rng``; ``position`` (float32 now) moved along each pixel's ray to the noisy depth, and
+    ``segmentation`` 0 (nothing) where a pixel has no depth. Returns a new dict."""
+    position = images["position"]
+    depth = -position[0, ..., 2].double().cpu().numpy() / 1000.0
+    noisy = add_depth_noise(depth, focal, noise, rng)
+    moved = noisy.moved(position[0].double().cpu().numpy(), depth)
+    seen = torch.from_numpy(noisy.z16 > 0).to(position.device)
+    return {**images, "position": torch.from_numpy(moved.astype(np.float32)).to(position.device)[None],
+            "segmentation": images["segmentation"] * seen[None, ..., None]}
 
 
 def _object_mask(xyzw: torch.Tensor, segmentation: torch.Tensor, segmentation_id: int) -> torch.Tensor:

@@ -15,6 +15,7 @@ from typing import Any, Literal, get_args
 
 from dom_tasks.agents import PAPER_JOINT_SPEED_CLIP, UR3
 from dom_tasks.common.checks import is_finite, is_integer, is_positive, require
+from dom_tasks.scene.depth_noise import DepthNoiseOptions
 from dom_tasks.softbody import NeoHookeanMaterial, SolverSettings
 
 StageSwitch = Literal["ground_truth", "perceived"]
@@ -62,6 +63,12 @@ class SpongeTaskOptions:
             ``tools/bench_softbody.py``). The material points, ROI and targets are the default mesh's, embedded
             (:class:`~dom_tasks.tasks.material_points.MaterialPoints`), so errors mean the same material at
             every pitch; the coarse sponge is stiffer (docs/softbody.md measures what it changes).
+        depth_noise: the top camera's depth noise (:class:`~dom_tasks.scene.depth_noise.DepthNoiseOptions`, or a
+            mapping of its keys, e.g. a config's ``configs/depth_noise/d435.yaml``), None (the default) for none:
+            a D435-class camera's axial noise, flying pixels, holes and quantisation on the depth before it
+            becomes points, in the ManiSkill env's ``pointcloud`` observations and target clouds and the batched
+            env's ray-cast ones; each frame's noise seeded by the episode's seed and step
+            (:func:`~dom_tasks.scene.depth_noise.depth_noise_rng`).
     """
 
     joint_speed_clip: float = PAPER_JOINT_SPEED_CLIP
@@ -77,6 +84,7 @@ class SpongeTaskOptions:
     fem_max_substeps: int = SolverSettings.max_substeps
     fem_time_budget_s: float | None = 1.0
     mesh_pitch: float = 0.01
+    depth_noise: DepthNoiseOptions | None = None
 
     def __post_init__(self):
         owner = type(self).__name__
@@ -95,11 +103,15 @@ class SpongeTaskOptions:
             self.fem_device) is not None, '"cpu", "cuda" or "cuda:N"', owner)
         require("stage_switch", self.stage_switch, self.stage_switch in STAGE_SWITCHES, f"one of {STAGE_SWITCHES}",
                 owner)
-        for check in (lambda: self.arm, lambda: self.material):  # their own range checks, named by option
+        for check in (lambda: self.arm, lambda: self.material, self._take_depth_noise):  # their own checks
             try:
                 check()
             except ValueError as err:
                 raise ValueError(f"{type(self).__name__}: {err}") from None
+
+    def _take_depth_noise(self) -> None:
+        """:attr:`depth_noise` as options (a mapping made them; checked by them)."""
+        object.__setattr__(self, "depth_noise", DepthNoiseOptions.of(self.depth_noise))
 
     @classmethod
     def names(cls) -> tuple[str, ...]:

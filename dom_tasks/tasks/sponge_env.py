@@ -65,7 +65,16 @@ from dom_tasks.agents import (
     tcp_poses,
 )
 from dom_tasks.agents.dual_arm import arms_drive_state, set_arms_drive_state
-from dom_tasks.scene.camera import CAMERA_UID, capture_object_cloud, select_pixels, select_points, top_camera_config
+from dom_tasks.scene.camera import (
+    CAMERA_UID,
+    add_position_noise,
+    capture_object_cloud,
+    focal_px,
+    select_pixels,
+    select_points,
+    top_camera_config,
+)
+from dom_tasks.scene.depth_noise import depth_noise_rng
 from dom_tasks.scene.sponge_render import SpongeRenderMesh
 from dom_tasks.softbody import SoftBodySim, SolveStatus, TablePlane
 from dom_tasks.tasks.core import TaskCore
@@ -290,7 +299,8 @@ class SpongeTaskEnv(BaseEnv):
         self._iks = [ArmIK(arm, pose) for arm, pose in zip(self.agent.agents, self.layout.base_poses(), strict=True)]
         self.target_redraws = 0
         with self._reset_time_budget():
-            self.targets = [self._stage_target(stage, START_QPOS) for stage in self.task_spec.stages]
+            self.targets = [self._stage_target(index, stage, START_QPOS)
+                            for index, stage in enumerate(self.task_spec.stages)]
         reset_arms(self.agent, START_QPOS, self.layout)
         sim.reset()
         sim.set_positions(self._start_positions)
@@ -313,8 +323,8 @@ class SpongeTaskEnv(BaseEnv):
         finally:
             solver.settings = replace(solver.settings, time_budget=step_budget)
 
-    def _stage_target(self, stage, start_qpos: np.ndarray) -> dict[str, Any]:
-        """Sample the stage's TCP targets, solve IK, and record the sponge's equilibrium there.
+    def _stage_target(self, index: int, stage, start_qpos: np.ndarray) -> dict[str, Any]:
+        """Sample the TCP targets of ``stage`` (stage ``index``), solve IK, and record the sponge's equilibrium there.
 
         A sample that IK cannot reach or where the FEM finds no equilibrium is drawn again (the sponge keeps
         its previous state then), up to :attr:`TARGET_ATTEMPTS` times.
@@ -331,8 +341,7 @@ class SpongeTaskEnv(BaseEnv):
                       positions=self.sponge_sim.positions[ONLY_ENV])
         if self.render_backend_enabled:
             self._update_render()
-            target["cloud"], target["pixels"], target["rgb"] = capture_object_cloud(
-                self.scene.sensors[CAMERA_UID], self.sponge_render.segmentation_id)
+            target["cloud"], target["pixels"], target["rgb"] = self._capture_target(index)
         return target
 
     def _reach(self, samples, start_qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -353,6 +362,24 @@ class SpongeTaskEnv(BaseEnv):
         self.sensors_show_scene = False
         if self.sponge_render is not None:
             self.sponge_render.update(self.sponge_sim.surface_vertices()[ONLY_ENV])
+
+    def _capture_target(self, stage: int):
+        """The top camera's sponge capture now (:func:`~dom_tasks.scene.camera.capture_object_cloud`) as stage
+        ``stage``'s target frame: with the ``depth_noise`` option, noised with that frame's generator."""
+        noise = self.task_options.depth_noise
+        rng = None if noise is None else depth_noise_rng(self._episode_seed[ONLY_ENV], 0, stage)
+        return capture_object_cloud(self.scene.sensors[CAMERA_UID], self.sponge_render.segmentation_id, noise, rng)
+
+    def _get_obs_sensor_data(self, apply_texture_transforms: bool = True) -> dict:
+        """ManiSkill's sensor data; with the ``depth_noise`` option, the top camera's positions and segmentation
+        (where the observation holds them, as ``pointcloud``'s does) noised
+        (:func:`~dom_tasks.scene.camera.add_position_noise`) with the generator of the episode's seed and step."""
+        sensor_obs = super()._get_obs_sensor_data(apply_texture_transforms)
+        noise, images = self.task_options.depth_noise, sensor_obs.get(CAMERA_UID, {})
+        if noise is not None and "position" in images:
+            rng = depth_noise_rng(self._episode_seed[ONLY_ENV], int(self.elapsed_steps[ONLY_ENV]))
+            sensor_obs[CAMERA_UID] = add_position_noise(images, focal_px(self.scene.sensors[CAMERA_UID]), noise, rng)
+        return sensor_obs
 
     def capture_sensor_data(self):
         """ManiSkill's capture of every sensor (the scene's render state brought up to date first, as ManiSkill's
@@ -615,12 +642,11 @@ class SpongeTaskEnv(BaseEnv):
         """Each target's camera cloud and RGB (``target["cloud"]``, ``["rgb"]``), rendered as at reset: the
         arms at the target joints, the sponge at its node positions there; the arms are put back after."""
         arms_now = arms_state(self.agent)
-        for target in self.targets:
+        for index, target in enumerate(self.targets):
             reset_arms(self.agent, target["qpos"], self.layout)
             self.sponge_render.update(target["positions"][self.mesh.surface_node_ids])
             self.scene.update_render(update_sensors=True, update_human_render_cameras=False)
-            target["cloud"], target["pixels"], target["rgb"] = capture_object_cloud(
-                self.scene.sensors[CAMERA_UID], self.sponge_render.segmentation_id)
+            target["cloud"], target["pixels"], target["rgb"] = self._capture_target(index)
         restore_arms(self.agent, arms_now)
         self._update_render()
 
