@@ -9,6 +9,7 @@ defaults:
   - perception: oracle
   - controller: ppc
   - filter: none  # feature filter between perception and controller: none | ema | kalman (configs/filter/)
+  - depth_noise: none  # the top camera's depth noise: none | d435 (configs/depth_noise/; a task option, task.env_kwargs)
   - _self_
   - experiment: null  # a preset of configs/experiment/ (after _self_: it sets the keys below too)
   - env: null  # null: the task's sim env; real: two UR3s and a RealSense, or their dry run (configs/env/real.yaml)

@@ -210,3 +210,13 @@ def test_the_maniskill_env_noises_its_rendered_clouds_and_targets_only_when_chos
         assert np.abs(target.mean(axis=0) - clean_target.mean(axis=0)).max() < 0.002
     finally:
         env.close()
+
+
+def test_the_config_group_turns_it_on_at_a_level():
+    from dom_experiments.config import compose_experiment
+
+    assert "depth_noise" not in compose_experiment([])["task"]["env_kwargs"]
+    assert "depth_noise" not in compose_experiment(["depth_noise=none"])["task"]["env_kwargs"]
+    chosen = compose_experiment(["depth_noise=d435", "task.env_kwargs.depth_noise.scale=0.5"])["task"]["env_kwargs"]
+    assert SpongeTaskOptions.from_keywords({"depth_noise": chosen["depth_noise"]}).depth_noise == \
+        DepthNoiseOptions(scale=0.5)
