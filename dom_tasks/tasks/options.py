@@ -68,7 +68,8 @@ class SpongeTaskOptions:
             a D435-class camera's axial noise, flying pixels, holes and quantisation on the depth before it
             becomes points, in the ManiSkill env's ``pointcloud`` observations and target clouds and the batched
             env's ray-cast ones; each frame's noise seeded by the episode's seed and step
-            (:func:`~dom_tasks.scene.depth_noise.depth_noise_rng`).
+            (:func:`~dom_tasks.scene.depth_noise.depth_noise_rng`; so a state restored into an env whose episode
+            had another seed is seen with that episode's noise).
     """
 
     joint_speed_clip: float = PAPER_JOINT_SPEED_CLIP
