@@ -434,33 +434,34 @@ def _added_at_default(recorded: Mapping[str, Any], asked: Mapping[str, Any], key
     """Whether ``key`` is a controller or perception argument the recording lacks (its config listed fewer before
     configs came from the plugins' signatures) asked at the plugin's default: the run ran with it."""
     group, _, argument = key.partition(".")
-    if group not in PLUGIN_GROUPS or key in _flatten(recorded):
+    if group not in PLUGIN_GROUPS or key in flat_config(recorded):
         return False
     name = asked.get(group, {}).get("name")
     try:
         default = schema_defaults(name, PLUGIN_GROUPS[group].get(name))
     except (KeyError, TypeError):
         return False
-    return argument in default and _flatten(asked).get(key, _MISSING) == default[argument]
+    return argument in default and flat_config(asked).get(key, _MISSING) == default[argument]
 
 
 def config_differences(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
     """Dotted keys whose values differ between two nested configs (a key missing on one side counts)."""
-    flat_a, flat_b = _flatten(a), _flatten(b)
+    flat_a, flat_b = flat_config(a), flat_config(b)
     return sorted(k for k in flat_a.keys() | flat_b.keys() if flat_a.get(k, _MISSING) != flat_b.get(k, _MISSING))
 
 
 _MISSING = "(absent)"
 
 
-def _flatten(value: Any, prefix: str = "") -> dict[str, Any]:
+def flat_config(value: Any, prefix: str = "") -> dict[str, Any]:
+    """A nested config as dotted key -> value (lists and empty mappings are values)."""
     if isinstance(value, Mapping) and value:
-        return {k: v for key, item in value.items() for k, v in _flatten(item, f"{prefix}{key}.").items()}
+        return {k: v for key, item in value.items() for k, v in flat_config(item, f"{prefix}{key}.").items()}
     return {prefix[:-1]: value}
 
 
 def _show(cfg: Mapping[str, Any], key: str) -> str:
-    return repr(_flatten(cfg).get(key, _MISSING))
+    return repr(flat_config(cfg).get(key, _MISSING))
 
 
 def _check_same_experiment(cfg: Mapping[str, Any], run_dir: Path) -> None:
