@@ -13,6 +13,11 @@ said goes to the console and the study's ``study.log``.
 
 ``python tools/study.py aggregate=<study dir> [aggregate=<study dir> ...]`` runs nothing: it rewrites the table
 and figure of finished (or partly finished) studies from their cells' files and prints the tables.
+
+A tuning study (``study.tune``: every method's configurations, e.g. ``study=tune_keygrid``) also writes its choice
+per task and method, ``tuning.json`` and ``tuning.md``; an evaluation study runs that choice with
+``study.tuned=<tuning study dir>`` (e.g. ``study=table3_keygrid_tuned``). docs/study.md, "Tuning: one budget for
+every method".
 """
 
 from __future__ import annotations
@@ -49,7 +54,8 @@ def main(cfg: DictConfig) -> None:
         spec, options = StudySpec.from_mapping(config["study"]), ExecutionOptions.from_mapping(config["study"])
         run = run_study(spec, study_dir, options)
     _, paths = write_tables(study_dir)
-    log.info("table:\n" + paths[0].read_text())
+    for path in _readable(paths):
+        log.info(f"{path.name}:\n{path.read_text()}")
     log.info(f"{run.trials} trials: {run.already_done} kept, {run.ran} run now ({run.crashed} crashed) on "
              f"{run.workers} workers in {run.wall_s:.1f} s; the trials took {sum(run.trial_wall_s):.1f} s in all")
     log.info("tables and figure: " + ", ".join(str(p) for p in paths))
@@ -75,7 +81,12 @@ def aggregate(study_dirs: list[Path]) -> None:
             _, paths = write_tables(study_dir)
         except (FileNotFoundError, ValueError) as err:
             sys.exit(f"tools/study.py: {err}")
-        print(f"{study_dir}\n{paths[0].read_text()}")
+        print(f"{study_dir}\n" + "\n".join(path.read_text() for path in _readable(paths)))
+
+
+def _readable(paths: list[Path]) -> list[Path]:
+    """The Markdown files among a study's results: its table, and a tuning study's choice."""
+    return [path for path in paths if path.suffix == ".md"]
 
 
 if __name__ == "__main__":

@@ -6,7 +6,10 @@ into the paper's Table III (``python tools/study.py study=<name>``, ``configs/st
   per-trial function: a study directory holds one run directory per cell, as ``tools/run.py`` writes them;
 * :mod:`~dom_experiments.study.progress`: the progress bar and the per-cell lines;
 * :mod:`~dom_experiments.study.aggregate`: the table (``table.md``, ``.csv``, ``.json``), with
-  :mod:`~dom_experiments.study.paper`'s real-robot numbers beside, and :mod:`~dom_experiments.study.figure`.
+  :mod:`~dom_experiments.study.paper`'s real-robot numbers beside, and :mod:`~dom_experiments.study.figure`;
+* tuning (issue 37): :mod:`~dom_experiments.study.tuning` (every method's configurations, one budget, and the
+  rule), :mod:`~dom_experiments.study.tuning_record` (the choice: ``tuning.json``, ``tuning.md``) and
+  :mod:`~dom_experiments.study.tuned` (an evaluation study running the choice, ``study.tuned=<dir>``).
 """
 
 from dom_experiments.study.aggregate import TableRow, table_rows, write_tables

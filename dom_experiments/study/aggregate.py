@@ -22,6 +22,7 @@ from dom_experiments.loop.runner import EXPERIMENT_FILE, crashed_result, trial_d
 from dom_experiments.storage.files import write_json, write_text
 from dom_experiments.study.grid import Cell, StudySpec, read_study
 from dom_experiments.study.paper import METHOD_NAMES, PAPER_TRIALS, PaperResult, paper_result
+from dom_experiments.study.tuning import METHOD_AXIS
 
 TASK_LETTERS = {"slit_open": "A", "square_grab": "B", "letter_shape": "C"}
 """dom's task configs -> the paper's task letters."""
@@ -105,8 +106,8 @@ def table_rows(spec: StudySpec, study_dir: Path) -> list[TableRow]:
         results, pending = cell_results(spec, study_dir, cell)
         ran = [r for r in results if not r.get("crashed")]
         summary = summarize(ran)
-        task = cell.label("task") or _fixed(spec, "task")
-        chosen = next(filter(None, (cell.label(key) or _fixed(spec, key) for key in METHOD_KEYS[1:])), None)
+        task = spec.value(cell, "task")
+        chosen = next(filter(None, (spec.value(cell, key) for key in METHOD_KEYS[1:])), None)
         controller = _controller_plugin(spec, study_dir, cell)
         extra = ", ".join(f"{key}={cell.label(key)}" for key in varied)
         method = str(chosen or controller) + (f" ({extra})" if extra else "")
@@ -126,8 +127,9 @@ def table_rows(spec: StudySpec, study_dir: Path) -> list[TableRow]:
     return rows
 
 
-METHOD_KEYS = ("task", "experiment", "controller")
-"""The axes a row's method is named by, after its task: the preset chosen, else the controller option."""
+METHOD_KEYS = ("task", METHOD_AXIS, "experiment", "controller")
+"""The axes a row's method is named by, after its task: a tuning configuration or tuned method, else the preset
+chosen, else the controller option."""
 
 
 def _controller_plugin(spec: StudySpec, study_dir: Path, cell: Cell) -> str:
@@ -135,15 +137,6 @@ def _controller_plugin(spec: StudySpec, study_dir: Path, cell: Cell) -> str:
     recorded = study_dir / cell.name / EXPERIMENT_FILE
     cfg = yaml.safe_load(recorded.read_text()) if recorded.is_file() else spec.experiment(cell)
     return str(cfg["controller"]["name"])
-
-
-def _fixed(spec: StudySpec, key: str) -> str | None:
-    """A key set for every cell by the study's overrides (``task=...``), else None."""
-    for override in spec.overrides:
-        name, _, value = override.partition("=")
-        if name == key:
-            return value
-    return None
 
 
 def _stat(summary: dict, key: str) -> Stat:
@@ -263,28 +256,32 @@ def _fraction(count: int, n: int) -> str | float:
 def write_tables(study_dir: Path) -> tuple[list[TableRow], list[Path]]:
     """Aggregate the study in ``study_dir`` (read-only on its cells) and write ``table.md`` (with the rows of each
     task paired by seed: :mod:`dom_experiments.study.paired`), ``table.csv``, ``table.json`` and ``table.png`` into
-    it; returns the rows and the files written."""
+    it, and a tuning study's choice (``tuning.json``, ``tuning.md``: :mod:`dom_experiments.study.tuning_record`;
+    its configurations are not paired: the choice compares them); returns the rows and the files written."""
     from dom_experiments.study.figure import study_figure
     from dom_experiments.study.paired import markdown_pairs, paired_comparisons
+    from dom_experiments.study.tuning_record import write_tuning
 
     spec = read_study(study_dir)
     rows = table_rows(spec, study_dir)
-    pairs = paired_comparisons(spec, study_dir, rows)
+    pairs = [] if spec.tune is not None else paired_comparisons(spec, study_dir, rows)
     paths = [study_dir / name for name in ("table.md", "table.csv", "table.json")]
     write_text(paths[0], markdown_table(spec, rows) + ("\n" + markdown_pairs(pairs) if pairs else ""))
     write_text(paths[1], csv_table(rows))
-    write_json(paths[2], {"study": spec.record(), "rows": [_json(asdict(r)) for r in rows],
-                          "pairs": [_json(p._asdict()) for p in pairs]})
+    write_json(paths[2], {"study": spec.record(), "rows": [json_safe(asdict(r)) for r in rows],
+                          "pairs": [json_safe(p._asdict()) for p in pairs]})
     paths.append(study_figure(spec, rows, study_dir / "table.png"))
+    if spec.tune is not None:
+        paths += write_tuning(spec, study_dir, rows)
     return rows, paths
 
 
-def _json(value):
-    """NaN -> None, so that table.json is strict JSON."""
+def json_safe(value):
+    """``value`` with every NaN as None (in dicts, lists and tuples), so that its JSON is strict."""
     if isinstance(value, dict):
-        return {k: _json(v) for k, v in value.items()}
+        return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_json(v) for v in value]
+        return [json_safe(v) for v in value]
     if isinstance(value, float) and math.isnan(value):
         return None
     return value
