@@ -12,7 +12,7 @@ defaults:
   #   resume: a study directory to resume: finished trials are kept, the others run
   - /schema/tool/study@_here_
   - _self_
-  - study: ???  # configs/study/: table3_oracle, table3_keygrid, table3_keygrid_fixed_pixels, tiny
+  - study: ???  # configs/study/: table3_oracle, table3_keygrid, table3_keygrid_fixed_pixels, tiny; tune_keygrid (tuning)
   - override hydra/job_logging: dom  # plain on the console, stamped in <run dir>/<tool>.log
 
 hydra:
