@@ -91,7 +91,7 @@ def test_a_wrong_type_or_unknown_key_of_a_tool_is_refused_at_composition_naming_
     ("experiment", "+nope=1", r"the experiment has no key nope \(it takes task, perception, controller, filter, "),
     ("experiment", "+task.nope=1", r"no key task.nope \(it takes name, env_id, env_kwargs, duration_s, ppc_bounds\)"),
     ("experiment", "+calibration.nope=1", r"no key calibration.nope \(it takes samples, hold_steps\)"),
-    ("study", "+study.nope=1", r"no key study.nope \(it takes name, axes, seeds, seed, overrides, workers, "),
+    ("study", "+study.nope=1", r"no key study.nope \(it takes name, axes, seeds, seed, overrides, tune, tuned, "),
     ("collect", "+sets.train.nope=1", r"no key sets.train.nope \(it takes episodes, steps, motion, sequences\)"),
     ("train_perception", "+train.nope=1", r"no key train.nope \(it takes steps, batch_size, "),
     ("train_rl", "+eval.nope=1", r"no key eval.nope \(it takes every, episodes, deterministic\)"),
