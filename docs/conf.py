@@ -33,7 +33,6 @@ exclude_patterns = [
     "_ext",
     "study_*",
     "perception_equal_fixed_pixels",
-    "rl_ppo_batched",
     "surface_error",
     "tasks",
 ]
