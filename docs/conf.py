@@ -33,6 +33,7 @@ exclude_patterns = [
     "_ext",
     "study_*",
     "perception_equal_fixed_pixels",
+    "rl/eval_*",
     "surface_error",
     "tasks",
 ]
