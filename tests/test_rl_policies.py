@@ -23,7 +23,7 @@ HELD_OUT = range(1000, 1005)
 """The evaluation seeds of docs/rl.md."""
 
 
-@pytest.mark.parametrize("task", ["slit_open", "square_grab"])
+@pytest.mark.parametrize("task", ["slit_open", "square_grab", "letter_shape"])
 def test_a_committed_policy_never_saw_the_held_out_seeds(task):
     used = trained_seeds(MODELS / task)
     assert len(used) > 100, "the record holds the training episodes' seeds"
