@@ -311,6 +311,7 @@ REMOVERS = {  # the only places of dom that delete or move anything, and what ea
     "dom_experiments/collection/datasets.py": "a set's .partial config and episodes, after merging them",
     "dom_experiments/loop/runner.py": "moves a broken or crashed trial's files into set_aside_<time>/",
     "tools/convert_rl_checkpoint.py": "keeps the old policy.json as policy.v0.json; moves its new files in",
+    "dom_experiments/rl_training/export.py": "renames its own finished <destination>.partial to the destination",
 }
 
 

@@ -298,6 +298,10 @@ def test_an_exported_policy_holds_its_checkpoint_record_and_every_seed_it_used(p
                           load_checkpoint(final).action(observation))
     with pytest.raises(FileExistsError, match="remove it first"):
         export_policy(run_dir, exported, "final")
+    (tmp_path / "again.partial").mkdir()  # an export that was interrupted
+    with pytest.raises(FileExistsError, match="interrupted"):
+        export_policy(run_dir, tmp_path / "again", "final")
+    assert not (tmp_path / "again").exists()
 
 
 def test_runs_are_compared_by_their_evaluations(ppo_run, tmp_path, capsys):

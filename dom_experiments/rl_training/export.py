@@ -29,7 +29,9 @@ RECORD = "training.json"
 
 def export_policy(run_dir: str | Path, destination: str | Path, checkpoint: str = "best") -> Path:
     """Copy ``run_dir/checkpoint`` and the run's record into ``destination`` (refused if it exists: remove it
-    first to replace a policy); returns ``destination``."""
+    first to replace a policy); returns ``destination``. The files are written into ``<destination>.partial``,
+    renamed to ``destination`` once complete (an interrupted export leaves the ``.partial`` one, refused next
+    time, never a destination that looks whole)."""
     run_dir, destination = Path(run_dir), Path(destination)
     source = rl_checkpoint.check_directory(run_dir / checkpoint)
     if destination.exists():
@@ -45,7 +47,8 @@ def export_policy(run_dir: str | Path, destination: str | Path, checkpoint: str 
                      if (path / "session.json").exists()],
         "seeds": [int(seed) for seed in seeds if seed >= 0], "unrecorded_seed_episodes": int((seeds < 0).sum())}
     staging = destination.with_name(destination.name + ".partial")
-    shutil.rmtree(staging, ignore_errors=True)
+    if staging.exists():
+        raise FileExistsError(f"{staging} exists: an export into it was interrupted; remove it, then export again")
     (staging / "policy").mkdir(parents=True)
     for name in rl_checkpoint.FILES:
         shutil.copy2(source / name, staging / "policy" / name)
