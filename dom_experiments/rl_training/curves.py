@@ -154,9 +154,12 @@ def _per_evaluation(evaluation: dict, width: int) -> dict[str, np.ndarray]:
     """One session's evaluations, ``width`` episodes each; the eval monitor's rows in chunks of its episodes."""
     count, episodes = len(evaluation["timesteps"]), evaluation["results"].shape[1]
     logged = evaluation["episodes"]
-    chunks = {key: np.full((count, width), np.nan if key != "seeds" else -1, dtype=values.dtype)
-              for key, values in logged.items()}
-    for key, values in logged.items():
+    # what only the eval monitor has (return and success come from evaluations.npz), and its fill where unlogged
+    unlogged = {"wall_s": np.nan, "error": np.nan, "seeds": -1}
+    chunks = {}
+    for key, fill in unlogged.items():
+        values = logged[key]
+        chunks[key] = np.full((count, width), fill, dtype=values.dtype)
         usable = min(count, len(values) // episodes)
         chunks[key][:usable] = values[:usable * episodes].reshape(usable, episodes)[:, :width]
     return {"steps": evaluation["timesteps"], "wall_s": chunks["wall_s"].max(axis=1),
